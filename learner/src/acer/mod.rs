@@ -1,0 +1,12 @@
+//! ACER (Wang et al. 2016) for the UVFA network: Retrace targets, truncated importance
+//! weights with bias correction, and the efficient trust region with an average policy.
+
+pub mod learner;
+pub mod losses;
+pub mod retrace;
+pub mod trust_region;
+
+#[cfg(test)]
+mod losses_tests;
+
+pub use learner::{Acer, AcerError, UpdateStats};

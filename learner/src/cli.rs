@@ -1,0 +1,83 @@
+//! Command-line interface of the learner binary (what `./launch.sh` runs).
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+use navrl::config::{Config, ConfigError, ConfigLoader};
+
+#[derive(Debug, Parser)]
+#[command(name = "learner", version, about = "ACER learner for multi-goal visual navigation (and the tools around it)")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Train an agent with the paper's protocol.
+    Train(TrainArgs),
+    /// Write every node's view as PNG, an overview picture and the map in the TOML map format.
+    RenderMap(RenderMapArgs),
+}
+
+/// Where the configuration comes from; shared by every command.
+#[derive(Debug, Args, Clone, Default)]
+pub struct ConfigArgs {
+    /// A TOML config layered over configs/default.toml (repeatable; later files win).
+    #[arg(long = "config", value_name = "FILE")]
+    pub configs: Vec<PathBuf>,
+    /// Override one key, e.g. --set learner.trust_region=false (repeatable, applied last).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// The map: builtin:town02 (default), a .toml map file, or a CARLA planner file.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<String>,
+}
+
+impl ConfigArgs {
+    /// Layers defaults, files, `--set` and `--map` into a validated configuration.
+    pub fn resolve(&self) -> Result<Config, ConfigError> {
+        let mut l = ConfigLoader::new();
+        for f in &self.configs {
+            l.file(f)?;
+        }
+        for s in &self.sets {
+            l.set(s)?;
+        }
+        if let Some(m) = &self.map {
+            let mut t = toml::Table::new();
+            let mut env = toml::Table::new();
+            env.insert("map".into(), toml::Value::String(m.clone()));
+            t.insert("env".into(), toml::Value::Table(env));
+            l.text(&t.to_string(), "--map")?;
+        }
+        l.finish()
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Run environment, actor and learner in this one process (serial mode).
+    #[arg(long)]
+    pub local: bool,
+    /// Run folder (default: <run.out_root>/<time>-<fusion>-<exploration>-<tr|notr>-s<seed>).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long, requires = "out")]
+    pub resume: bool,
+    /// No progress bar (log lines only).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderMapArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Folder to write views/, overview.png and map.toml into.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}

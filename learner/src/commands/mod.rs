@@ -1,0 +1,4 @@
+//! One module per subcommand.
+
+pub mod render_map;
+pub mod train;

@@ -1,0 +1,123 @@
+//! `train --local`: environment copies, actor and learner in this one process, through the
+//! same [`Trainer`] the distributed learner uses (Sample Factory's serial mode).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use tch::Device;
+
+use navrl::acting::{Actor, ActorSettings};
+use navrl::config::{Config, ConfigLoader, DeviceKind};
+use navrl::env::{EnvSettings, World};
+use navrl::model::{weights, Model};
+use navrl::policy::ExplorationPolicy;
+
+use crate::cli::TrainArgs;
+use crate::train::Trainer;
+
+pub fn device_of(cfg: &Config) -> Device {
+    match cfg.learner.device {
+        DeviceKind::Cpu => Device::Cpu,
+        DeviceKind::Cuda => Device::Cuda(0),
+    }
+}
+
+/// The resolved configuration: from the run folder on `--resume` (plus any overrides given),
+/// else from the command line.
+fn resolve(args: &TrainArgs) -> Result<Config> {
+    if !args.resume {
+        return Ok(args.config.resolve()?);
+    }
+    let dir = args.out.as_ref().expect("clap requires --out with --resume");
+    let saved = dir.join("config.toml");
+    let mut l = ConfigLoader::new();
+    l.file(&saved).with_context(|| format!("{}: --resume needs the run folder of an earlier run", dir.display()))?;
+    for f in &args.config.configs {
+        l.file(f)?;
+    }
+    for s in &args.config.sets {
+        l.set(s)?;
+    }
+    Ok(l.finish()?)
+}
+
+fn default_run_dir(cfg: &Config) -> PathBuf {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    Path::new(&cfg.run.out_root).join(format!(
+        "{secs}-{}-{}-{}-s{}",
+        cfg.model.fusion.name(),
+        cfg.exploration.exploration.name(),
+        if cfg.learner.trust_region { "tr" } else { "notr" },
+        cfg.run.seed
+    ))
+}
+
+pub fn run(args: &TrainArgs) -> Result<()> {
+    let cfg = resolve(args)?;
+    let run_dir = args.out.clone().unwrap_or_else(|| default_run_dir(&cfg));
+    if !args.resume && run_dir.join("config.toml").exists() {
+        bail!("{}: already holds a run; pass --resume to continue it, or choose another --out", run_dir.display());
+    }
+    if cfg.learner.threads > 0 {
+        tch::set_num_threads(cfg.learner.threads as i32);
+    }
+    // Everything that can fail on bad input happens before the run folder is created.
+    let world = Arc::new(World::from_config(&cfg)?);
+    tracing::info!("{}", world.summary());
+    std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    navrl::fsutil::write_atomic(&run_dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    tracing::info!(run_dir = %run_dir.display(), "training in one process (local mode)");
+    let summary = train_local(&cfg, world, &run_dir, args.resume, args.quiet)?;
+    println!(
+        "test success {:.1}% (return {:.2}) after {} training episodes, {} updates, {:.0} s — {}",
+        summary.test_success_rate * 100.0,
+        summary.test_mean_return,
+        summary.train_episodes,
+        summary.learner_updates,
+        summary.wall_seconds,
+        run_dir.display()
+    );
+    Ok(())
+}
+
+pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool, quiet: bool) -> Result<crate::train::Summary> {
+    let device = device_of(cfg);
+    tch::manual_seed(cfg.run.seed as i64);
+    let mut trainer = Trainer::new(cfg.clone(), world.clone(), run_dir, resume, device)?;
+    let actor_model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, device);
+    let settings = ActorSettings {
+        actor_id: 0,
+        envs: cfg.actor.envs,
+        rollout_len: cfg.learner.rollout_len,
+        success_below_actions: cfg.protocol.success_below_actions,
+        seed: cfg.run.seed ^ trainer.progress.episodes,
+    };
+    let mut actor = Actor::new(world, EnvSettings::from_config(cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), actor_model, device);
+    actor.set_weights(&trainer.acer.flat_weights(), trainer.acer.version)?;
+
+    let total = cfg.protocol.train_episodes;
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
+    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes  {per_sec}  ETA {eta}  {msg}").expect("valid template").progress_chars("=> "));
+    bar.set_position(trainer.progress.episodes.min(total));
+    let started = Instant::now();
+    while !trainer.done() {
+        for t in actor.step(trainer.progress.episodes) {
+            trainer.ingest(&t);
+        }
+        if trainer.ready() {
+            trainer.train_iteration()?;
+            actor.set_weights(&weights::to_flat(&trainer.acer.model.vs), trainer.acer.version)?;
+        }
+        trainer.periodic()?;
+        bar.set_position(trainer.progress.episodes.min(total));
+        if let Some(e) = trainer.last_eval {
+            bar.set_message(format!("eval success {:.0}%  return {:.2}  updates {}", e.success * 100.0, e.mean_return, trainer.progress.updates));
+        }
+    }
+    bar.finish_and_clear();
+    tracing::info!(seconds = format!("{:.1}", started.elapsed().as_secs_f64()), "training done; running the test episodes");
+    trainer.finish()
+}

@@ -1,0 +1,25 @@
+//! The learner: ACER updates over trajectories from actors, the paper's evaluation protocol,
+//! and the commands around them (`train`, `render-map`).
+
+pub mod cli;
+pub mod acer;
+pub mod commands;
+pub mod optim;
+pub mod replay;
+pub mod train;
+
+use anyhow::Result;
+
+/// Runs one parsed command line.
+pub fn run(cli: cli::Cli) -> Result<()> {
+    match cli.command {
+        cli::Command::Train(args) => commands::train::run(&args),
+        cli::Command::RenderMap(args) => commands::render_map::run(&args),
+    }
+}
+
+/// Logs to stderr, `RUST_LOG` overriding the default `info`.
+pub fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
+}

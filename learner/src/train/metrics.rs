@@ -1,0 +1,66 @@
+//! `metrics.csv`: one row per evaluation. Column names are grouped like cleanrl's
+//! (`charts/…`, `losses/…`, `perf/…`).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+pub const COLUMNS: &[&str] = &[
+    "train_episode",
+    "charts/eval_return",
+    "charts/eval_success",
+    "charts/eval_length",
+    "charts/policy_entropy",
+    "charts/train_return",
+    "charts/train_success",
+    "losses/policy",
+    "losses/bias_correction",
+    "losses/value",
+    "losses/entropy",
+    "losses/kl_average",
+    "losses/grad_norm",
+    "losses/projected_fraction",
+    "perf/env_steps",
+    "perf/learner_updates",
+    "perf/skipped_updates",
+    "perf/policy_lag_mean",
+    "perf/policy_lag_max",
+    "perf/replay_trajectories",
+    "perf/replay_mb",
+    "perf/wall_seconds",
+];
+
+pub struct MetricsWriter {
+    path: PathBuf,
+}
+
+impl MetricsWriter {
+    /// Creates the file with its header, or on resume keeps rows up to `keep_until` episodes.
+    pub fn open(dir: &Path, resume_at: Option<u64>) -> Result<MetricsWriter> {
+        let path = dir.join("metrics.csv");
+        let header = COLUMNS.join(",");
+        let mut text = format!("{header}\n");
+        if let Some(at) = resume_at {
+            if let Ok(old) = std::fs::read_to_string(&path) {
+                for line in old.lines().skip(1) {
+                    let ep: u64 = line.split(',').next().and_then(|x| x.parse().ok()).unwrap_or(u64::MAX);
+                    if ep <= at {
+                        text.push_str(line);
+                        text.push('\n');
+                    }
+                }
+            }
+        }
+        navrl::fsutil::write_atomic(&path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+        Ok(MetricsWriter { path })
+    }
+
+    pub fn append(&mut self, row: &[f64]) -> Result<()> {
+        assert_eq!(row.len(), COLUMNS.len(), "one value per metrics column");
+        let line: Vec<String> = row.iter().map(|v| if v.fract() == 0.0 && v.abs() < 1e15 { format!("{}", *v as i64) } else { format!("{v:.6}") }).collect();
+        let mut f = std::fs::OpenOptions::new().append(true).open(&self.path).with_context(|| format!("appending to {}", self.path.display()))?;
+        writeln!(f, "{}", line.join(",")).with_context(|| format!("appending to {}", self.path.display()))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,328 @@
+//! The learner side of training, shared by the single-process mode and the distributed
+//! learner: take in trajectories, run one on-policy plus `replay_ratio` replay updates per
+//! iteration, evaluate on the paper's schedule, write metrics and checkpoints.
+
+pub mod checkpoint;
+pub mod metrics;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Poisson};
+use serde::Serialize;
+use tch::Device;
+
+use navrl::config::Config;
+use navrl::env::{EnvSettings, World};
+use navrl::eval::{evaluate, EvalResult, EvalSettings};
+use navrl::trajectory::Trajectory;
+
+use crate::acer::{Acer, UpdateStats};
+use crate::replay::Replay;
+use checkpoint::Progress;
+use metrics::MetricsWriter;
+
+/// Sums of update statistics between two evaluations.
+#[derive(Default)]
+struct Accum {
+    n: f64,
+    policy: f64,
+    bias: f64,
+    value: f64,
+    entropy: f64,
+    kl: f64,
+    grad_norm: f64,
+    projected: f64,
+}
+
+impl Accum {
+    fn add(&mut self, s: &UpdateStats) {
+        if s.skipped {
+            return;
+        }
+        self.n += 1.0;
+        self.policy += s.loss_policy;
+        self.bias += s.loss_bias;
+        self.value += s.loss_value;
+        self.entropy += s.entropy;
+        self.kl += s.kl_avg;
+        self.grad_norm += s.grad_norm;
+        self.projected += s.projected;
+    }
+    fn mean(&self, x: f64) -> f64 {
+        if self.n > 0.0 {
+            x / self.n
+        } else {
+            f64::NAN
+        }
+    }
+}
+
+/// The latest evaluation, for the progress display.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct EvalSnapshot {
+    pub success: f64,
+    pub mean_return: f64,
+}
+
+#[derive(Serialize)]
+pub struct Summary {
+    pub test_success_rate: f64,
+    pub test_mean_return: f64,
+    pub test_mean_length: f64,
+    pub test_episodes: usize,
+    pub train_episodes: u64,
+    pub env_steps: u64,
+    pub learner_updates: u64,
+    pub skipped_updates: u64,
+    pub wall_seconds: f64,
+    pub best_eval_success: f64,
+    pub fusion: String,
+    pub exploration: String,
+    pub trust_region: bool,
+    pub seed: u64,
+    pub map: String,
+}
+
+pub struct Trainer {
+    pub cfg: Config,
+    world: Arc<World>,
+    pub acer: Acer,
+    replay: Replay,
+    rng: ChaCha8Rng,
+    pub progress: Progress,
+    /// Trajectories received since the last on-policy update.
+    pending: usize,
+    accum: Accum,
+    train_returns: Vec<f32>,
+    train_successes: Vec<bool>,
+    lag_sum: f64,
+    lag_n: f64,
+    lag_max: u64,
+    metrics: MetricsWriter,
+    run_dir: PathBuf,
+    started: Instant,
+    wall_offset: f64,
+    pub last_eval: Option<EvalSnapshot>,
+    best_eval_success: f64,
+    device: Device,
+}
+
+impl Trainer {
+    /// A trainer writing into `run_dir` (which exists and holds config.toml); `resume` loads
+    /// the latest checkpoint.
+    pub fn new(cfg: Config, world: Arc<World>, run_dir: &Path, resume: bool, device: Device) -> Result<Trainer> {
+        let mut acer = Acer::new(&cfg, device);
+        let progress = if resume {
+            checkpoint::load_latest(run_dir, &mut acer)?
+        } else {
+            Progress { next_eval: cfg.protocol.eval_every, next_checkpoint: cfg.protocol.checkpoint_every, ..Default::default() }
+        };
+        let metrics = MetricsWriter::open(run_dir, resume.then_some(progress.episodes))?;
+        let replay = Replay::new(cfg.learner.replay_capacity as usize, world.views.pixels_per_view());
+        let rng = ChaCha8Rng::seed_from_u64(cfg.run.seed ^ 0x5EED ^ progress.episodes);
+        Ok(Trainer {
+            world,
+            acer,
+            replay,
+            rng,
+            wall_offset: progress.wall_seconds,
+            progress,
+            pending: 0,
+            accum: Accum::default(),
+            train_returns: Vec::new(),
+            train_successes: Vec::new(),
+            lag_sum: 0.0,
+            lag_n: 0.0,
+            lag_max: 0,
+            metrics,
+            run_dir: run_dir.to_path_buf(),
+            started: Instant::now(),
+            last_eval: None,
+            best_eval_success: 0.0,
+            device,
+            cfg,
+        })
+    }
+
+    pub fn done(&self) -> bool {
+        self.progress.episodes >= self.cfg.protocol.train_episodes
+    }
+
+    pub fn wall_seconds(&self) -> f64 {
+        self.wall_offset + self.started.elapsed().as_secs_f64()
+    }
+
+    pub fn replay(&self) -> &Replay {
+        &self.replay
+    }
+
+    /// Takes one trajectory from an actor.
+    pub fn ingest(&mut self, t: &Trajectory) {
+        let lag = self.acer.version.saturating_sub(t.meta.policy_version);
+        self.lag_sum += lag as f64;
+        self.lag_n += 1.0;
+        self.lag_max = self.lag_max.max(lag);
+        self.progress.env_steps += t.len() as u64;
+        if t.meta.episode.ended != 0 {
+            self.progress.episodes += 1;
+            self.train_returns.push(t.meta.episode.episode_return);
+            self.train_successes.push(t.meta.episode.success != 0);
+        }
+        self.replay.insert(t);
+        self.pending += 1;
+    }
+
+    /// Enough new trajectories for an on-policy update.
+    pub fn ready(&self) -> bool {
+        self.pending >= self.cfg.learner.batch_trajectories as usize
+    }
+
+    /// One on-policy update on the newest trajectories, then the replay updates.
+    pub fn train_iteration(&mut self) -> Result<()> {
+        let newest = self.pending.min(self.replay.len());
+        self.pending = 0;
+        let batch = self.replay.newest(newest);
+        let stats = self.acer.update(&batch, &self.replay.store)?;
+        self.record(&stats);
+        let l = self.cfg.learner.clone();
+        if self.replay.len() >= l.replay_start as usize {
+            let n = if l.replay_poisson && l.replay_ratio > 0 {
+                Poisson::new(l.replay_ratio as f64).map(|p| p.sample(&mut self.rng) as u32).unwrap_or(l.replay_ratio)
+            } else {
+                l.replay_ratio
+            };
+            for _ in 0..n {
+                let batch = self.replay.sample(l.batch_trajectories as usize, &mut self.rng);
+                let stats = self.acer.update(&batch, &self.replay.store)?;
+                self.record(&stats);
+            }
+        }
+        Ok(())
+    }
+
+    fn record(&mut self, s: &UpdateStats) {
+        self.accum.add(s);
+        if s.skipped {
+            self.progress.skipped_updates += 1;
+        } else {
+            self.progress.updates += 1;
+        }
+        self.progress.version = self.acer.version;
+    }
+
+    fn eval_settings(&self, episodes: u32, salt: u64) -> EvalSettings {
+        EvalSettings {
+            episodes,
+            greedy: self.cfg.protocol.eval_greedy,
+            success_below_actions: self.cfg.protocol.success_below_actions,
+            seed: self.cfg.run.seed.wrapping_mul(7919).wrapping_add(salt),
+        }
+    }
+
+    pub fn evaluate(&self, episodes: u32, salt: u64) -> EvalResult {
+        let env = EnvSettings::from_config(&self.cfg);
+        evaluate(&self.acer.model.net, &self.world, env, self.eval_settings(episodes, salt), self.device)
+    }
+
+    /// Runs the evaluations and checkpoints that are due.
+    pub fn periodic(&mut self) -> Result<()> {
+        while self.progress.episodes >= self.progress.next_eval {
+            let at = self.progress.next_eval;
+            let r = self.evaluate(self.cfg.protocol.eval_episodes, at);
+            self.write_row(at, &r)?;
+            self.progress.next_eval += self.cfg.protocol.eval_every;
+        }
+        if self.progress.episodes >= self.progress.next_checkpoint {
+            self.checkpoint()?;
+            while self.progress.next_checkpoint <= self.progress.episodes {
+                self.progress.next_checkpoint += self.cfg.protocol.checkpoint_every;
+            }
+        }
+        Ok(())
+    }
+
+    fn write_row(&mut self, at: u64, r: &EvalResult) -> Result<()> {
+        let a = std::mem::take(&mut self.accum);
+        let n_train = self.train_returns.len().max(1) as f64;
+        let train_return = self.train_returns.iter().map(|&x| x as f64).sum::<f64>() / n_train;
+        let train_success = self.train_successes.iter().filter(|&&s| s).count() as f64 / n_train;
+        self.train_returns.clear();
+        self.train_successes.clear();
+        let lag_mean = if self.lag_n > 0.0 { self.lag_sum / self.lag_n } else { 0.0 };
+        let row = [
+            at as f64,
+            r.mean_return,
+            r.success_rate,
+            r.mean_length,
+            r.mean_entropy,
+            train_return,
+            train_success,
+            a.mean(a.policy),
+            a.mean(a.bias),
+            a.mean(a.value),
+            a.mean(a.entropy),
+            a.mean(a.kl),
+            a.mean(a.grad_norm),
+            a.mean(a.projected),
+            self.progress.env_steps as f64,
+            self.progress.updates as f64,
+            self.progress.skipped_updates as f64,
+            lag_mean,
+            self.lag_max as f64,
+            self.replay.len() as f64,
+            self.replay.memory_bytes() as f64 / 1e6,
+            self.wall_seconds(),
+        ];
+        (self.lag_sum, self.lag_n, self.lag_max) = (0.0, 0.0, 0);
+        self.metrics.append(&row)?;
+        self.best_eval_success = self.best_eval_success.max(r.success_rate);
+        self.last_eval = Some(EvalSnapshot { success: r.success_rate, mean_return: r.mean_return });
+        tracing::info!(
+            episode = at,
+            eval_success = format!("{:.2}", r.success_rate),
+            eval_return = format!("{:.2}", r.mean_return),
+            entropy = format!("{:.3}", r.mean_entropy),
+            updates = self.progress.updates,
+            replay_mb = format!("{:.1}", self.replay.memory_bytes() as f64 / 1e6),
+            "evaluation"
+        );
+        Ok(())
+    }
+
+    pub fn checkpoint(&mut self) -> Result<PathBuf> {
+        self.progress.wall_seconds = self.wall_seconds();
+        checkpoint::save(&self.run_dir, &self.acer, &self.progress)
+    }
+
+    /// The final test episodes, the last checkpoint and `summary.json`.
+    pub fn finish(&mut self) -> Result<Summary> {
+        let r = self.evaluate(self.cfg.protocol.test_episodes, u64::MAX / 2);
+        self.checkpoint()?;
+        let c = &self.cfg;
+        let summary = Summary {
+            test_success_rate: r.success_rate,
+            test_mean_return: r.mean_return,
+            test_mean_length: r.mean_length,
+            test_episodes: r.episodes.len(),
+            train_episodes: self.progress.episodes,
+            env_steps: self.progress.env_steps,
+            learner_updates: self.progress.updates,
+            skipped_updates: self.progress.skipped_updates,
+            wall_seconds: self.wall_seconds(),
+            best_eval_success: self.best_eval_success,
+            fusion: c.model.fusion.name().into(),
+            exploration: c.exploration.exploration.name().into(),
+            trust_region: c.learner.trust_region,
+            seed: c.run.seed,
+            map: c.env.map.clone(),
+        };
+        let path = self.run_dir.join("summary.json");
+        navrl::fsutil::write_atomic(&path, &serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
+        Ok(summary)
+    }
+}

@@ -1,0 +1,195 @@
+//! Configuration: TOML, every key declared once in `configs/default.toml` (embedded here), files
+//! and `--set` overrides layered on top, then validated into [`Config`].
+
+mod load;
+mod validate;
+
+use serde::{Deserialize, Serialize};
+
+pub use load::{ConfigError, ConfigLoader};
+
+/// The built-in defaults; the single place where default values are written.
+pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub run: RunConfig,
+    pub env: EnvConfig,
+    pub render: RenderConfig,
+    pub model: ModelConfig,
+    pub exploration: ExplorationConfig,
+    pub learner: LearnerConfig,
+    pub actor: ActorConfig,
+    pub protocol: ProtocolConfig,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Master seed of a run.
+    pub seed: u64,
+    /// Parent folder of run folders when `--out` is not given.
+    pub out_root: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvConfig {
+    /// `builtin:town02`, a `.toml` map or a CARLA planner file.
+    pub map: String,
+    pub image_height: u32,
+    pub image_width: u32,
+    pub step_reward: f32,
+    pub offroad_reward: f32,
+    pub goal_reward: f32,
+    /// Actions after which an episode is truncated.
+    pub max_episode_steps: u32,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderConfig {
+    pub seed: u64,
+    pub fov_deg: f32,
+    pub camera_height_m: f32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fusion {
+    Concat,
+    Hadamard,
+    GatedAttention,
+    Film,
+}
+
+impl Fusion {
+    pub const ALL: [Fusion; 4] = [Fusion::Concat, Fusion::Hadamard, Fusion::GatedAttention, Fusion::Film];
+    pub fn name(self) -> &'static str {
+        match self {
+            Fusion::Concat => "concat",
+            Fusion::Hadamard => "hadamard",
+            Fusion::GatedAttention => "gated_attention",
+            Fusion::Film => "film",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    pub fusion: Fusion,
+    pub gate_on_feature_map: bool,
+    pub share_encoder: bool,
+    pub downsample: u32,
+    pub conv_channels: Vec<i64>,
+    pub conv_kernels: Vec<i64>,
+    pub conv_strides: Vec<i64>,
+    pub embedding_size: i64,
+    pub hidden_size: i64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Exploration {
+    EpsilonGreedy,
+    Categorical,
+    EpsilonCategorical,
+}
+
+impl Exploration {
+    pub const ALL: [Exploration; 3] = [Exploration::EpsilonGreedy, Exploration::Categorical, Exploration::EpsilonCategorical];
+    pub fn name(self) -> &'static str {
+        match self {
+            Exploration::EpsilonGreedy => "epsilon_greedy",
+            Exploration::Categorical => "categorical",
+            Exploration::EpsilonCategorical => "epsilon_categorical",
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExplorationConfig {
+    pub exploration: Exploration,
+    pub epsilon: f64,
+    pub eps_start: f64,
+    pub eps_end: f64,
+    pub eps_decay_episodes: u64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Optimizer {
+    Rmsprop,
+    Adam,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeviceKind {
+    Cpu,
+    Cuda,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerConfig {
+    pub trust_region: bool,
+    pub replay_ratio: u32,
+    pub replay_poisson: bool,
+    pub gamma: f64,
+    pub reward_scale: f64,
+    pub truncation_c: f64,
+    pub q_coef: f64,
+    pub ent_coef: f64,
+    pub trust_region_delta: f64,
+    pub avg_alpha: f64,
+    pub optimizer: Optimizer,
+    pub lr: f64,
+    pub rmsprop_alpha: f64,
+    pub rmsprop_eps: f64,
+    pub max_grad_norm: f64,
+    pub rollout_len: u32,
+    pub batch_trajectories: u32,
+    pub replay_capacity: u32,
+    pub replay_start: u32,
+    pub dedup_views: bool,
+    pub device: DeviceKind,
+    pub threads: u32,
+    pub max_nonfinite_updates: u32,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActorConfig {
+    /// Environment copies stepped together.
+    pub envs: u32,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProtocolConfig {
+    pub train_episodes: u64,
+    pub eval_every: u64,
+    pub eval_episodes: u32,
+    pub test_episodes: u32,
+    pub success_below_actions: u32,
+    pub eval_greedy: bool,
+    pub checkpoint_every: u64,
+}
+
+impl Config {
+    /// The built-in defaults.
+    pub fn default_config() -> Config {
+        ConfigLoader::new().finish().expect("configs/default.toml is valid (tested)")
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a Config always serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,89 @@
+//! Range checks that types alone cannot express. Each failure names the dotted key.
+
+use super::{Config, DeviceKind};
+
+type Check = Result<(), (&'static str, String)>;
+
+fn ensure(ok: bool, key: &'static str, message: impl Into<String>) -> Check {
+    if ok {
+        Ok(())
+    } else {
+        Err((key, message.into()))
+    }
+}
+
+fn unit(x: f64, key: &'static str) -> Check {
+    ensure((0.0..=1.0).contains(&x), key, format!("must be between 0 and 1, got {x}"))
+}
+
+fn positive(x: f64, key: &'static str) -> Check {
+    ensure(x > 0.0 && x.is_finite(), key, format!("must be a positive number, got {x}"))
+}
+
+pub(super) fn validate(c: &Config) -> Check {
+    let e = &c.env;
+    ensure(!e.map.is_empty(), "env.map", "must name a map (builtin:town02 or a file)")?;
+    ensure((16..=4096).contains(&e.image_height), "env.image_height", format!("must be 16..=4096 pixels, got {}", e.image_height))?;
+    ensure((16..=4096).contains(&e.image_width), "env.image_width", format!("must be 16..=4096 pixels, got {}", e.image_width))?;
+    ensure(e.max_episode_steps >= 1, "env.max_episode_steps", "must be at least 1")?;
+    for (key, v) in [("env.step_reward", e.step_reward), ("env.offroad_reward", e.offroad_reward), ("env.goal_reward", e.goal_reward)] {
+        ensure(v.is_finite(), key, "must be a finite number")?;
+    }
+    ensure(c.render.fov_deg > 1.0 && c.render.fov_deg < 179.0, "render.fov_deg", format!("must be between 1 and 179 degrees, got {}", c.render.fov_deg))?;
+    positive(c.render.camera_height_m as f64, "render.camera_height_m")?;
+
+    let m = &c.model;
+    ensure(m.downsample >= 1 && m.downsample <= e.image_height.min(e.image_width) / 8, "model.downsample", format!("must be 1..={} for {}x{} views, got {}", e.image_height.min(e.image_width) / 8, e.image_height, e.image_width, m.downsample))?;
+    ensure(!m.conv_channels.is_empty(), "model.conv_channels", "needs at least one conv layer")?;
+    ensure(m.conv_kernels.len() == m.conv_channels.len(), "model.conv_kernels", format!("needs one entry per conv layer ({}), got {}", m.conv_channels.len(), m.conv_kernels.len()))?;
+    ensure(m.conv_strides.len() == m.conv_channels.len(), "model.conv_strides", format!("needs one entry per conv layer ({}), got {}", m.conv_channels.len(), m.conv_strides.len()))?;
+    ensure(m.conv_channels.iter().all(|&x| x >= 1), "model.conv_channels", "every entry must be at least 1")?;
+    ensure(m.conv_kernels.iter().all(|&x| x >= 1), "model.conv_kernels", "every entry must be at least 1")?;
+    ensure(m.conv_strides.iter().all(|&x| x >= 1), "model.conv_strides", "every entry must be at least 1")?;
+    let (mut h, mut w) = ((e.image_height / m.downsample) as i64, (e.image_width / m.downsample) as i64);
+    for (k, s) in m.conv_kernels.iter().zip(&m.conv_strides) {
+        h = (h - k) / s + 1;
+        w = (w - k) / s + 1;
+        ensure(h >= 1 && w >= 1, "model.conv_kernels", format!(
+            "the conv stack shrinks the {}x{} input (after downsample {}) below 1 pixel; use smaller kernels or strides, or less downsampling",
+            e.image_height / m.downsample, e.image_width / m.downsample, m.downsample))?;
+    }
+    ensure(m.embedding_size >= 1, "model.embedding_size", "must be at least 1")?;
+    ensure(m.hidden_size >= 1, "model.hidden_size", "must be at least 1")?;
+
+    let x = &c.exploration;
+    unit(x.epsilon, "exploration.epsilon")?;
+    unit(x.eps_start, "exploration.eps_start")?;
+    unit(x.eps_end, "exploration.eps_end")?;
+
+    let l = &c.learner;
+    ensure(l.gamma > 0.0 && l.gamma <= 1.0, "learner.gamma", format!("must be in (0, 1], got {}", l.gamma))?;
+    positive(l.reward_scale, "learner.reward_scale")?;
+    positive(l.truncation_c, "learner.truncation_c")?;
+    ensure(l.q_coef >= 0.0, "learner.q_coef", "must not be negative")?;
+    ensure(l.ent_coef >= 0.0, "learner.ent_coef", "must not be negative")?;
+    positive(l.trust_region_delta, "learner.trust_region_delta")?;
+    ensure((0.0..1.0).contains(&l.avg_alpha), "learner.avg_alpha", format!("must be in [0, 1), got {}", l.avg_alpha))?;
+    positive(l.lr, "learner.lr")?;
+    unit(l.rmsprop_alpha, "learner.rmsprop_alpha")?;
+    positive(l.rmsprop_eps, "learner.rmsprop_eps")?;
+    positive(l.max_grad_norm, "learner.max_grad_norm")?;
+    ensure(l.rollout_len >= 1, "learner.rollout_len", "must be at least 1")?;
+    ensure(l.batch_trajectories >= 1, "learner.batch_trajectories", "must be at least 1")?;
+    ensure(l.replay_capacity >= l.batch_trajectories, "learner.replay_capacity", "must hold at least one batch (learner.batch_trajectories)")?;
+    ensure(l.replay_start <= l.replay_capacity, "learner.replay_start", "cannot exceed learner.replay_capacity")?;
+    ensure(l.max_nonfinite_updates >= 1, "learner.max_nonfinite_updates", "must be at least 1")?;
+    if l.device == DeviceKind::Cuda {
+        // Checked here, not at the first tensor, so a CPU-only build says so before any work.
+        ensure(tch::Cuda::is_available(), "learner.device", "is \"cuda\" but this libtorch has no CUDA device (see README: GPU)")?;
+    }
+
+    ensure(c.actor.envs >= 1, "actor.envs", "must be at least 1")?;
+
+    let p = &c.protocol;
+    ensure(p.train_episodes >= 1, "protocol.train_episodes", "must be at least 1")?;
+    ensure(p.eval_every >= 1, "protocol.eval_every", "must be at least 1")?;
+    ensure(p.success_below_actions >= 1, "protocol.success_below_actions", "must be at least 1")?;
+    ensure(p.checkpoint_every >= 1, "protocol.checkpoint_every", "must be at least 1")?;
+    Ok(())
+}

@@ -1,0 +1,99 @@
+//! The paper's evaluation: episodes with fresh random (start, goal) pairs, acting greedily
+//! (argmax π) unless told to sample, never training. All episodes run together, one batched
+//! forward pass per step.
+
+use std::sync::Arc;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use tch::{Device, Kind};
+
+use crate::env::{EnvSettings, NavEnv, Outcome, World};
+use crate::map::Action;
+use crate::model::batch::ViewBatchBuilder;
+use crate::model::Network;
+use crate::policy::{argmax, sample, Probs};
+
+/// One evaluated episode, enough to draw its route.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeRecord {
+    pub start: usize,
+    pub goal: usize,
+    /// Nodes visited after each action (the start not included).
+    pub path: Vec<usize>,
+    pub outcome: Outcome,
+    pub episode_return: f32,
+    pub success: bool,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalResult {
+    pub episodes: Vec<EpisodeRecord>,
+    pub success_rate: f64,
+    pub mean_return: f64,
+    pub mean_length: f64,
+    /// Mean policy entropy over every step taken, nats.
+    pub mean_entropy: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct EvalSettings {
+    pub episodes: u32,
+    pub greedy: bool,
+    pub success_below_actions: u32,
+    pub seed: u64,
+}
+
+pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSettings, device: Device) -> EvalResult {
+    let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
+    let mut envs: Vec<NavEnv> = Vec::new();
+    let mut records: Vec<EpisodeRecord> = Vec::new();
+    let mut obs = Vec::new();
+    for i in 0..s.episodes as u64 {
+        let mut e = NavEnv::new(world.clone(), env, s.seed.wrapping_mul(1_000_003).wrapping_add(i));
+        let o = e.reset(None);
+        records.push(EpisodeRecord { start: o.node, goal: o.goal, path: Vec::new(), outcome: Outcome::Moved, episode_return: 0.0, success: false });
+        obs.push(o);
+        envs.push(e);
+    }
+    let mut active: Vec<usize> = (0..envs.len()).collect();
+    let (mut entropy_sum, mut steps) = (0.0f64, 0usize);
+    let v = &world.views;
+    while !active.is_empty() {
+        let mut b = ViewBatchBuilder::new(v.height, v.width, true);
+        for &i in &active {
+            b.push(obs[i].node as u64, obs[i].state_view(), obs[i].goal as u64, obs[i].goal_view());
+        }
+        let probs = tch::no_grad(|| net.forward(&b.build(device)).probs().to_kind(Kind::Float).to_device(Device::Cpu));
+        let flat = Vec::<f32>::try_from(probs.flatten(0, -1)).expect("probabilities are f32");
+        let mut still = Vec::with_capacity(active.len());
+        for (k, &i) in active.iter().enumerate() {
+            let pi: Probs = [flat[3 * k], flat[3 * k + 1], flat[3 * k + 2]];
+            entropy_sum += -pi.iter().filter(|&&p| p > 0.0).map(|&p| (p as f64) * (p as f64).ln()).sum::<f64>();
+            steps += 1;
+            let a = if s.greedy { argmax(&pi) } else { sample(&pi, &mut rng) };
+            let st = envs[i].step(Action::from_index(a).expect("0..3"));
+            let r = &mut records[i];
+            r.episode_return += st.reward;
+            if st.outcome != Outcome::Offroad {
+                r.path.push(st.obs.node);
+            }
+            if st.terminated || st.truncated {
+                r.outcome = st.outcome;
+                r.success = st.outcome == Outcome::Goal && envs[i].steps() < s.success_below_actions;
+            } else {
+                still.push(i);
+            }
+            obs[i] = st.obs;
+        }
+        active = still;
+    }
+    let n = records.len().max(1) as f64;
+    EvalResult {
+        success_rate: records.iter().filter(|r| r.success).count() as f64 / n,
+        mean_return: records.iter().map(|r| r.episode_return as f64).sum::<f64>() / n,
+        mean_length: records.iter().map(|r| r.path.len() as f64 + (r.outcome == Outcome::Offroad) as u8 as f64).sum::<f64>() / n,
+        mean_entropy: entropy_sum / steps.max(1) as f64,
+        episodes: records,
+    }
+}

@@ -1,0 +1,62 @@
+//! One CNN stream: average-pool downsampling on the way in, a conv stack (Nature DQN by
+//! default), and a linear embedding. The embedding has no activation so that Hadamard and
+//! gated fusion can use signed values.
+
+use tch::nn::{self, Module};
+use tch::Tensor;
+
+use crate::config::ModelConfig;
+
+#[derive(Debug)]
+pub struct Encoder {
+    downsample: i64,
+    convs: Vec<nn::Conv2D>,
+    fc: nn::Linear,
+    channels: i64,
+}
+
+/// Spatial size after the downsampling and the conv stack.
+pub fn feature_size(cfg: &ModelConfig, height: u32, width: u32) -> (i64, i64) {
+    let (mut h, mut w) = ((height / cfg.downsample) as i64, (width / cfg.downsample) as i64);
+    for (k, s) in cfg.conv_kernels.iter().zip(&cfg.conv_strides) {
+        h = (h - k) / s + 1;
+        w = (w - k) / s + 1;
+    }
+    (h, w)
+}
+
+impl Encoder {
+    pub fn new(p: &nn::Path, cfg: &ModelConfig, height: u32, width: u32) -> Encoder {
+        let mut convs = Vec::new();
+        let mut cin = 1;
+        for (i, ((&c, &k), &s)) in cfg.conv_channels.iter().zip(&cfg.conv_kernels).zip(&cfg.conv_strides).enumerate() {
+            convs.push(nn::conv2d(p / format!("conv{i}"), cin, c, k, nn::ConvConfig { stride: s, ..Default::default() }));
+            cin = c;
+        }
+        let (h, w) = feature_size(cfg, height, width);
+        let fc = nn::linear(p / "fc", cin * h * w, cfg.embedding_size, Default::default());
+        Encoder { downsample: cfg.downsample as i64, convs, fc, channels: cin }
+    }
+
+    pub fn feature_channels(&self) -> i64 {
+        self.channels
+    }
+
+    /// `[N, 1, H, W]` u8 views to conv features `[N, C, h, w]`.
+    pub fn features(&self, views: &Tensor) -> Tensor {
+        let mut x = views.to_kind(tch::Kind::Float) / 255.0;
+        if self.downsample > 1 {
+            let k = self.downsample;
+            x = x.avg_pool2d([k, k], [k, k], [0, 0], false, true, None);
+        }
+        for c in &self.convs {
+            x = c.forward(&x).relu();
+        }
+        x
+    }
+
+    /// Conv features to the embedding `[N, E]`.
+    pub fn embed(&self, features: &Tensor) -> Tensor {
+        self.fc.forward(&features.flatten(1, -1))
+    }
+}

@@ -1,0 +1,44 @@
+//! A small software renderer for the topological road map.
+//!
+//! [`render_views`] gives every node a grayscale front-view camera image of a procedural town
+//! built around the road geometry (asphalt with markings, sidewalks, seeded buildings and street
+//! trees), standing in for the CARLA camera. [`render_overview`] draws the map graph top-down
+//! with labelled nodes and action-coloured edges, and [`font::draw_text`] labels pictures with a
+//! built-in 5x7 bitmap font. Everything is deterministic: equal inputs give equal bytes.
+
+pub mod font;
+mod ground;
+mod noise;
+pub mod overview;
+mod raster;
+mod roads;
+mod scene;
+mod shading;
+pub mod view;
+
+pub use overview::{render_overview, OverviewEdge, OverviewNode};
+pub use view::render_views;
+
+/// Settings of the procedural camera renderer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSettings {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Horizontal field of view, degrees (clamped to 1..179).
+    pub fov_deg: f32,
+    /// Height of the camera above the road, metres.
+    pub camera_height_m: f32,
+    /// Seeds building placement, heights, facades (and the sky and ground texture).
+    pub seed: u64,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self { width: 691, height: 256, fov_deg: 120.0, camera_height_m: 1.6, seed: 0 }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,125 @@
+//! Brightness of the sky, of building walls and of trees, all in `[0, 1]`, before fog.
+//!
+//! Textures are evaluated with box-filtered coverage over the pixel footprint (`du` along a wall,
+//! `dv` up it) so window grids average out with distance instead of aliasing.
+
+use super::noise::{detail, floor, hash, smoothstep, value_noise, BoxFilter};
+use super::scene::{Building, Tree};
+use crate::map::geometry::Vec2;
+
+/// Horizontal direction the sunlight comes from (north-north-east); lit walls face it.
+const SUN: Vec2 = Vec2::new(0.45, -0.89);
+/// Altitude of the cloud layer, metres: sets how cloud size shrinks toward the horizon.
+const CLOUD_ALTITUDE: f32 = 400.0;
+/// Grey that everything fades into with distance.
+pub(crate) const FOG: f32 = 0.80;
+/// Distance at which fog has taken 63 % of a colour, metres.
+const FOG_DISTANCE: f32 = 170.0;
+
+pub(crate) fn fog(c: f32, distance: f32) -> f32 {
+    Fog::at(distance).apply(c)
+}
+
+/// The fog of one distance, for applying it to many pixels.
+pub(crate) struct Fog {
+    keep: f32,
+}
+
+impl Fog {
+    pub fn at(distance: f32) -> Fog {
+        Fog { keep: (-distance / FOG_DISTANCE).exp() }
+    }
+
+    pub fn apply(&self, c: f32) -> f32 {
+        FOG + (c - FOG) * self.keep
+    }
+}
+
+/// Sky seen at elevation `tan_elev` (tangent of the angle above the horizon), whose ray meets
+/// the cloud layer above `cloud_at(height)` on the ground plane.
+pub(crate) fn sky(tan_elev: f32, cloud_at: impl Fn(f32) -> Vec2, seed: u32) -> f32 {
+    let base = 0.90 - 0.36 * (1.0 - (-2.5 * tan_elev).exp());
+    let fade = smoothstep(0.01, 0.12, tan_elev);
+    if fade == 0.0 {
+        return base;
+    }
+    let p = cloud_at(CLOUD_ALTITUDE / tan_elev);
+    let n = 0.65 * value_noise(p.x / 260.0, p.y / 260.0, seed) + 0.35 * value_noise(p.x / 80.0, p.y / 80.0, seed ^ 0x9e37);
+    let cloud = smoothstep(0.5, 0.78, n) * fade;
+    base + (0.98 - base) * 0.85 * cloud
+}
+
+/// One wall of a building as the ray meets it.
+pub(crate) struct Wall<'a> {
+    pub building: &'a Building,
+    /// Outward unit normal.
+    pub normal: Vec2,
+    pub length: f32,
+}
+
+impl<'a> Wall<'a> {
+    /// The vertical strip of this wall that one image column sees, `u` metres along the wall,
+    /// for a pixel footprint of `du` along and `dv` up the wall. Everything that depends on `u`
+    /// alone is worked out here, once per column.
+    pub fn strip(&self, u: f32, du: f32, dv: f32) -> Strip<'a> {
+        let b = self.building;
+        let fu = BoxFilter::new(du);
+        let bays = floor((self.length - 1.2) / b.bay).max(1.0);
+        let margin = 0.5 * (self.length - bays * b.bay);
+        let win_w = b.bay * b.window_u;
+        let door_bay = (b.id % bays as u32) as f32;
+        Strip {
+            building: b,
+            light: 0.78 + 0.22 * self.normal.dot(SUN),
+            columns: fu.periodic(u - margin - 0.5 * (b.bay - win_w), b.bay, win_w) * fu.cover(u - 0.5 * self.length, 0.5 * self.length - margin),
+            door: fu.cover(u - margin - (door_bay + 0.5) * b.bay, 0.6),
+            bay: floor((u - margin) / b.bay) as i32,
+            floors: floor((b.height - 0.8) / b.floor_height),
+            variation: detail(du.max(dv), 1.0),
+            fv: BoxFilter::new(dv),
+        }
+    }
+}
+
+/// One column's view of a wall, see [`Wall::strip`].
+pub(crate) struct Strip<'a> {
+    building: &'a Building,
+    light: f32,
+    /// Coverage of window columns and of the door across this strip.
+    columns: f32,
+    door: f32,
+    bay: i32,
+    floors: f32,
+    /// How much per-window variation survives the footprint.
+    variation: f32,
+    fv: BoxFilter,
+}
+
+impl Strip<'_> {
+    /// Brightness `z` metres up the wall.
+    pub fn shade(&self, z: f32) -> f32 {
+        let (b, fv) = (self.building, self.fv);
+        let fh = b.floor_height;
+        let win_h = fh * b.window_v;
+        // Upper floors get a regular grid; the ground floor gets taller shop windows and a door.
+        let upper = fv.periodic(z - 0.55 * (fh - win_h), fh, win_h) * fv.cover(z - 0.5 * (fh + self.floors * fh), 0.5 * (self.floors - 1.0) * fh);
+        let window = self.columns * (upper + fv.cover(z - 1.7, 0.75));
+        let pane = b.glass + 0.2 * (hash(self.bay, floor(z / fh) as i32, b.id) - 0.5) * self.variation;
+        let door = self.door * fv.cover(z - 1.1, 1.1);
+        let mut c = b.facade + 0.12 * fv.cover(z - (b.height - 0.3), 0.3) - 0.1 * fv.cover(z - 0.25, 0.25);
+        c += (pane - c) * window;
+        c += (0.15 - c) * door;
+        c * self.light
+    }
+}
+
+/// Brightness of a tree's crown at signed lateral offset `e` from its axis and height `z`.
+pub(crate) fn crown(t: &Tree, e: f32, z: f32, footprint: f32) -> f32 {
+    let (nx, nz) = (e / t.radius, (z - t.crown_z) / t.radius);
+    let light = 0.85 + 0.35 * nz.clamp(-1.0, 1.0) - 0.15 * nx.abs();
+    let leaves = value_noise(e * 2.5 + t.id as f32 * 7.3, z * 2.5, t.id) - 0.5;
+    (t.shade * light + 0.2 * leaves * detail(footprint, 0.4)).max(0.0)
+}
+
+/// Brightness of a trunk.
+pub(crate) const TRUNK: f32 = 0.17;

@@ -1,0 +1,70 @@
+//! What an actor sends: a piece of one episode, at most `rollout_len` steps, cut at the episode
+//! end. Trajectories never span two episodes, so the goal view is stored once.
+
+use crate::map::NUM_ACTIONS;
+
+/// One environment step as the learner needs it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
+pub struct StepRecord {
+    /// Behaviour distribution μ(·|s) the action was drawn from.
+    pub mu: [f32; NUM_ACTIONS],
+    pub reward: f32,
+    pub action: u8,
+    /// The episode ended here for good (goal or off the road).
+    pub terminated: u8,
+    pub _pad: [u8; 2],
+}
+
+/// Episode statistics, set on the trajectory that ends an episode.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+pub struct EpisodeEnd {
+    pub ended: u8,
+    pub success: u8,
+    pub _pad: [u8; 2],
+    pub length: u32,
+    pub episode_return: f32,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TrajectoryMeta {
+    pub actor_id: u32,
+    /// Version of the weights the actor acted with.
+    pub policy_version: u64,
+    /// Per-actor sequence number.
+    pub seq: u64,
+    pub episode: EpisodeEnd,
+}
+
+/// A trajectory with its pixels: `steps.len() + 1` state views (the last is the state after
+/// the last step, for bootstrapping) followed by the goal view.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    pub meta: TrajectoryMeta,
+    pub steps: Vec<StepRecord>,
+    pub pixels: Vec<u8>,
+    pub pixels_per_view: usize,
+}
+
+impl Trajectory {
+    pub fn len(&self) -> usize {
+        self.steps.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.steps.is_empty()
+    }
+    /// State view `t`, `0 ..= len()`.
+    pub fn state_view(&self, t: usize) -> &[u8] {
+        let n = self.pixels_per_view;
+        &self.pixels[t * n..(t + 1) * n]
+    }
+    pub fn goal_view(&self) -> &[u8] {
+        let n = self.pixels_per_view;
+        &self.pixels[(self.steps.len() + 1) * n..(self.steps.len() + 2) * n]
+    }
+    /// The learner bootstraps from the last state unless the last step terminated.
+    pub fn bootstraps(&self) -> bool {
+        self.steps.last().is_some_and(|s| s.terminated == 0)
+    }
+}

@@ -1,0 +1,119 @@
+//! Drives the real `learner` binary on good and bad input, in temporary folders.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn fixture(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures").join(rel)
+}
+
+fn learner(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_learner")).args(args).env("RUST_LOG", "warn").output().expect("learner binary runs")
+}
+
+/// Runs, expects failure (exit 1, no panic), returns stderr.
+fn fails(args: &[&str]) -> String {
+    let out = learner(args);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(1), "args {args:?}: expected exit 1, stderr:\n{stderr}");
+    assert!(!stderr.contains("panicked"), "args {args:?} panicked:\n{stderr}");
+    stderr
+}
+
+fn render_map(extra: &[&str], out: &Path) -> String {
+    let mut args = vec!["render-map", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    fails(&args)
+}
+
+#[test]
+fn bad_configs_name_file_and_key_and_write_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let cases = [
+        ("configs/unknown_key.toml", "unknown key `model.fusoin`"),
+        ("configs/wrong_type.toml", "`learner.lr`: expected a float"),
+        ("configs/out_of_range.toml", "`exploration.epsilon`: must be between 0 and 1, got 1.5"),
+        ("configs/not_toml.toml", "not valid TOML"),
+        ("configs/does_not_exist.toml", "cannot read config file"),
+    ];
+    for (file, want) in cases {
+        let path = fixture(file);
+        let e = fails(&["train", "--local", "--config", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(e.contains(&format!("{}: {want}", path.display())), "{file}: stderr was:\n{e}");
+        assert!(!out.exists(), "{file}: a failed start must not create the run folder");
+    }
+    let e = fails(&["train", "--local", "--set", "learner.gamma=2", "--out", out.to_str().unwrap()]);
+    assert!(e.contains("--set learner.gamma=2: `learner.gamma`: must be in (0, 1]"), "{e}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn bad_flags_exit_2_with_usage() {
+    let out = learner(&["train", "--no-such-flag"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--no-such-flag"));
+}
+
+#[test]
+fn bad_maps_name_file_and_node_and_write_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("rendered");
+    let cases = [
+        ("maps/bad_action.toml", "node 0: unknown key `forward`: actions are `left`, `straight` and `right`"),
+        ("maps/duplicate_id.toml", "node 0: duplicate node id"),
+        ("maps/unknown_target.toml", "node 0: action `left` leads to unknown node id 7"),
+        ("maps/one_node.toml", "a map needs at least 2 nodes, found 1"),
+        ("maps/missing_image.toml", "node 0: image "),
+        ("maps/corrupt_image.toml", "node 0: image "),
+        ("maps/bad_planner.txt", ":8: `ten` is not an integer coordinate"),
+        ("maps/no_such_map.toml", "cannot read"),
+    ];
+    for (file, want) in cases {
+        let path = fixture(file);
+        let e = render_map(&["--map", path.to_str().unwrap()], &out);
+        assert!(e.contains(&format!("{}", path.display())) && e.contains(want), "{file}: stderr was:\n{e}");
+        assert!(!out.exists(), "{file}: nothing may be written");
+    }
+    let e = render_map(&["--map", fixture("maps/missing_image.toml").to_str().unwrap()], &out);
+    assert!(e.contains("missing.png") && e.contains("cannot open"), "{e}");
+    let e = render_map(&["--map", fixture("maps/corrupt_image.toml").to_str().unwrap()], &out);
+    assert!(e.contains("corrupt.png") && e.contains("not a readable image"), "{e}");
+    let e = render_map(&["--map", "builtin:town03"], &out);
+    assert!(e.contains("builtin:town03: no such built-in map"), "{e}");
+}
+
+#[test]
+fn render_map_round_trips_through_its_own_map_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let first = tmp.path().join("first");
+    let second = tmp.path().join("second");
+    let ok = learner(&["render-map", "--out", first.to_str().unwrap()]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert_eq!(std::fs::read_dir(first.join("views")).unwrap().count(), 32);
+    let overview = image::open(first.join("overview.png")).unwrap();
+    assert!(overview.width() >= 500, "overview is a real picture");
+
+    let map = first.join("map.toml");
+    let ok = learner(&["render-map", "--map", map.to_str().unwrap(), "--out", second.to_str().unwrap()]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    for i in 0..32 {
+        let name = format!("views/node{i:03}.png");
+        let a = image::open(first.join(&name)).unwrap().to_luma8();
+        let b = image::open(second.join(&name)).unwrap().to_luma8();
+        assert!(a == b, "{name} differs after the round trip");
+    }
+    // Same graph, poses and geometry: the files agree except for the header naming the source.
+    let body = |p: &Path| std::fs::read_to_string(p).unwrap().lines().skip(1).collect::<Vec<_>>().join("\n");
+    assert_eq!(body(&map), body(&second.join("map.toml")));
+}
+
+#[test]
+fn the_example_dataset_map_loads() {
+    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/maps/example/map.toml");
+    let tmp = tempfile::tempdir().unwrap();
+    let ok = learner(&["render-map", "--map", map.to_str().unwrap(), "--out", tmp.path().to_str().unwrap(), "--set", "env.image_height=64", "--set", "env.image_width=173", "--set", "model.downsample=1"]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let v = image::open(tmp.path().join("views/node000.png")).unwrap();
+    assert_eq!((v.width(), v.height()), (173, 64), "dataset images are resized to the configured size");
+}
