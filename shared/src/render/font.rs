@@ -76,7 +76,7 @@ fn glyph(c: char) -> [u8; 7] {
 /// Width in pixels of the longest line of `text` at `scale` (0 counts as 1).
 pub fn text_width(text: &str, scale: u32) -> u32 {
     let longest = text.lines().map(|l| l.chars().count() as u32).max().unwrap_or(0);
-    (longest * ADVANCE).saturating_sub(1) * scale.max(1)
+    longest.saturating_mul(ADVANCE).saturating_sub(1).saturating_mul(scale.max(1))
 }
 
 /// Draws `text` with its top-left corner at `(x, y)`, each font pixel `scale` pixels square
@@ -88,17 +88,18 @@ pub fn draw_text(img: &mut RgbImage, x: i32, y: i32, text: &str, scale: u32, col
         let top = y as i64 + line_no as i64 * LINE_HEIGHT as i64 * scale;
         for (col, c) in line.chars().enumerate() {
             let left = x as i64 + col as i64 * ADVANCE as i64 * scale;
+            if left >= w || top >= h {
+                break;
+            }
             for (row, bits) in glyph(c).iter().enumerate() {
                 for bit in 0..5 {
                     if bits & (0x10 >> bit) == 0 {
                         continue;
                     }
-                    for dy in 0..scale {
-                        for dx in 0..scale {
-                            let (px, py) = (left + bit * scale + dx, top + row as i64 * scale + dy);
-                            if (0..w).contains(&px) && (0..h).contains(&py) {
-                                img.put_pixel(px as u32, py as u32, color);
-                            }
+                    let (x0, y0) = (left + bit * scale, top + row as i64 * scale);
+                    for py in y0.max(0)..(y0 + scale).min(h) {
+                        for px in x0.max(0)..(x0 + scale).min(w) {
+                            img.put_pixel(px as u32, py as u32, color);
                         }
                     }
                 }
@@ -120,6 +121,8 @@ mod tests {
         assert!(inked.iter().all(|&(x, y)| (1..1 + text_width("A1", 2)).contains(&x) && (1..15).contains(&y)));
         draw_text(&mut img, -100, 1000, "clipped", 3, Rgb([0, 0, 0]));
         draw_text(&mut img, 35, 15, "xyz ~", 0, Rgb([0, 0, 0]));
+        draw_text(&mut img, -5, -5, "W", u32::MAX, Rgb([0, 0, 0]));
+        assert_eq!(text_width("W", u32::MAX), u32::MAX);
         assert_eq!(text_width("", 2), 0);
         assert_eq!(text_width("ab\nc", 1), 11);
     }

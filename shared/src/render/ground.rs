@@ -4,7 +4,7 @@
 //! ground step of one image column and of one image row), so edges stay smooth and distant
 //! dashes fade to their average grey instead of flickering.
 
-use super::noise::{detail, value_noise, BoxFilter};
+use super::noise::{detail, max, value_noise, BoxFilter};
 use super::roads::{Roads, Seg};
 use crate::map::geometry::Vec2;
 
@@ -48,7 +48,9 @@ pub(crate) fn shade(roads: &Roads, g: Vec2, eu: Vec2, ev: Vec2, seed: u32) -> f3
     // Inside another road's lanes, a segment's own edge line must give way to the junction.
     let in_other_lanes = |i: usize| {
         local.iter().zip(ids).enumerate().any(|(j, (&(along, lat), &id))| {
-            j != i && lat.abs() < lw - EDGE_INSET - 2.0 * LINE_HW && (0.0..=roads.segs[id as usize].len).contains(&along)
+            j != i
+                && lat.abs() < lw - EDGE_INSET - 2.0 * LINE_HW
+                && (0.0..=roads.segs[id as usize].len).contains(&along)
         })
     };
 
@@ -57,7 +59,7 @@ pub(crate) fn shade(roads: &Roads, g: Vec2, eu: Vec2, ev: Vec2, seed: u32) -> f3
     for (i, (&(along, lat), &id)) in local.iter().zip(ids).enumerate() {
         let s = &roads.segs[id as usize];
         let mid = 0.5 * s.len;
-        // No footprint is wider than this, so farther segments cannot touch the pixel.
+        // Farther than this, none of the segment's road or sidewalk can reach into the pixel.
         let reach = walk_hw + eu_len + ev_len;
         if lat.abs() > reach || (along - mid).abs() > mid + reach {
             continue;
@@ -71,19 +73,20 @@ pub(crate) fn shade(roads: &Roads, g: Vec2, eu: Vec2, ev: Vec2, seed: u32) -> f3
             walk = walk_i;
             seam = fl.periodic(along + 0.05, SIDEWALK_TILE, 0.1);
         }
-        curb = curb.max(ft.cover(lat.abs() - lw - 0.5 * CURB_W, 0.5 * CURB_W) * fl.cover(along - mid, mid + walk_hw));
+        curb = max(curb, ft.cover(lat.abs() - lw - 0.5 * CURB_W, 0.5 * CURB_W) * fl.cover(along - mid, mid + walk_hw));
         let road_i = ft.cover(lat, lw) * fl.cover(along - mid, mid + lw);
         if road_i == 0.0 {
             continue;
         }
-        road = road.max(road_i);
-        paint = paint.max(markings(s, along, lat, lw, fl, ft, || in_other_lanes(i)));
+        road = max(road, road_i);
+        paint = max(paint, markings(s, along, lat, lw, fl, ft, || in_other_lanes(i)));
     }
 
     let size = eu_len.max(ev_len);
     let coarse = value_noise(g.x * 0.15, g.y * 0.15, seed) - 0.5;
     let fine_weight = detail(size, 0.5);
-    let fine = if fine_weight > 0.0 { (value_noise(g.x * 2.0, g.y * 2.0, seed ^ 0x55) - 0.5) * fine_weight } else { 0.0 };
+    let fine =
+        if fine_weight > 0.0 { (value_noise(g.x * 2.0, g.y * 2.0, seed ^ 0x55) - 0.5) * fine_weight } else { 0.0 };
     let verge = VERGE + 0.10 * coarse + 0.08 * fine;
     let sidewalk = SIDEWALK + 0.03 * coarse + 0.03 * fine - 0.12 * seam;
     let asphalt = ASPHALT + 0.05 * coarse + 0.05 * fine;
@@ -96,7 +99,15 @@ pub(crate) fn shade(roads: &Roads, g: Vec2, eu: Vec2, ev: Vec2, seed: u32) -> f3
 
 /// Paint coverage of one segment's centre dashes, edge lines and stop lines, given the pixel's
 /// filters along (`fl`) and across (`ft`) the segment.
-fn markings(s: &Seg, along: f32, lat: f32, lw: f32, fl: BoxFilter, ft: BoxFilter, in_other_lanes: impl Fn() -> bool) -> f32 {
+fn markings(
+    s: &Seg,
+    along: f32,
+    lat: f32,
+    lw: f32,
+    fl: BoxFilter,
+    ft: BoxFilter,
+    in_other_lanes: impl Fn() -> bool,
+) -> f32 {
     let cut_a = if s.shared_a { lw + DASH_GAP } else { 0.0 };
     let cut_b = if s.shared_b { lw + DASH_GAP } else { 0.0 };
     let dashed = (s.len - cut_a - cut_b).max(0.0);
@@ -107,32 +118,15 @@ fn markings(s: &Seg, along: f32, lat: f32, lw: f32, fl: BoxFilter, ft: BoxFilter
     let mid = 0.5 * s.len;
     let edge = ft.cover(lat.abs() - lw + EDGE_INSET, LINE_HW) * fl.cover(along - mid, mid + lw - EDGE_INSET);
     if edge > 0.0 && !in_other_lanes() {
-        paint = paint.max(edge);
+        paint = max(paint, edge);
     }
     // Stop lines cross only the lane that arrives at a junction (traffic keeps right).
     let lane = |side: f32| ft.cover(lat - side * 0.5 * lw, 0.5 * lw - EDGE_INSET);
     if s.stop_b {
-        paint = paint.max(fl.cover(along - (s.len - lw - STOP_GAP), STOP_HW) * lane(1.0));
+        paint = max(paint, fl.cover(along - (s.len - lw - STOP_GAP), STOP_HW) * lane(1.0));
     }
     if s.stop_a {
-        paint = paint.max(fl.cover(along - (lw + STOP_GAP), STOP_HW) * lane(-1.0));
+        paint = max(paint, fl.cover(along - (lw + STOP_GAP), STOP_HW) * lane(-1.0));
     }
     paint
-}
-#[cfg(test)]
-mod bench {
-    #[test]
-    fn bench_shade() {
-        use crate::map::geometry::*;
-        let g = RoadGeometry { segments: vec![RoadSegment{a: Vec2::new(0.0,0.0), b: Vec2::new(100.0,0.0)}, RoadSegment{a: Vec2::new(50.0,0.0), b: Vec2::new(50.0,100.0)}], lane_width: 3.5, sidewalk_width: 2.5 };
-        let r = super::Roads::new(&g);
-        let t = std::time::Instant::now();
-        let mut acc = 0.0;
-        let n = 10_000_000;
-        for i in 0..n {
-            let p = Vec2::new((i % 1000) as f32 * 0.1, (i / 1000 % 20) as f32 * 0.5 - 5.0);
-            acc += super::shade(&r, p, Vec2::new(0.01, 0.0), Vec2::new(0.0, 0.05 + (i % 7) as f32 * 0.1), 3);
-        }
-        println!("shade: {:?} per call ({acc})", t.elapsed() / n);
-    }
 }

@@ -17,7 +17,9 @@ pub(crate) fn floor(x: f32) -> f32 {
 
 /// A well-mixed hash of a lattice point, in `[0, 1)`.
 pub(crate) fn hash(x: i32, y: i32, seed: u32) -> f32 {
-    let h = mix((x as u32).wrapping_mul(0x8da6_b343) ^ (y as u32).wrapping_mul(0xd816_3841) ^ seed.wrapping_mul(0xcb1a_b31f).rotate_left(7));
+    let h = mix((x as u32).wrapping_mul(0x8da6_b343)
+        ^ (y as u32).wrapping_mul(0xd816_3841)
+        ^ seed.wrapping_mul(0xcb1a_b31f).rotate_left(7));
     (h >> 8) as f32 / (1u32 << 24) as f32
 }
 
@@ -49,7 +51,8 @@ pub(crate) fn value_noise(x: f32, y: f32, seed: u32) -> f32 {
     let (fx, fy) = (floor(x), floor(y));
     let ix = (fx as i32 as u32).wrapping_add(seed);
     let iy = (fy as i32 as u32).wrapping_add(seed >> 6);
-    let at = |dx: u32, dy: u32| TABLE[((iy.wrapping_add(dy) % LATTICE) * LATTICE + ix.wrapping_add(dx) % LATTICE) as usize];
+    let at =
+        |dx: u32, dy: u32| TABLE[((iy.wrapping_add(dy) % LATTICE) * LATTICE + ix.wrapping_add(dx) % LATTICE) as usize];
     let (tx, ty) = (smooth(x - fx), smooth(y - fy));
     lerp(lerp(at(0, 0), at(1, 0), tx), lerp(at(0, 1), at(1, 1), tx), ty)
 }
@@ -69,12 +72,12 @@ pub(crate) fn smoothstep(lo: f32, hi: f32, x: f32) -> f32 {
 /// How much detail of size `feature` survives a footprint of `footprint`: 1 when the
 /// footprint is small, fading to 0 once it is as large as the feature.
 pub(crate) fn detail(footprint: f32, feature: f32) -> f32 {
-    (1.0 - footprint / feature).clamp(0.0, 1.0)
+    unit(1.0 - footprint / feature)
 }
 
 // Plain comparisons: `f32::max` and friends also order NaNs, which costs instructions in the
 // innermost loops, and NaN cannot reach them in a way that matters for a pixel.
-fn max(a: f32, b: f32) -> f32 {
+pub(crate) fn max(a: f32, b: f32) -> f32 {
     if a > b {
         a
     } else {
@@ -82,7 +85,7 @@ fn max(a: f32, b: f32) -> f32 {
     }
 }
 
-fn min(a: f32, b: f32) -> f32 {
+pub(crate) fn min(a: f32, b: f32) -> f32 {
     if a < b {
         a
     } else {

@@ -89,9 +89,12 @@ impl Frame {
     fn new(geom: Option<&RoadGeometry>, nodes: &[OverviewNode]) -> Frame {
         let finite = |p: &Vec2| p.x.is_finite() && p.y.is_finite();
         let reach = geom.map_or(0.0, |g| (g.lane_width + g.sidewalk_width).max(0.0)).min(1e3);
-        let road_points = geom.into_iter().flat_map(|g| &g.segments).flat_map(|s| [s.a, s.b]).filter(finite).flat_map(|p| {
-            [Vec2::new(p.x - reach, p.y - reach), Vec2::new(p.x + reach, p.y + reach)]
-        });
+        let road_points = geom
+            .into_iter()
+            .flat_map(|g| &g.segments)
+            .flat_map(|s| [s.a, s.b])
+            .filter(finite)
+            .flat_map(|p| [Vec2::new(p.x - reach, p.y - reach), Vec2::new(p.x + reach, p.y + reach)]);
         let node_points = nodes.iter().map(|n| n.position).filter(finite);
         let (lo, hi) = bounds(road_points.chain(node_points)).unwrap_or((Vec2::new(0.0, 0.0), Vec2::new(100.0, 100.0)));
         let (cx, cy) = (0.5 * (lo.x + hi.x), 0.5 * (lo.y + hi.y));

@@ -9,6 +9,7 @@ use crate::map::geometry::{RoadGeometry, Vec2};
 const JOIN_TOLERANCE_M: f32 = 0.5;
 /// Upper bound on grid cells, so a huge or malformed map cannot exhaust memory.
 const MAX_CELLS: usize = 1 << 16;
+const MAX_CELLS_PER_SIDE: f32 = 4096.0;
 
 /// One drawable road segment.
 pub(crate) struct Seg {
@@ -124,10 +125,7 @@ impl Roads {
 
     /// Direction of the segment nearest to `p` (east without roads).
     pub fn nearest_dir(&self, p: Vec2) -> Vec2 {
-        self.segs
-            .iter()
-            .min_by(|x, y| x.distance(p).total_cmp(&y.distance(p)))
-            .map_or(Vec2::new(1.0, 0.0), |s| s.dir)
+        self.segs.iter().min_by(|x, y| x.distance(p).total_cmp(&y.distance(p))).map_or(Vec2::new(1.0, 0.0), |s| s.dir)
     }
 }
 
@@ -135,10 +133,7 @@ impl Roads {
 pub(crate) fn bounds(points: impl Iterator<Item = Vec2>) -> Option<(Vec2, Vec2)> {
     points.fold(None, |acc, p| {
         let (lo, hi) = acc.unwrap_or((p, p));
-        Some((
-            Vec2::new(lo.x.min(p.x), lo.y.min(p.y)),
-            Vec2::new(hi.x.max(p.x), hi.y.max(p.y)),
-        ))
+        Some((Vec2::new(lo.x.min(p.x), lo.y.min(p.y)), Vec2::new(hi.x.max(p.x), hi.y.max(p.y))))
     })
 }
 
@@ -149,8 +144,8 @@ impl Grid {
         };
         let origin = Vec2::new(lo.x - reach, lo.y - reach);
         let (w, h) = (hi.x - lo.x + 2.0 * reach, hi.y - lo.y + 2.0 * reach);
-        // Cells about 4 m across, coarser only when the map is huge.
-        let cell = 4.0f32.max((w * h / MAX_CELLS as f32).sqrt());
+        // Cells about 4 m across, coarser only when the map is huge or very elongated.
+        let cell = 4.0f32.max((w * h / MAX_CELLS as f32).sqrt()).max(w.max(h) / MAX_CELLS_PER_SIDE);
         let nx = ((w / cell).ceil() as usize).max(1);
         let ny = ((h / cell).ceil() as usize).max(1);
         let mut lists: Vec<Vec<u32>> = vec![Vec::new(); nx * ny];
@@ -203,7 +198,12 @@ mod tests {
     #[test]
     fn junction_degrees_and_grid_lookup() {
         let geom = RoadGeometry {
-            segments: vec![seg(0.0, 0.0, 50.0, 0.0), seg(50.0, 0.0, 100.0, 0.0), seg(50.0, 0.0, 50.0, 50.0), seg(9.0, 9.0, 9.0, 9.0)],
+            segments: vec![
+                seg(0.0, 0.0, 50.0, 0.0),
+                seg(50.0, 0.0, 100.0, 0.0),
+                seg(50.0, 0.0, 50.0, 50.0),
+                seg(9.0, 9.0, 9.0, 9.0),
+            ],
             lane_width: 3.5,
             sidewalk_width: 2.5,
         };

@@ -22,6 +22,9 @@ const OUTSKIRTS: f32 = 45.0;
 const MAX_BUILDINGS: usize = 1500;
 const MAX_FILL_ATTEMPTS: usize = 4000;
 const MAX_TREES: usize = 1500;
+/// Placement steps along one side of one segment; steps are at least 2 m, so this covers
+/// segments of several kilometres and stops loops on absurd ones.
+const MAX_STEPS_PER_SIDE: usize = 2000;
 
 /// A box-shaped building standing on a rotated rectangle.
 pub(crate) struct Building {
@@ -79,7 +82,8 @@ impl Building {
     /// Separating-axis test of two footprints grown by `gap`.
     fn overlaps(&self, o: &Building, gap: f32) -> bool {
         let d = o.centre.sub(self.centre);
-        let extent = |b: &Building, axis: Vec2| b.half.x * b.axis.dot(axis).abs() + b.half.y * b.normal().dot(axis).abs();
+        let extent =
+            |b: &Building, axis: Vec2| b.half.x * b.axis.dot(axis).abs() + b.half.y * b.normal().dot(axis).abs();
         [self.axis, self.normal(), o.axis, o.normal()]
             .iter()
             .all(|&axis| d.dot(axis).abs() < extent(self, axis) + extent(o, axis) + gap)
@@ -154,7 +158,10 @@ impl Placer<'_> {
             for side in [1.0f32, -1.0] {
                 let out = Vec2::new(-s.dir.y, s.dir.x).scale(side);
                 let mut cursor = -clear - rng.random_range(0.0..6.0);
-                while cursor < s.len + clear && self.buildings.len() < MAX_BUILDINGS {
+                for _ in 0..MAX_STEPS_PER_SIDE {
+                    if cursor >= s.len + clear || self.buildings.len() >= MAX_BUILDINGS {
+                        break;
+                    }
                     let (width, depth) = (rng.random_range(8.0..22.0), rng.random_range(8.0..18.0));
                     let setback = rng.random_range(0.3..3.0);
                     let height = 5.0 + 25.0 * rng.random::<f32>().powi(2);
@@ -220,7 +227,10 @@ fn place_trees(roads: &Roads, rng: &mut ChaCha8Rng) -> Vec<Tree> {
             let keep_off = |shared: bool| if shared { lw + sw + 2.0 } else { 2.0 };
             let end = s.len - keep_off(s.shared_b);
             let mut along = keep_off(s.shared_a) + rng.random_range(0.0..4.0);
-            while along < end && trees.len() < MAX_TREES {
+            for _ in 0..MAX_STEPS_PER_SIDE {
+                if along >= end || trees.len() >= MAX_TREES {
+                    break;
+                }
                 let pos = s.a.add(s.dir.scale(along)).add(out.scale(lw + sw - 0.6));
                 if rng.random_bool(0.6) && roads.distance(pos) > lw + 0.5 {
                     trees.push(Tree {

@@ -44,7 +44,8 @@ pub(crate) fn sky(tan_elev: f32, cloud_at: impl Fn(f32) -> Vec2, seed: u32) -> f
         return base;
     }
     let p = cloud_at(CLOUD_ALTITUDE / tan_elev);
-    let n = 0.65 * value_noise(p.x / 260.0, p.y / 260.0, seed) + 0.35 * value_noise(p.x / 80.0, p.y / 80.0, seed ^ 0x9e37);
+    let n =
+        0.65 * value_noise(p.x / 260.0, p.y / 260.0, seed) + 0.35 * value_noise(p.x / 80.0, p.y / 80.0, seed ^ 0x9e37);
     let cloud = smoothstep(0.5, 0.78, n) * fade;
     base + (0.98 - base) * 0.85 * cloud
 }
@@ -67,11 +68,12 @@ impl<'a> Wall<'a> {
         let bays = floor((self.length - 1.2) / b.bay).max(1.0);
         let margin = 0.5 * (self.length - bays * b.bay);
         let win_w = b.bay * b.window_u;
-        let door_bay = (b.id % bays as u32) as f32;
+        let door_bay = (b.id % (bays as u32).max(1)) as f32;
         Strip {
             building: b,
             light: 0.78 + 0.22 * self.normal.dot(SUN),
-            columns: fu.periodic(u - margin - 0.5 * (b.bay - win_w), b.bay, win_w) * fu.cover(u - 0.5 * self.length, 0.5 * self.length - margin),
+            columns: fu.periodic(u - margin - 0.5 * (b.bay - win_w), b.bay, win_w)
+                * fu.cover(u - 0.5 * self.length, 0.5 * self.length - margin),
             door: fu.cover(u - margin - (door_bay + 0.5) * b.bay, 0.6),
             bay: floor((u - margin) / b.bay) as i32,
             floors: floor((b.height - 0.8) / b.floor_height),
@@ -102,7 +104,8 @@ impl Strip<'_> {
         let fh = b.floor_height;
         let win_h = fh * b.window_v;
         // Upper floors get a regular grid; the ground floor gets taller shop windows and a door.
-        let upper = fv.periodic(z - 0.55 * (fh - win_h), fh, win_h) * fv.cover(z - 0.5 * (fh + self.floors * fh), 0.5 * (self.floors - 1.0) * fh);
+        let upper = fv.periodic(z - 0.55 * (fh - win_h), fh, win_h)
+            * fv.cover(z - 0.5 * (fh + self.floors * fh), 0.5 * (self.floors - 1.0) * fh);
         let window = self.columns * (upper + fv.cover(z - 1.7, 0.75));
         let pane = b.glass + 0.2 * (hash(self.bay, floor(z / fh) as i32, b.id) - 0.5) * self.variation;
         let door = self.door * fv.cover(z - 1.1, 1.1);

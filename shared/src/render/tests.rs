@@ -153,7 +153,10 @@ fn views_have_the_requested_size_and_a_road_ahead() {
         let road = region_mean(img, (0.42, 0.58), (0.85, 1.0));
         let kerb_side = region_mean(img, (0.9, 1.0), (0.85, 1.0));
         let whole = region_mean(img, (0.0, 1.0), (0.0, 1.0));
-        assert!(road + 20.0 < kerb_side && road + 20.0 < whole, "view {i}: road {road}, side {kerb_side}, mean {whole}");
+        assert!(
+            road + 20.0 < kerb_side && road + 20.0 < whole,
+            "view {i}: road {road}, side {kerb_side}, mean {whole}"
+        );
     }
 }
 
@@ -169,7 +172,13 @@ fn degenerate_input_gives_valid_images() {
     assert!(sky_and_ground.pixels().any(|p| p[0] != sky_and_ground.get_pixel(0, 0)[0]));
 
     let point = Vec2::new(5.0, 5.0);
-    let odd = RoadGeometry { segments: vec![RoadSegment { a: point, b: point }], lane_width: f32::NAN, sidewalk_width: -1.0 };
+    let segments = vec![
+        RoadSegment { a: point, b: point },
+        RoadSegment { a: Vec2::new(0.0, 0.0), b: Vec2::new(1e7, 0.0) },
+        RoadSegment { a: Vec2::new(0.0, f32::NAN), b: Vec2::new(1e30, -1e30) },
+        RoadSegment { a: Vec2::new(-1e30, 3.0), b: Vec2::new(1e30, -1e30) },
+    ];
+    let odd = RoadGeometry { segments, lane_width: f32::NAN, sidewalk_width: -1.0 };
     let nan_pose = CameraPose { position: Vec2::new(f32::NAN, 1.0), heading: f32::INFINITY };
     for (w, h) in [(0, 0), (1, 1), (7, 3)] {
         let tiny = RenderSettings { width: w, height: h, fov_deg: 0.0, camera_height_m: -1.0, seed: 0 };

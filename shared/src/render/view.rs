@@ -98,16 +98,22 @@ struct View<'a> {
 impl<'a> View<'a> {
     fn new(roads: &'a Roads, scene: &'a Scene, lens: &'a Lens, pose: &CameraPose, seed: u32) -> View<'a> {
         let fwd = Vec2::from_heading(pose.heading);
+        let right = Vec2::new(-fwd.y, fwd.x);
         let pos = pose.position;
-        let ahead = |c: Vec2, r: f32| c.sub(pos).dot(fwd) > -r;
+        // Inward normals of the two side planes of the view frustum: a bounding circle that lies
+        // outside either cannot be hit by any column's ray.
+        let half_fov = (0.5 * lens.width as f32 / lens.focal).atan();
+        let (sin, cos) = half_fov.sin_cos();
+        let sides = [fwd.scale(sin).add(right.scale(cos)), fwd.scale(sin).sub(right.scale(cos))];
+        let visible = |c: Vec2, r: f32| sides.iter().all(|n| c.sub(pos).dot(*n) > -r);
         View {
             roads,
             lens,
             pos,
             fwd,
-            right: Vec2::new(-fwd.y, fwd.x),
-            buildings: scene.buildings.iter().filter(|b| ahead(b.centre, b.half.length())).collect(),
-            trees: scene.trees.iter().filter(|t| ahead(t.pos, t.radius)).collect(),
+            right,
+            buildings: scene.buildings.iter().filter(|b| visible(b.centre, b.half.length())).collect(),
+            trees: scene.trees.iter().filter(|t| visible(t.pos, t.radius)).collect(),
             seed,
         }
     }
@@ -169,12 +175,22 @@ impl<'a> View<'a> {
         }
     }
 
-    fn wall_rows(&self, hit: &Hit, d: Vec2, k: f32, rows: std::ops::Range<usize>, value: &mut [f32], depth: &mut [f32]) {
+    fn wall_rows(
+        &self,
+        hit: &Hit,
+        d: Vec2,
+        k: f32,
+        rows: std::ops::Range<usize>,
+        value: &mut [f32],
+        depth: &mut [f32],
+    ) {
         let lens = self.lens;
         let n = hit.wall.normal;
         // How far the wall coordinate moves between neighbouring columns (from differentiating
         // the ray/wall intersection), so window textures can be filtered over one pixel.
-        let du = (hit.depth * (hit.tangent.dot(self.right) - hit.tangent.dot(d) * n.dot(self.right) / n.dot(d).min(-1e-6))).abs()
+        let du = (hit.depth
+            * (hit.tangent.dot(self.right) - hit.tangent.dot(d) * n.dot(self.right) / n.dot(d).min(-1e-6)))
+        .abs()
             / lens.focal;
         let strip = hit.wall.strip(hit.u, du, hit.depth / lens.focal);
         let fog = shading::Fog::at(hit.depth * k);
