@@ -5,7 +5,7 @@ use std::collections::VecDeque;
 
 use rand::Rng;
 
-use navrl::trajectory::{StepRecord, Trajectory};
+use navrl::trajectory::{StepRecord, TrajectoryView};
 use navrl::viewstore::ViewStore;
 
 #[derive(Clone, Debug)]
@@ -33,7 +33,7 @@ impl Replay {
     }
 
     /// Stores a trajectory (dropping the oldest when full); returns its position.
-    pub fn insert(&mut self, t: &Trajectory) -> usize {
+    pub fn insert(&mut self, t: &impl TrajectoryView) -> usize {
         if self.items.len() == self.capacity {
             if let Some(old) = self.items.pop_front() {
                 for &id in old.states.iter().chain(std::iter::once(&old.goal)) {
@@ -47,12 +47,12 @@ impl Replay {
         let goal = self.store.intern(t.goal_view());
         self.steps += t.len();
         self.items.push_back(ReplayTrajectory {
-            steps: t.steps.clone(),
+            steps: t.steps().to_vec(),
             states,
             goal,
             bootstrap: t.bootstraps(),
-            policy_version: t.meta.policy_version,
-            actor_id: t.meta.actor_id,
+            policy_version: t.meta().policy_version,
+            actor_id: t.meta().actor_id,
         });
         self.items.len() - 1
     }
@@ -89,7 +89,7 @@ impl Replay {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use navrl::trajectory::TrajectoryMeta;
+    use navrl::trajectory::{Trajectory, TrajectoryMeta};
 
     fn traj(views: &[u8], goal: u8, terminated: bool) -> Trajectory {
         let steps = (0..views.len() - 1)

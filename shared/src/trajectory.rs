@@ -47,24 +47,40 @@ pub struct Trajectory {
     pub pixels_per_view: usize,
 }
 
-impl Trajectory {
-    pub fn len(&self) -> usize {
-        self.steps.len()
+/// Read access to a trajectory wherever its bytes live: an owned [`Trajectory`] in the
+/// single-process mode, a shared-memory sample in the distributed one.
+pub trait TrajectoryView {
+    fn meta(&self) -> TrajectoryMeta;
+    fn steps(&self) -> &[StepRecord];
+    /// State view `t`, `0 ..= steps().len()`.
+    fn state_view(&self, t: usize) -> &[u8];
+    fn goal_view(&self) -> &[u8];
+
+    fn len(&self) -> usize {
+        self.steps().len()
     }
-    pub fn is_empty(&self) -> bool {
-        self.steps.is_empty()
+    fn is_empty(&self) -> bool {
+        self.steps().is_empty()
     }
-    /// State view `t`, `0 ..= len()`.
-    pub fn state_view(&self, t: usize) -> &[u8] {
+    /// The learner bootstraps from the last state unless the last step terminated.
+    fn bootstraps(&self) -> bool {
+        self.steps().last().is_some_and(|s| s.terminated == 0)
+    }
+}
+
+impl TrajectoryView for Trajectory {
+    fn meta(&self) -> TrajectoryMeta {
+        self.meta
+    }
+    fn steps(&self) -> &[StepRecord] {
+        &self.steps
+    }
+    fn state_view(&self, t: usize) -> &[u8] {
         let n = self.pixels_per_view;
         &self.pixels[t * n..(t + 1) * n]
     }
-    pub fn goal_view(&self) -> &[u8] {
+    fn goal_view(&self) -> &[u8] {
         let n = self.pixels_per_view;
         &self.pixels[(self.steps.len() + 1) * n..(self.steps.len() + 2) * n]
-    }
-    /// The learner bootstraps from the last state unless the last step terminated.
-    pub fn bootstraps(&self) -> bool {
-        self.steps.last().is_some_and(|s| s.terminated == 0)
     }
 }

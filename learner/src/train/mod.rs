@@ -19,7 +19,7 @@ use tch::Device;
 use navrl::config::Config;
 use navrl::env::{EnvSettings, World};
 use navrl::eval::{evaluate, EvalResult, EvalSettings};
-use navrl::trajectory::Trajectory;
+use navrl::trajectory::TrajectoryView;
 
 use crate::acer::{Acer, UpdateStats};
 use crate::replay::Replay;
@@ -162,16 +162,17 @@ impl Trainer {
     }
 
     /// Takes one trajectory from an actor.
-    pub fn ingest(&mut self, t: &Trajectory) {
-        let lag = self.acer.version.saturating_sub(t.meta.policy_version);
+    pub fn ingest(&mut self, t: &impl TrajectoryView) {
+        let meta = t.meta();
+        let lag = self.acer.version.saturating_sub(meta.policy_version);
         self.lag_sum += lag as f64;
         self.lag_n += 1.0;
         self.lag_max = self.lag_max.max(lag);
         self.progress.env_steps += t.len() as u64;
-        if t.meta.episode.ended != 0 {
+        if meta.episode.ended != 0 {
             self.progress.episodes += 1;
-            self.train_returns.push(t.meta.episode.episode_return);
-            self.train_successes.push(t.meta.episode.success != 0);
+            self.train_returns.push(meta.episode.episode_return);
+            self.train_successes.push(meta.episode.success != 0);
         }
         self.replay.insert(t);
         self.pending += 1;
@@ -197,7 +198,7 @@ impl Trainer {
                 l.replay_ratio
             };
             for _ in 0..n {
-                let batch = self.replay.sample(l.batch_trajectories as usize, &mut self.rng);
+                let batch = self.replay.sample(l.replay_batch_trajectories as usize, &mut self.rng);
                 let stats = self.acer.update(&batch, &self.replay.store)?;
                 self.record(&stats);
             }

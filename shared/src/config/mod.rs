@@ -153,6 +153,7 @@ pub struct LearnerConfig {
     pub max_grad_norm: f64,
     pub rollout_len: u32,
     pub batch_trajectories: u32,
+    pub replay_batch_trajectories: u32,
     pub replay_capacity: u32,
     pub replay_start: u32,
     pub dedup_views: bool,

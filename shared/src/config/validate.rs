@@ -70,6 +70,7 @@ pub(super) fn validate(c: &Config) -> Check {
     positive(l.max_grad_norm, "learner.max_grad_norm")?;
     ensure(l.rollout_len >= 1, "learner.rollout_len", "must be at least 1")?;
     ensure(l.batch_trajectories >= 1, "learner.batch_trajectories", "must be at least 1")?;
+    ensure(l.replay_batch_trajectories >= 1, "learner.replay_batch_trajectories", "must be at least 1")?;
     ensure(l.replay_capacity >= l.batch_trajectories, "learner.replay_capacity", "must hold at least one batch (learner.batch_trajectories)")?;
     ensure(l.replay_start <= l.replay_capacity, "learner.replay_start", "cannot exceed learner.replay_capacity")?;
     ensure(l.max_nonfinite_updates >= 1, "learner.max_nonfinite_updates", "must be at least 1")?;

@@ -1,0 +1,133 @@
+//! Trains tiny configurations with the real binary in temporary folders: the run folder, the
+//! learning signal, determinism, and resuming.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use navrl::config::ConfigLoader;
+use navrl::env::{EnvSettings, NavEnv, Outcome, World};
+use navrl::map::Action;
+use rand::{Rng, SeedableRng};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn tiny_args() -> Vec<String> {
+    vec![
+        "--config".into(),
+        root().join("tests/fixtures/configs/tiny.toml").display().to_string(),
+        "--map".into(),
+        root().join("shared/maps/example/map.toml").display().to_string(),
+    ]
+}
+
+fn train(out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
+    cmd.args(["train", "--local", "--quiet", "--out", out.to_str().unwrap()]).args(tiny_args()).args(extra).env("RUST_LOG", "warn");
+    let out = cmd.output().expect("learner runs");
+    assert!(out.status.success(), "training failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Success rate of uniformly random actions on the tiny setup, by simulation.
+fn random_policy_success() -> f64 {
+    let mut l = ConfigLoader::new();
+    l.file(&root().join("tests/fixtures/configs/tiny.toml")).unwrap();
+    l.set(&format!("env.map={}", root().join("shared/maps/example/map.toml").display())).unwrap();
+    let cfg = l.finish().unwrap();
+    let world = std::sync::Arc::new(World::from_config(&cfg).unwrap());
+    let mut env = NavEnv::new(world, EnvSettings::from_config(&cfg), 1);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    let n = 4000;
+    let mut ok = 0;
+    for _ in 0..n {
+        env.reset(None);
+        loop {
+            let s = env.step(Action::from_index(rng.random_range(0..3)).unwrap());
+            if s.terminated || s.truncated {
+                ok += (s.outcome == Outcome::Goal && env.steps() < cfg.protocol.success_below_actions) as usize;
+                break;
+            }
+        }
+    }
+    ok as f64 / n as f64
+}
+
+#[test]
+fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    train(&dir, &["--set", "protocol.train_episodes=600", "--set", "protocol.checkpoint_every=300"]);
+    let s = summary(&dir);
+    let random = random_policy_success();
+    let trained = s["test_success_rate"].as_f64().unwrap();
+    eprintln!("random policy success {random:.3}, trained {trained:.3}");
+    assert!(trained >= random + 0.25, "test success {trained} is not clearly above a random policy's {random}");
+    for key in ["test_mean_return", "env_steps", "learner_updates", "wall_seconds"] {
+        assert!(s[key].as_f64().unwrap() > 0.0 || key == "test_mean_return", "{key} in summary.json");
+    }
+    assert!(s["train_episodes"].as_u64().unwrap() >= 600);
+
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let rows: Vec<&str> = metrics.lines().collect();
+    assert!(rows[0].starts_with("train_episode,charts/eval_return,charts/eval_success"));
+    let episodes: Vec<u64> = rows[1..].iter().map(|r| r.split(',').next().unwrap().parse().unwrap()).collect();
+    assert_eq!(episodes, vec![100, 200, 300, 400, 500, 600], "one row per evaluation");
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(config.contains("train_episodes = 600") && config.contains("example/map.toml"), "the resolved config is kept");
+    let latest = std::fs::read_to_string(dir.join("checkpoints/latest")).unwrap();
+    let ck = dir.join("checkpoints").join(latest.trim());
+    for f in ["model.safetensors", "average.safetensors", "optimizer.safetensors", "progress.json"] {
+        assert!(ck.join(f).is_file(), "checkpoint has {f}");
+    }
+    assert!(dir.join("checkpoints/ep0000300").is_dir(), "a periodic checkpoint");
+}
+
+fn strip_wall(metrics: &str) -> Vec<String> {
+    metrics.lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect()
+}
+
+#[test]
+fn the_same_seed_gives_the_same_metrics() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b, c) = (tmp.path().join("a"), tmp.path().join("b"), tmp.path().join("c"));
+    let args = ["--set", "protocol.train_episodes=200"];
+    train(&a, &args);
+    train(&b, &args);
+    train(&c, &["--set", "protocol.train_episodes=200", "--set", "run.seed=2"]);
+    let read = |d: &Path| strip_wall(&std::fs::read_to_string(d.join("metrics.csv")).unwrap());
+    assert_eq!(read(&a), read(&b));
+    assert_ne!(read(&a), read(&c), "another seed gives another run");
+    assert_eq!(summary(&a)["test_success_rate"], summary(&b)["test_success_rate"]);
+}
+
+#[test]
+fn resume_continues_from_the_last_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    train(&dir, &["--set", "protocol.train_episodes=200"]);
+    let first = summary(&dir);
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
+    let out = cmd
+        .args(["train", "--local", "--quiet", "--resume", "--out", dir.to_str().unwrap(), "--set", "protocol.train_episodes=300"])
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let second = summary(&dir);
+    assert!(second["train_episodes"].as_u64().unwrap() >= 300);
+    assert!(second["learner_updates"].as_u64().unwrap() > first["learner_updates"].as_u64().unwrap(), "updates continue counting");
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let episodes: Vec<&str> = metrics.lines().skip(1).map(|r| r.split(',').next().unwrap()).collect();
+    assert_eq!(episodes, vec!["100", "200", "300"]);
+
+    // Without --resume an existing run folder is refused.
+    let out = Command::new(env!("CARGO_BIN_EXE_learner")).args(["train", "--local", "--out", dir.to_str().unwrap()]).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("already holds a run; pass --resume"));
+}
