@@ -67,7 +67,7 @@ fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
     let random = random_policy_success();
     let trained = s["test_success_rate"].as_f64().unwrap();
     eprintln!("random policy success {random:.3}, trained {trained:.3}");
-    assert!(trained >= random + 0.25, "test success {trained} is not clearly above a random policy's {random}");
+    assert!(trained >= random + 0.4, "test success {trained} is not clearly above a random policy's {random}");
     for key in ["test_mean_return", "env_steps", "learner_updates", "wall_seconds"] {
         assert!(s[key].as_f64().unwrap() > 0.0 || key == "test_mean_return", "{key} in summary.json");
     }

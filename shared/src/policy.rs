@@ -148,8 +148,8 @@ mod tests {
         assert_eq!(b.mu, [0.1, 0.1 + 0.7, 0.1]);
         let b = epsilon_categorical(&PI, 0.3, &mut rng);
         let want = [0.1 + 0.7 * 0.2, 0.1 + 0.7 * 0.7, 0.1 + 0.7 * 0.1];
-        for i in 0..3 {
-            assert!((b.mu[i] - want[i]).abs() < 1e-6);
+        for (m, w) in b.mu.iter().zip(want) {
+            assert!((m - w).abs() < 1e-6);
         }
         assert_eq!(argmax(&[0.3, 0.3, 0.3]), 0);
         assert_eq!(sample(&[0.0, 0.0, 1.0], &mut rng), 2);

@@ -13,6 +13,8 @@ pub struct Vec2 {
     pub y: f32,
 }
 
+// Named methods rather than operator traits keep the renderer's hot loops explicit and readable.
+#[allow(clippy::should_implement_trait)]
 impl Vec2 {
     pub const fn new(x: f32, y: f32) -> Self {
         Self { x, y }
