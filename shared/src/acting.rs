@@ -1,6 +1,10 @@
 //! The acting loop both the actor process and the single-process mode run: several environment
 //! copies stepped together with one batched forward pass, the configured exploration, and
-//! experience cut into [`Trajectory`]s of at most `rollout_len` steps.
+//! experience cut into trajectories of at most `rollout_len` steps.
+//!
+//! Trajectories are written step by step into a [`TrajectoryBuffer`] that a [`TrajectorySink`]
+//! hands out: owned memory in the single-process mode ([`LocalSink`]), a loaned shared-memory
+//! sample in the distributed one, so the pixels are written once, where the learner reads them.
 
 use std::sync::Arc;
 
@@ -25,18 +29,79 @@ pub struct ActorSettings {
     pub seed: u64,
 }
 
-struct Slot {
+/// A trajectory being written.
+pub trait TrajectoryBuffer {
+    type Error;
+    fn set_goal_view(&mut self, view: &[u8]) -> Result<(), Self::Error>;
+    /// State views in order: the first before any step, then one after each step.
+    fn push_state_view(&mut self, view: &[u8]) -> Result<(), Self::Error>;
+    fn push_step(&mut self, step: StepRecord) -> Result<(), Self::Error>;
+}
+
+/// Where finished trajectories go.
+pub trait TrajectorySink {
+    type Error;
+    type Buffer: TrajectoryBuffer<Error = Self::Error>;
+    fn begin(&mut self) -> Result<Self::Buffer, Self::Error>;
+    fn finish(&mut self, buffer: Self::Buffer, meta: TrajectoryMeta) -> Result<(), Self::Error>;
+}
+
+/// Owned trajectories, for the single-process mode and tests.
+#[derive(Debug, Default)]
+pub struct LocalSink {
+    pub done: Vec<Trajectory>,
+}
+
+#[derive(Debug, Default)]
+pub struct OwnedBuffer {
+    steps: Vec<StepRecord>,
+    states: Vec<u8>,
+    goal: Vec<u8>,
+}
+
+impl TrajectoryBuffer for OwnedBuffer {
+    type Error = std::convert::Infallible;
+    fn set_goal_view(&mut self, view: &[u8]) -> Result<(), Self::Error> {
+        self.goal = view.to_vec();
+        Ok(())
+    }
+    fn push_state_view(&mut self, view: &[u8]) -> Result<(), Self::Error> {
+        self.states.extend_from_slice(view);
+        Ok(())
+    }
+    fn push_step(&mut self, step: StepRecord) -> Result<(), Self::Error> {
+        self.steps.push(step);
+        Ok(())
+    }
+}
+
+impl TrajectorySink for LocalSink {
+    type Error = std::convert::Infallible;
+    type Buffer = OwnedBuffer;
+    fn begin(&mut self) -> Result<OwnedBuffer, Self::Error> {
+        Ok(OwnedBuffer::default())
+    }
+    fn finish(&mut self, b: OwnedBuffer, meta: TrajectoryMeta) -> Result<(), Self::Error> {
+        let pixels_per_view = b.goal.len();
+        let mut pixels = b.states;
+        pixels.extend_from_slice(&b.goal);
+        self.done.push(Trajectory { meta, steps: b.steps, pixels, pixels_per_view });
+        Ok(())
+    }
+}
+
+struct Slot<B> {
     env: NavEnv,
     obs: Observation,
-    steps: Vec<StepRecord>,
-    pixels: Vec<u8>,
+    buffer: Option<B>,
+    steps: u32,
     episode_return: f32,
 }
 
-pub struct Actor {
+pub struct Actor<B> {
     settings: ActorSettings,
     world: Arc<World>,
-    slots: Vec<Slot>,
+    slots: Vec<Slot<B>>,
     policy: ExplorationPolicy,
     model: Model,
     version: u64,
@@ -45,16 +110,14 @@ pub struct Actor {
     device: Device,
 }
 
-impl Actor {
-    pub fn new(world: Arc<World>, env: EnvSettings, settings: ActorSettings, policy: ExplorationPolicy, model: Model, device: Device) -> Actor {
+impl<B: TrajectoryBuffer> Actor<B> {
+    pub fn new(world: Arc<World>, env: EnvSettings, settings: ActorSettings, policy: ExplorationPolicy, model: Model, device: Device) -> Actor<B> {
         let mut slots = Vec::with_capacity(settings.envs as usize);
         for i in 0..settings.envs as u64 {
             // Distinct, reproducible streams per actor and environment copy.
             let mut e = NavEnv::new(world.clone(), env, settings.seed ^ ((settings.actor_id as u64) << 32) ^ ((i + 1) * 0x9E37_79B9));
             let obs = e.reset(None);
-            let mut pixels = Vec::new();
-            pixels.extend_from_slice(obs.state_view());
-            slots.push(Slot { env: e, obs, steps: Vec::new(), pixels, episode_return: 0.0 });
+            slots.push(Slot { env: e, obs, buffer: None, steps: 0, episode_return: 0.0 });
         }
         let rng = ChaCha8Rng::seed_from_u64(settings.seed.wrapping_add(0xA5A5 + settings.actor_id as u64));
         Actor { settings, world, slots, policy, model, version: 0, seq: 0, rng, device }
@@ -83,22 +146,30 @@ impl Actor {
         flat.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()
     }
 
-    /// One step of every environment; returns the trajectories that this step completed.
-    /// `episodes` (training episodes so far) drives ε schedules.
-    pub fn step(&mut self, episodes: u64) -> Vec<Trajectory> {
+    /// One step of every environment, writing into buffers from `sink`; returns how many
+    /// trajectories this step completed. `episodes` (training episodes so far) drives ε schedules.
+    pub fn step<S: TrajectorySink<Buffer = B, Error = B::Error>>(&mut self, episodes: u64, sink: &mut S) -> Result<usize, B::Error> {
+        for slot in &mut self.slots {
+            if slot.buffer.is_none() {
+                let mut b = sink.begin()?;
+                b.set_goal_view(slot.obs.goal_view())?;
+                b.push_state_view(slot.obs.state_view())?;
+                slot.buffer = Some(b);
+            }
+        }
         let probs = self.policy_probs();
-        let mut done = Vec::new();
-        let n = self.world.views.pixels_per_view();
+        let mut finished = 0;
         for (i, pi) in probs.iter().enumerate() {
             let b = self.policy.act(pi, episodes, &mut self.rng);
             let slot = &mut self.slots[i];
             let step = slot.env.step(Action::from_index(b.action).expect("policies return 0..3"));
             slot.episode_return += step.reward;
-            slot.steps.push(StepRecord { mu: b.mu, reward: step.reward, action: b.action as u8, terminated: step.terminated as u8, _pad: [0; 2] });
-            slot.pixels.extend_from_slice(step.obs.state_view());
+            slot.steps += 1;
+            let buffer = slot.buffer.as_mut().expect("every slot got a buffer above");
+            buffer.push_step(StepRecord { mu: b.mu, reward: step.reward, action: b.action as u8, terminated: step.terminated as u8, _pad: [0; 2] })?;
+            buffer.push_state_view(step.obs.state_view())?;
             let ended = step.terminated || step.truncated;
-            if ended || slot.steps.len() >= self.settings.rollout_len as usize {
-                slot.pixels.extend_from_slice(step.obs.goal_view());
+            if ended || slot.steps >= self.settings.rollout_len {
                 let episode = if ended {
                     EpisodeEnd {
                         ended: 1,
@@ -112,18 +183,19 @@ impl Actor {
                 };
                 let meta = TrajectoryMeta { actor_id: self.settings.actor_id, policy_version: self.version, seq: self.seq, episode };
                 self.seq += 1;
-                done.push(Trajectory { meta, steps: std::mem::take(&mut slot.steps), pixels: std::mem::take(&mut slot.pixels), pixels_per_view: n });
+                sink.finish(slot.buffer.take().expect("checked above"), meta)?;
+                finished += 1;
+                slot.steps = 0;
                 slot.obs = if ended {
                     slot.episode_return = 0.0;
                     slot.env.reset(None)
                 } else {
                     step.obs
                 };
-                slot.pixels.extend_from_slice(slot.obs.state_view());
             } else {
                 slot.obs = step.obs;
             }
         }
-        done
+        Ok(finished)
     }
 }

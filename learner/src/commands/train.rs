@@ -9,7 +9,7 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use tch::Device;
 
-use navrl::acting::{Actor, ActorSettings};
+use navrl::acting::{Actor, ActorSettings, LocalSink, OwnedBuffer};
 use navrl::config::{Config, ConfigLoader, DeviceKind};
 use navrl::env::{EnvSettings, World};
 use navrl::model::{weights, Model};
@@ -95,7 +95,7 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
         success_below_actions: cfg.protocol.success_below_actions,
         seed: cfg.run.seed ^ trainer.progress.episodes,
     };
-    let mut actor = Actor::new(world, EnvSettings::from_config(cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), actor_model, device);
+    let mut actor: Actor<OwnedBuffer> = Actor::new(world, EnvSettings::from_config(cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), actor_model, device);
     actor.set_weights(&trainer.acer.flat_weights(), trainer.acer.version)?;
 
     let total = cfg.protocol.train_episodes;
@@ -103,8 +103,10 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
     bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes  {per_sec}  ETA {eta}  {msg}").expect("valid template").progress_chars("=> "));
     bar.set_position(trainer.progress.episodes.min(total));
     let started = Instant::now();
+    let mut sink = LocalSink::default();
     while !trainer.done() {
-        for t in actor.step(trainer.progress.episodes) {
+        let Ok(_) = actor.step(trainer.progress.episodes, &mut sink);
+        for t in sink.done.drain(..) {
             trainer.ingest(&t);
         }
         if trainer.ready() {
