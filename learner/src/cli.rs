@@ -59,9 +59,17 @@ impl ConfigArgs {
 pub struct TrainArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
-    /// Run environment, actor and learner in this one process (serial mode).
+    /// Run environment, actor and learner in this one process (serial mode) instead of the
+    /// distributed actor processes.
     #[arg(long)]
     pub local: bool,
+    /// Actor processes to start (distributed mode; overrides distributed.actors).
+    #[arg(long, value_name = "N", conflicts_with = "local")]
+    pub actors: Option<u32>,
+    /// Id naming the run's shared-memory services (default: a fresh random one). Two runs on
+    /// one machine must use different ids.
+    #[arg(long, value_name = "ID", value_parser = parse_run_id)]
+    pub run_id: Option<String>,
     /// Run folder (default: <run.out_root>/<time>-<fusion>-<exploration>-<tr|notr>-s<seed>).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -80,4 +88,13 @@ pub struct RenderMapArgs {
     /// Folder to write views/, overview.png and map.toml into.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+}
+
+/// Run ids name files in /dev/shm: letters, digits and `-` only, at most 40 characters.
+fn parse_run_id(s: &str) -> Result<String, String> {
+    if !s.is_empty() && s.len() <= 40 && s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
+        Ok(s.to_string())
+    } else {
+        Err(format!("`{s}`: a run id is 1 to 40 letters, digits or `-`"))
+    }
 }

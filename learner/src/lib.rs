@@ -4,6 +4,7 @@
 pub mod cli;
 pub mod acer;
 pub mod commands;
+pub mod distributed;
 pub mod optim;
 pub mod replay;
 pub mod train;

@@ -16,6 +16,12 @@ use navrl::model::{weights, Model};
 use navrl::policy::ExplorationPolicy;
 
 use crate::cli::TrainArgs;
+use crate::distributed::{train_distributed, DistributedArgs, Ended};
+
+/// The run was stopped by SIGINT or SIGTERM after writing its final checkpoint.
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted; the final checkpoint was written (continue with --resume)")]
+pub struct Interrupted;
 use crate::train::Trainer;
 
 pub fn device_of(cfg: &Config) -> Device {
@@ -29,7 +35,11 @@ pub fn device_of(cfg: &Config) -> Device {
 /// else from the command line.
 fn resolve(args: &TrainArgs) -> Result<Config> {
     if !args.resume {
-        return Ok(args.config.resolve()?);
+        let mut cfg = args.config.resolve()?;
+        if let Some(n) = args.actors {
+            cfg = with_actors(&args.config, n)?;
+        }
+        return Ok(cfg);
     }
     let dir = args.out.as_ref().expect("clap requires --out with --resume");
     let saved = dir.join("config.toml");
@@ -41,7 +51,23 @@ fn resolve(args: &TrainArgs) -> Result<Config> {
     for s in &args.config.sets {
         l.set(s)?;
     }
+    if let Some(n) = args.actors {
+        l.set(&format!("distributed.actors={n}"))?;
+    }
     Ok(l.finish()?)
+}
+
+/// `--actors N` as the last override, validated like any other.
+fn with_actors(c: &crate::cli::ConfigArgs, n: u32) -> Result<Config> {
+    let mut c = c.clone();
+    c.sets.push(format!("distributed.actors={n}"));
+    Ok(c.resolve()?)
+}
+
+/// A run id from the clock and the process id: unique per start on one machine.
+fn fresh_run_id() -> String {
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+    format!("{:x}-{:x}", (nanos as u64) & 0xffff_ffff_ffff, std::process::id())
 }
 
 fn default_run_dir(cfg: &Config) -> PathBuf {
@@ -69,8 +95,18 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     tracing::info!("{}", world.summary());
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     navrl::fsutil::write_atomic(&run_dir.join("config.toml"), cfg.to_toml().as_bytes())?;
-    tracing::info!(run_dir = %run_dir.display(), "training in one process (local mode)");
-    let summary = train_local(&cfg, world, &run_dir, args.resume, args.quiet)?;
+    let summary = if args.local {
+        tracing::info!(run_dir = %run_dir.display(), "training in one process (local mode)");
+        train_local(&cfg, world, &run_dir, args.resume, args.quiet)?
+    } else {
+        let run_id = args.run_id.clone().unwrap_or_else(fresh_run_id);
+        tracing::info!(run_dir = %run_dir.display(), run_id, actors = cfg.distributed.actors, "training with actor processes (distributed mode)");
+        let a = DistributedArgs { run_dir: &run_dir, run_id: &run_id, actors: cfg.distributed.actors, resume: args.resume, quiet: args.quiet };
+        match train_distributed(&cfg, world, a)? {
+            Ended::Finished(s) => *s,
+            Ended::Interrupted => return Err(Interrupted.into()),
+        }
+    };
     println!(
         "test success {:.1}% (return {:.2}) after {} training episodes, {} updates, {:.0} s — {}",
         summary.test_success_rate * 100.0,

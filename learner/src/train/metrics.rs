@@ -26,6 +26,8 @@ pub const COLUMNS: &[&str] = &[
     "perf/skipped_updates",
     "perf/policy_lag_mean",
     "perf/policy_lag_max",
+    "perf/dropped_trajectories",
+    "perf/actor_restarts",
     "perf/replay_trajectories",
     "perf/replay_mb",
     "perf/wall_seconds",

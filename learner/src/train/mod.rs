@@ -69,6 +69,22 @@ pub struct EvalSnapshot {
     pub mean_return: f64,
 }
 
+/// Counters of the distributed transport, set by its driver (zero in local mode).
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct TransportStats {
+    /// Trajectories lost to a full learner inbox.
+    pub dropped: u64,
+    pub actor_restarts: u64,
+}
+
+/// What arrived from one actor.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct ActorStats {
+    pub trajectories: u64,
+    pub min_version: u64,
+    pub max_version: u64,
+}
+
 #[derive(Serialize)]
 pub struct Summary {
     pub test_success_rate: f64,
@@ -86,6 +102,11 @@ pub struct Summary {
     pub trust_region: bool,
     pub seed: u64,
     pub map: String,
+    /// Per actor id: trajectories received and the policy versions they acted with.
+    pub actors: std::collections::BTreeMap<u32, ActorStats>,
+    pub transport: TransportStats,
+    /// Mean policy lag over the whole run (learner version minus the acting version).
+    pub policy_lag_mean: f64,
 }
 
 pub struct Trainer {
@@ -97,6 +118,7 @@ pub struct Trainer {
     pub progress: Progress,
     /// Trajectories received since the last on-policy update.
     pending: usize,
+    onpolicy_batch: usize,
     accum: Accum,
     train_returns: Vec<f32>,
     train_successes: Vec<bool>,
@@ -109,6 +131,9 @@ pub struct Trainer {
     wall_offset: f64,
     pub last_eval: Option<EvalSnapshot>,
     best_eval_success: f64,
+    pub transport: TransportStats,
+    actors: std::collections::BTreeMap<u32, ActorStats>,
+    lag_total: (f64, f64),
     device: Device,
 }
 
@@ -133,6 +158,7 @@ impl Trainer {
             wall_offset: progress.wall_seconds,
             progress,
             pending: 0,
+            onpolicy_batch: cfg.learner.batch_trajectories as usize,
             accum: Accum::default(),
             train_returns: Vec::new(),
             train_successes: Vec::new(),
@@ -144,6 +170,9 @@ impl Trainer {
             started: Instant::now(),
             last_eval: None,
             best_eval_success: 0.0,
+            transport: TransportStats::default(),
+            actors: Default::default(),
+            lag_total: (0.0, 0.0),
             device,
             cfg,
         })
@@ -168,6 +197,12 @@ impl Trainer {
         self.lag_sum += lag as f64;
         self.lag_n += 1.0;
         self.lag_max = self.lag_max.max(lag);
+        self.lag_total.0 += lag as f64;
+        self.lag_total.1 += 1.0;
+        let a = self.actors.entry(meta.actor_id).or_insert(ActorStats { trajectories: 0, min_version: u64::MAX, max_version: 0 });
+        a.trajectories += 1;
+        a.min_version = a.min_version.min(meta.policy_version);
+        a.max_version = a.max_version.max(meta.policy_version);
         self.progress.env_steps += t.len() as u64;
         if meta.episode.ended != 0 {
             self.progress.episodes += 1;
@@ -180,7 +215,18 @@ impl Trainer {
 
     /// Enough new trajectories for an on-policy update.
     pub fn ready(&self) -> bool {
-        self.pending >= self.cfg.learner.batch_trajectories as usize
+        self.pending >= self.onpolicy_batch
+    }
+
+    /// Trajectories received since the last on-policy update.
+    pub fn pending(&self) -> usize {
+        self.pending
+    }
+
+    /// Sets how many new trajectories make an on-policy batch (the distributed mode lowers it
+    /// to what its actors send per weights version).
+    pub fn set_onpolicy_batch(&mut self, n: usize) {
+        self.onpolicy_batch = n.max(1);
     }
 
     /// One on-policy update on the newest trajectories, then the replay updates.
@@ -275,6 +321,8 @@ impl Trainer {
             self.progress.skipped_updates as f64,
             lag_mean,
             self.lag_max as f64,
+            self.transport.dropped as f64,
+            self.transport.actor_restarts as f64,
             self.replay.len() as f64,
             self.replay.memory_bytes() as f64 / 1e6,
             self.wall_seconds(),
@@ -321,6 +369,9 @@ impl Trainer {
             trust_region: c.learner.trust_region,
             seed: c.run.seed,
             map: c.env.map.clone(),
+            actors: self.actors.clone(),
+            transport: self.transport,
+            policy_lag_mean: if self.lag_total.1 > 0.0 { self.lag_total.0 / self.lag_total.1 } else { 0.0 },
         };
         let path = self.run_dir.join("summary.json");
         navrl::fsutil::write_atomic(&path, &serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;

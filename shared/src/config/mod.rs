@@ -21,6 +21,7 @@ pub struct Config {
     pub exploration: ExplorationConfig,
     pub learner: LearnerConfig,
     pub actor: ActorConfig,
+    pub distributed: DistributedConfig,
     pub protocol: ProtocolConfig,
 }
 
@@ -167,6 +168,25 @@ pub struct LearnerConfig {
 pub struct ActorConfig {
     /// Environment copies stepped together.
     pub envs: u32,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DistributedConfig {
+    /// Actor processes the learner starts.
+    pub actors: u32,
+    /// Most actor processes the services accept at once.
+    pub max_actors: u32,
+    /// The learner's inbox in trajectories (oldest overwritten when full).
+    pub inbox: u32,
+    /// Weights are published after every this many updates.
+    pub publish_every: u32,
+    /// Trajectories an actor sends per weights version before it waits (0: never waits).
+    pub trajectories_per_version: u32,
+    /// libtorch threads per actor process.
+    pub actor_threads: u32,
+    /// Seconds an actor waits for the first weights.
+    pub connect_timeout_s: u32,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -80,6 +80,12 @@ pub(super) fn validate(c: &Config) -> Check {
     }
 
     ensure(c.actor.envs >= 1, "actor.envs", "must be at least 1")?;
+    let d = &c.distributed;
+    ensure(d.max_actors >= 1, "distributed.max_actors", "must be at least 1")?;
+    ensure((1..=d.max_actors).contains(&d.actors), "distributed.actors", format!("must be 1..={} (distributed.max_actors), got {}", d.max_actors, d.actors))?;
+    ensure(d.inbox >= 1, "distributed.inbox", "must be at least 1")?;
+    ensure(d.publish_every >= 1, "distributed.publish_every", "must be at least 1")?;
+    ensure(d.connect_timeout_s >= 1, "distributed.connect_timeout_s", "must be at least 1")?;
 
     let p = &c.protocol;
     ensure(p.train_episodes >= 1, "protocol.train_episodes", "must be at least 1")?;

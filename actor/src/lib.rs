@@ -1,0 +1,104 @@
+//! The actor process: environment copies with the latest weights the learner broadcast,
+//! acting with the configured exploration, writing each trajectory in place into shared memory.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+
+use navrl::acting::{Actor, ActorSettings};
+use navrl::config::ConfigLoader;
+use navrl::env::{EnvSettings, World};
+use navrl::model::{weights, Model};
+use navrl::policy::ExplorationPolicy;
+use navrl::protocol::{self, channels, IpcSink, LoanedTrajectory, TrajectoryPublisher, WeightsSubscriber};
+
+#[derive(Debug, Parser)]
+#[command(name = "actor", version, about = "Actor process of the distributed mode (started by the learner)")]
+pub struct Args {
+    /// The run's resolved configuration (RUN_DIR/config.toml).
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+    /// The run id that names the run's shared-memory services.
+    #[arg(long)]
+    pub run_id: String,
+    #[arg(long)]
+    pub actor_id: u32,
+}
+
+/// Runs until SIGINT/SIGTERM (or the learner's death, which the kernel turns into SIGTERM).
+pub fn run(args: &Args) -> Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
+    }
+    let mut loader = ConfigLoader::new();
+    loader.file(&args.config)?;
+    let cfg = loader.finish()?;
+    let span = tracing::info_span!("actor", id = args.actor_id);
+    let _enter = span.enter();
+    tch::set_num_threads(cfg.distributed.actor_threads.max(1) as i32);
+    tch::manual_seed(cfg.run.seed as i64 + 1000 + args.actor_id as i64);
+    let world = Arc::new(World::from_config(&cfg)?);
+    let device = tch::Device::Cpu;
+    let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, device);
+    let weights_len = weights::flat_len(&model.vs);
+
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let node = protocol::create_node(&format!("navrl-actor-{}", args.actor_id), &channels::domain(&args.run_id)?)?;
+    let tch_ = channels::trajectory_channel(&cfg, &args.run_id);
+    let publisher = TrajectoryPublisher::new(&node, &tch_, args.actor_id, cfg.actor.envs as usize)?;
+    let mut weights_sub = WeightsSubscriber::new(&node, &channels::weights_channel(&cfg, &args.run_id, weights_len))?;
+
+    let settings = ActorSettings {
+        actor_id: args.actor_id,
+        envs: cfg.actor.envs,
+        rollout_len: cfg.learner.rollout_len,
+        success_below_actions: cfg.protocol.success_below_actions,
+        // A restarted actor continues with fresh streams: mix in the start time.
+        seed: cfg.run.seed ^ ((args.actor_id as u64 + 1) << 40) ^ std::process::id() as u64,
+    };
+    let mut actor: Actor<LoanedTrajectory> =
+        Actor::new(world, EnvSettings::from_config(&cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), model, device);
+
+    // Wait for the learner's first weights: acting with random weights would waste the data.
+    let deadline = Instant::now() + Duration::from_secs(cfg.distributed.connect_timeout_s as u64);
+    let mut episodes = loop {
+        if let Some(w) = weights_sub.latest()? {
+            actor.set_weights(w.as_slice(), w.version())?;
+            break w.episodes();
+        }
+        if stop.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        if Instant::now() > deadline {
+            bail!("no weights from the learner of run {} within {} s (distributed.connect_timeout_s)", args.run_id, cfg.distributed.connect_timeout_s);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    tracing::info!(version = actor.version(), "acting");
+    let mut sink = IpcSink::new(&publisher);
+    let quota = cfg.distributed.trajectories_per_version as u64;
+    let mut sent_at_version = 0;
+    while !stop.load(Ordering::Relaxed) {
+        // New weights are taken between steps, never mid-step.
+        if let Some(w) = weights_sub.latest()? {
+            if w.version() != actor.version() {
+                actor.set_weights(w.as_slice(), w.version())?;
+                episodes = w.episodes();
+                sent_at_version = sink.sent;
+            }
+        }
+        if quota > 0 && sink.sent - sent_at_version >= quota {
+            // Ahead of the learner: wait for the next version rather than act on stale weights.
+            std::thread::sleep(Duration::from_micros(200));
+            continue;
+        }
+        actor.step(episodes, &mut sink)?;
+    }
+    tracing::info!(sent = sink.sent, unheard = sink.unheard, "stopping");
+    Ok(())
+}

@@ -1,0 +1,158 @@
+//! The distributed mode: this process is the learner and the launcher. It opens the run's
+//! shared-memory services, starts the actor processes (restarting any that die), takes in
+//! their trajectories while blocked on the "ready" event, trains through the same
+//! [`Trainer`] as the single-process mode, and broadcasts the weights.
+
+pub mod supervisor;
+
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use navrl::config::Config;
+use navrl::env::World;
+use navrl::model::weights;
+use navrl::protocol::{self, channels, ReceiveError, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
+
+use crate::train::{Summary, Trainer};
+use supervisor::{ActorCommand, Supervisor};
+
+/// How a distributed run ended.
+pub enum Ended {
+    Finished(Box<Summary>),
+    /// SIGINT or SIGTERM: a final checkpoint was written.
+    Interrupted,
+}
+
+pub struct DistributedArgs<'a> {
+    pub run_dir: &'a Path,
+    pub run_id: &'a str,
+    pub actors: u32,
+    pub resume: bool,
+    pub quiet: bool,
+}
+
+fn actor_program() -> Result<std::path::PathBuf> {
+    if let Some(p) = std::env::var_os("NAVRL_ACTOR_BIN") {
+        return Ok(p.into());
+    }
+    let me = std::env::current_exe().context("locating the learner binary")?;
+    let p = me.with_file_name("actor");
+    anyhow::ensure!(p.exists(), "{}: actor binary not found next to the learner (build it with `cargo build --release --bins`, or set NAVRL_ACTOR_BIN)", p.display());
+    Ok(p)
+}
+
+pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) -> Result<Ended> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
+    }
+    let span = tracing::info_span!("learner", run = a.run_id);
+    let _enter = span.enter();
+    let device = crate::commands::train::device_of(cfg);
+    tch::manual_seed(cfg.run.seed as i64);
+    let mut trainer = Trainer::new(cfg.clone(), world, a.run_dir, a.resume, device)?;
+    let quota = cfg.distributed.trajectories_per_version as usize;
+    if quota > 0 {
+        // Actors wait for new weights after `quota` trajectories each; the learner must not
+        // wait for more than they send.
+        trainer.set_onpolicy_batch((cfg.learner.batch_trajectories as usize).min(quota * a.actors as usize));
+    }
+
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let cleaned = channels::cleanup_dead_runs();
+    if !cleaned.is_empty() {
+        tracing::info!(runs = ?cleaned, "removed shared-memory residue of runs that were killed");
+    }
+    let iox = channels::domain(a.run_id)?;
+    protocol::cleanup_stale(&iox)?;
+    let node = protocol::create_node("navrl-learner", &iox)?;
+    let tch_ = channels::trajectory_channel(cfg, a.run_id);
+    let mut subscriber = TrajectorySubscriber::new(&node, &tch_)?;
+    let weights_len = weights::flat_len(&trainer.acer.model.vs);
+    let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, a.run_id, weights_len))?;
+    publisher.publish(&trainer.acer.flat_weights(), trainer.acer.version, trainer.progress.episodes)?;
+
+    let cmd = ActorCommand {
+        program: actor_program()?,
+        args: vec!["--config".into(), a.run_dir.join("config.toml").display().to_string(), "--run-id".into(), a.run_id.to_string()],
+    };
+    let mut supervisor = Supervisor::start(cmd, a.actors)?;
+    write_pids(a.run_dir, &supervisor)?;
+    tracing::info!(actors = a.actors, "actors started");
+
+    let total = cfg.protocol.train_episodes;
+    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
+    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes  {per_sec}  ETA {eta}  {msg}").expect("valid template").progress_chars("=> "));
+    let mut last_connections = Instant::now();
+    let mut updates_since_publish = 0u32;
+    let mut layout_errors = 0u64;
+    let mut last_arrival = Instant::now();
+    while !trainer.done() && !stop.load(Ordering::Relaxed) {
+        if subscriber.wait(Duration::from_millis(200))? == WaitOutcome::Ready {
+            last_arrival = Instant::now();
+            loop {
+                match subscriber.receive() {
+                    Ok(Some(t)) => trainer.ingest(&t),
+                    Ok(None) => break,
+                    Err(e @ ReceiveError::Layout { .. }) => {
+                        layout_errors += 1;
+                        tracing::error!("refused a trajectory: {e}");
+                    }
+                    Err(e) => return Err(e.into()),
+                }
+            }
+            trainer.transport.dropped = subscriber.dropped();
+        }
+        // A batch short of a dead actor's share trains after a pause instead of waiting forever.
+        let stalled = trainer.pending() > 0 && last_arrival.elapsed() > Duration::from_millis(500);
+        while trainer.ready() || (stalled && trainer.pending() > 0) {
+            let before = trainer.acer.version;
+            trainer.train_iteration()?;
+            updates_since_publish += (trainer.acer.version - before) as u32;
+            if updates_since_publish >= cfg.distributed.publish_every {
+                publisher.publish(&trainer.acer.flat_weights(), trainer.acer.version, trainer.progress.episodes)?;
+                updates_since_publish = 0;
+            }
+        }
+        trainer.periodic()?;
+        if !supervisor.restart_dead()?.is_empty() {
+            trainer.transport.actor_restarts = supervisor.restarts;
+            write_pids(a.run_dir, &supervisor)?;
+        }
+        if last_connections.elapsed() > Duration::from_millis(500) {
+            // An idle publisher must connect late joiners (restarted actors) itself.
+            publisher.update_connections()?;
+            last_connections = Instant::now();
+        }
+        bar.set_position(trainer.progress.episodes.min(total));
+        if let Some(e) = trainer.last_eval {
+            bar.set_message(format!("eval success {:.0}%  return {:.2}  updates {}  actors {}", e.success * 100.0, e.mean_return, trainer.progress.updates, a.actors));
+        }
+    }
+    bar.finish_and_clear();
+    supervisor.stop(Duration::from_secs(5));
+    drop((subscriber, publisher, node));
+    protocol::cleanup_stale(&iox)?;
+    channels::remove_domain(a.run_id)?;
+    if layout_errors > 0 {
+        tracing::warn!(count = layout_errors, "trajectories with a foreign layout were refused");
+    }
+    if stop.load(Ordering::Relaxed) {
+        let dir = trainer.checkpoint()?;
+        tracing::info!(checkpoint = %dir.display(), "interrupted; final checkpoint written");
+        return Ok(Ended::Interrupted);
+    }
+    Ok(Ended::Finished(Box::new(trainer.finish()?)))
+}
+
+/// `actors.json`: the process id of each actor, for operators and tests.
+fn write_pids(run_dir: &Path, s: &Supervisor) -> Result<()> {
+    let text = serde_json::to_vec(&s.pids())?;
+    navrl::fsutil::write_atomic(&run_dir.join("actors.json"), &text)?;
+    Ok(())
+}

@@ -1,0 +1,264 @@
+//! The actor's ports: a trajectory publisher whose loans are filled in place, one environment
+//! step at a time, and a weights subscriber that yields only the newest weights.
+//!
+//! An iceoryx2 0.10 loan (`SampleMutUninit`) holds a reference-counted handle to the
+//! publisher's shared state, not a borrow of the `Publisher`, so a [`LoanedTrajectory`] is an
+//! owned value: keep one per environment copy for as long as its rollout lasts. The publisher
+//! allows `envs` loans at once.
+
+use core::mem::MaybeUninit;
+use std::rc::Rc;
+
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{ipc, BackpressureStrategy, PortFactory};
+use iceoryx2::sample::Sample;
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
+
+use super::error::{OpenError, ReceiveError, SendError};
+use super::messages::{check_weights_layout, TrajectoryHeader, TrajectoryShape, WeightsHeader};
+use super::services::{
+    trajectory_ready_service, trajectory_service, weights_service, IpcNode, TrajectoryChannel, TrajectoryService,
+    WeightsChannel,
+};
+use crate::trajectory::{StepRecord, TrajectoryMeta};
+
+/// Publishes one actor's trajectories and wakes the learner after each.
+pub struct TrajectoryPublisher {
+    service: TrajectoryService,
+    publisher: Publisher<ipc::Service, [u8], TrajectoryHeader>,
+    notifier: Rc<Notifier<ipc::Service>>,
+    name: Rc<str>,
+    shape: TrajectoryShape,
+    payload_len: usize,
+    actor_id: u32,
+}
+
+impl TrajectoryPublisher {
+    /// Opens (or creates) the trajectory services of `channel`; `envs` is the number of
+    /// environment copies, i.e. how many loans may be held at once.
+    pub fn new(node: &IpcNode, channel: &TrajectoryChannel, actor_id: u32, envs: usize) -> Result<Self, OpenError> {
+        let service = trajectory_service(node, channel)?;
+        let name: Rc<str> = service.name().as_str().into();
+        let payload_len = channel.shape.payload_len().unwrap_or_default();
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(payload_len)
+            .max_loaned_samples(envs.max(1))
+            // Safe overflow never blocks; DiscardData makes sure nothing blocks even if the
+            // overflow setting were ever changed (a dead learner must not stall an actor).
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|source| OpenError::Publisher { service: name.to_string(), source })?;
+        let ready = trajectory_ready_service(node, channel)?;
+        let notifier = ready
+            .notifier_builder()
+            .create()
+            .map_err(|source| OpenError::Notifier { service: ready.name().to_string(), source })?;
+        Ok(TrajectoryPublisher {
+            service,
+            publisher,
+            notifier: Rc::new(notifier),
+            name,
+            shape: channel.shape,
+            payload_len,
+            actor_id,
+        })
+    }
+
+    /// Loans an empty trajectory to be filled in place. Fails when `envs` loans are held.
+    pub fn loan(&self) -> Result<LoanedTrajectory, SendError> {
+        let sample = self
+            .publisher
+            .loan_slice_uninit(self.payload_len)
+            .map_err(|source| SendError::Loan { service: self.name.to_string(), source })?;
+        Ok(LoanedTrajectory {
+            sample,
+            notifier: self.notifier.clone(),
+            name: self.name.clone(),
+            shape: self.shape,
+            actor_id: self.actor_id,
+            steps: 0,
+            states: 0,
+            goal: false,
+        })
+    }
+
+    /// Whether a learner's subscriber exists; until then sent trajectories reach nobody.
+    pub fn learner_connected(&self) -> bool {
+        self.service.dynamic_config().number_of_subscribers() > 0
+    }
+}
+
+/// A trajectory being written straight into shared memory: push state 0, then alternately a
+/// step and the state it led to; set the goal view at any time; then [`send`](Self::send).
+/// Dropping it unsent returns the memory.
+pub struct LoanedTrajectory {
+    sample: SampleMutUninit<ipc::Service, [MaybeUninit<u8>], TrajectoryHeader>,
+    notifier: Rc<Notifier<ipc::Service>>,
+    name: Rc<str>,
+    shape: TrajectoryShape,
+    actor_id: u32,
+    steps: usize,
+    states: usize,
+    goal: bool,
+}
+
+impl LoanedTrajectory {
+    /// The whole payload as bytes.
+    fn bytes(&mut self) -> &mut [u8] {
+        let payload = self.sample.payload_mut();
+        // SAFETY: the payload is shared memory obtained from the OS (zero-filled on first
+        // touch) and possibly rewritten by earlier samples: its bytes are always initialised,
+        // and every byte value is a valid u8. iceoryx2 types it as MaybeUninit only because
+        // arbitrary payload types may have invalid bit patterns.
+        unsafe { core::slice::from_raw_parts_mut(payload.as_mut_ptr().cast::<u8>(), payload.len()) }
+    }
+
+    fn check_view(&self, what: &'static str, len: usize) -> Result<(), SendError> {
+        let expected = self.shape.view_len();
+        if len == expected {
+            Ok(())
+        } else {
+            Err(SendError::Length { service: self.name.to_string(), what, found: len, expected })
+        }
+    }
+
+    fn out_of_order(&self, what: &'static str) -> SendError {
+        SendError::OutOfOrder {
+            service: self.name.to_string(),
+            what,
+            steps: self.steps,
+            states: self.states,
+            max_steps: self.shape.max_steps,
+        }
+    }
+
+    /// Copies the goal view into its slot.
+    pub fn set_goal_view(&mut self, view: &[u8]) -> Result<(), SendError> {
+        self.check_view("goal view", view.len())?;
+        let at = self.shape.goal_offset();
+        self.bytes()[at..at + view.len()].copy_from_slice(view);
+        self.goal = true;
+        Ok(())
+    }
+
+    /// Copies the next state view (state 0 first, then one after each step) into its slot.
+    pub fn push_state_view(&mut self, view: &[u8]) -> Result<(), SendError> {
+        self.check_view("state view", view.len())?;
+        self.push_state_view_with(|slot| slot.copy_from_slice(view))
+    }
+
+    /// Lets `render` write the next state view directly into its slot (`h*w` bytes), so a
+    /// renderer can draw into shared memory without any copy.
+    pub fn push_state_view_with(&mut self, render: impl FnOnce(&mut [u8])) -> Result<(), SendError> {
+        if self.states != self.steps || self.states > self.shape.max_steps {
+            return Err(self.out_of_order("state view"));
+        }
+        let at = self.shape.state_offset(self.states);
+        let n = self.shape.view_len();
+        render(&mut self.bytes()[at..at + n]);
+        self.states += 1;
+        Ok(())
+    }
+
+    /// Stores the next step record; the state it led to is pushed next.
+    pub fn push_step(&mut self, step: StepRecord) -> Result<(), SendError> {
+        if self.states != self.steps + 1 || self.steps >= self.shape.max_steps {
+            return Err(self.out_of_order("step"));
+        }
+        let at = self.steps * size_of::<StepRecord>();
+        let slot = &mut self.bytes()[at..at + size_of::<StepRecord>()];
+        // SAFETY: `slot` is exactly one record long; the write is unaligned-safe.
+        unsafe { slot.as_mut_ptr().cast::<StepRecord>().write_unaligned(step) };
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// Steps stored so far.
+    pub fn len(&self) -> usize {
+        self.steps
+    }
+    pub fn is_empty(&self) -> bool {
+        self.steps == 0
+    }
+    /// No room for another step.
+    pub fn is_full(&self) -> bool {
+        self.steps == self.shape.max_steps
+    }
+
+    /// Fills the header, sends and wakes the learner. Returns how many learners received it
+    /// (0: none connected, the trajectory is gone).
+    pub fn send(mut self, meta: TrajectoryMeta) -> Result<usize, SendError> {
+        let service = || self.name.to_string();
+        if meta.actor_id != self.actor_id {
+            return Err(SendError::WrongActor { service: service(), meta: meta.actor_id, publisher: self.actor_id });
+        }
+        if self.steps == 0 || self.states != self.steps + 1 || !self.goal {
+            return Err(SendError::Incomplete { service: service(), steps: self.steps, states: self.states, goal: self.goal });
+        }
+        *self.sample.user_header_mut() = TrajectoryHeader::new(&self.shape, self.steps, &meta);
+        let name = self.name.clone();
+        let notifier = self.notifier.clone();
+        // SAFETY: see `bytes()`: shared-memory bytes are always initialised u8 values; the
+        // slots beyond `steps` are stale but never read.
+        let sample = unsafe { self.sample.assume_init() };
+        let delivered = sample.send().map_err(|source| SendError::Send { service: name.to_string(), source })?;
+        notifier.notify().map_err(|source| SendError::Notify { service: name.to_string(), source })?;
+        Ok(delivered)
+    }
+}
+
+/// The actor's end of the weights broadcast.
+pub struct WeightsSubscriber {
+    subscriber: Subscriber<ipc::Service, [f32], WeightsHeader>,
+    name: String,
+}
+
+impl WeightsSubscriber {
+    pub fn new(node: &IpcNode, channel: &WeightsChannel) -> Result<Self, OpenError> {
+        let service = weights_service(node, channel)?;
+        let name = service.name().to_string();
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(1)
+            .create()
+            .map_err(|source| OpenError::Subscriber { service: name.clone(), source })?;
+        Ok(WeightsSubscriber { subscriber, name })
+    }
+
+    /// The newest weights that arrived since the last call (older ones are skipped), or
+    /// `None`. At most one returned sample may be held while calling this again.
+    pub fn latest(&mut self) -> Result<Option<WeightsSample>, ReceiveError> {
+        let receive_err = |source| ReceiveError::Receive { service: self.name.clone(), source };
+        let mut newest = None;
+        // Drop the previous candidate before receiving the next, so that only one sample is
+        // borrowed here (the caller may hold another).
+        while self.subscriber.has_samples().map_err(|source| ReceiveError::Connections { service: self.name.clone(), source })? {
+            drop(newest.take());
+            newest = self.subscriber.receive().map_err(receive_err)?;
+        }
+        let Some(sample) = newest else { return Ok(None) };
+        check_weights_layout(sample.user_header(), sample.payload().len())
+            .map_err(|source| ReceiveError::Layout { service: self.name.clone(), source })?;
+        Ok(Some(WeightsSample { sample }))
+    }
+}
+
+/// Weights in shared memory; read them with [`as_slice`](Self::as_slice) and drop the sample.
+pub struct WeightsSample {
+    sample: Sample<ipc::Service, [f32], WeightsHeader>,
+}
+
+impl WeightsSample {
+    pub fn version(&self) -> u64 {
+        self.sample.user_header().version
+    }
+    pub fn episodes(&self) -> u64 {
+        self.sample.user_header().episodes
+    }
+    pub fn as_slice(&self) -> &[f32] {
+        self.sample.payload()
+    }
+}

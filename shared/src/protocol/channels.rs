@@ -1,0 +1,85 @@
+//! The channel settings of a run, derived from its configuration in one place so that the
+//! learner and every actor open the services with identical values.
+
+use super::{TrajectoryChannel, TrajectoryShape, WeightsChannel};
+use crate::config::Config;
+
+/// Loans an actor may hold at once beyond its environment copies' rollouts.
+const LEARNER_HOLDS: usize = 4;
+
+pub fn trajectory_channel(cfg: &Config, run_id: &str) -> TrajectoryChannel {
+    TrajectoryChannel {
+        run_id: run_id.to_string(),
+        max_actors: cfg.distributed.max_actors as usize,
+        inbox: cfg.distributed.inbox as usize,
+        learner_holds: LEARNER_HOLDS,
+        shape: TrajectoryShape {
+            max_steps: cfg.learner.rollout_len as usize,
+            height: cfg.env.image_height as usize,
+            width: cfg.env.image_width as usize,
+        },
+    }
+}
+
+pub fn weights_channel(cfg: &Config, run_id: &str, weights_len: usize) -> WeightsChannel {
+    WeightsChannel { run_id: run_id.to_string(), max_actors: cfg.distributed.max_actors as usize, len: weights_len }
+}
+
+/// Prefix of every shared-memory file of a run's iceoryx2 domain.
+fn prefix(run_id: &str) -> String {
+    format!("nrl_{run_id}_")
+}
+
+/// The run's own iceoryx2 domain: its files carry the run id, so two runs never meet, a
+/// finished run can remove everything it made, and a killed run's residue can be found.
+pub fn domain(run_id: &str) -> Result<iceoryx2::config::Config, super::OpenError> {
+    use iceoryx2::prelude::{FileName, SemanticString};
+    let mut config = iceoryx2::config::Config::default();
+    config.global.prefix = FileName::new(prefix(run_id).as_bytes())
+        .map_err(|e| super::OpenError::InvalidSetting { name: prefix(run_id), reason: format!("{e:?}") })?;
+    Ok(config)
+}
+
+/// Removes the domain's one permanent file; call after every node of the run is gone.
+pub fn remove_domain(run_id: &str) -> Result<(), super::OpenError> {
+    let config = domain(run_id)?;
+    // SAFETY: called by the learner after its actors stopped and its own node was dropped, so
+    // no process of this run uses the domain any more.
+    let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<iceoryx2::prelude::ipc::Service>(&config) };
+    Ok(())
+}
+
+/// Cleans the domains of runs that were killed outright: the resources of their dead nodes,
+/// then the domain file of any domain without a live node. Returns the run ids cleaned.
+pub fn cleanup_dead_runs() -> Vec<String> {
+    let mut ids: Vec<String> = std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.flatten()
+                .filter_map(|e| {
+                    let name = e.file_name().to_string_lossy().into_owned();
+                    let rest = name.strip_prefix("nrl_")?;
+                    Some(rest.split('_').next()?.to_string())
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    ids.sort();
+    ids.dedup();
+    let mut cleaned = Vec::new();
+    for id in ids {
+        let Ok(config) = domain(&id) else { continue };
+        let _ = super::cleanup_stale(&config);
+        let mut alive = false;
+        let _ = iceoryx2::node::Node::<iceoryx2::prelude::ipc::Service>::list(&config, |state| {
+            if matches!(state, iceoryx2::node::NodeState::Alive(_)) {
+                alive = true;
+            }
+            iceoryx2::prelude::CallbackProgression::Continue
+        });
+        if !alive {
+            let _ = remove_domain(&id);
+            cleaned.push(id);
+        }
+    }
+    cleaned
+}

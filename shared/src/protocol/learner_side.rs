@@ -1,0 +1,208 @@
+//! The learner's ports: a trajectory subscriber that blocks on the "ready" event until data
+//! arrives, handing out trajectories that are read in place from shared memory, and the
+//! weights publisher.
+
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::{ipc, BackpressureStrategy, PortFactory};
+use iceoryx2::sample::Sample;
+
+use super::error::{LayoutError, OpenError, ReceiveError, SendError};
+use super::messages::{check_layout, TrajectoryHeader, TrajectoryShape, WeightsHeader, PAYLOAD_ALIGN};
+use super::services::{
+    trajectory_ready_service, trajectory_service, weights_service, IpcNode, TrajectoryChannel, WeightsChannel,
+};
+use crate::trajectory::{StepRecord, TrajectoryMeta, TrajectoryView};
+
+/// Why [`TrajectorySubscriber::wait`] returned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WaitOutcome {
+    /// At least one trajectory is waiting to be received.
+    Ready,
+    /// The timeout passed without a trajectory.
+    TimedOut,
+    /// A signal interrupted the wait (the application's SIGINT/SIGTERM handler ran).
+    Interrupted,
+}
+
+/// Receives all actors' trajectories.
+pub struct TrajectorySubscriber {
+    subscriber: Subscriber<ipc::Service, [u8], TrajectoryHeader>,
+    listener: Listener<ipc::Service>,
+    name: String,
+    shape: TrajectoryShape,
+    last_seq: HashMap<u32, u64>,
+    dropped: u64,
+}
+
+impl TrajectorySubscriber {
+    pub fn new(node: &IpcNode, channel: &TrajectoryChannel) -> Result<Self, OpenError> {
+        let service = trajectory_service(node, channel)?;
+        let name = service.name().to_string();
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(channel.inbox)
+            .create()
+            .map_err(|source| OpenError::Subscriber { service: name.clone(), source })?;
+        let ready = trajectory_ready_service(node, channel)?;
+        let listener = ready
+            .listener_builder()
+            .create()
+            .map_err(|source| OpenError::Listener { service: ready.name().to_string(), source })?;
+        Ok(TrajectorySubscriber { subscriber, listener, name, shape: channel.shape, last_seq: HashMap::new(), dropped: 0 })
+    }
+
+    fn has_samples(&self) -> Result<bool, ReceiveError> {
+        // Also connects to publishers that joined since the last call.
+        self.subscriber.has_samples().map_err(|source| ReceiveError::Connections { service: self.name.clone(), source })
+    }
+
+    /// Blocks (in the kernel, on the event's socket) until a trajectory is available or
+    /// `timeout` passes. Returns at once when trajectories are already waiting, so a wake-up
+    /// consumed earlier never hides data.
+    pub fn wait(&mut self, timeout: Duration) -> Result<WaitOutcome, ReceiveError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if self.has_samples()? {
+                // Forget pending wake-ups: the samples they announce are about to be read.
+                self.listener.try_wait(|_| {}).map_err(|source| ReceiveError::Wait { service: self.name.clone(), source })?;
+                return Ok(WaitOutcome::Ready);
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(WaitOutcome::TimedOut);
+            }
+            // A wake-up can be stale (its sample was already received), hence the loop.
+            match self.listener.timed_wait(|_| {}, left) {
+                Ok(_) => {}
+                Err(ListenerWaitError::InterruptSignal) => return Ok(WaitOutcome::Interrupted),
+                Err(source) => return Err(ReceiveError::Wait { service: self.name.clone(), source }),
+            }
+        }
+    }
+
+    /// The oldest waiting trajectory, if any. A sample with a foreign layout is dropped and
+    /// reported as `ReceiveError::Layout`; the next call goes on with the following one.
+    pub fn receive(&mut self) -> Result<Option<ReceivedTrajectory>, ReceiveError> {
+        let sample = self.subscriber.receive().map_err(|source| ReceiveError::Receive { service: self.name.clone(), source })?;
+        let Some(sample) = sample else { return Ok(None) };
+        let steps = self.validate(&sample).map_err(|source| ReceiveError::Layout { service: self.name.clone(), source })?;
+        let h = sample.user_header();
+        // Sequence numbers are per actor: a jump means the inbox overwrote trajectories. A
+        // smaller number means the actor restarted.
+        if let Some(&last) = self.last_seq.get(&h.actor_id) {
+            self.dropped += h.seq.saturating_sub(last + 1);
+        }
+        self.last_seq.insert(h.actor_id, h.seq);
+        Ok(Some(ReceivedTrajectory { sample, shape: self.shape, steps }))
+    }
+
+    /// Trajectories lost to inbox overflow so far, from gaps in the per-actor sequence numbers
+    /// (iceoryx2 does not count overwritten samples).
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    fn validate(&self, sample: &Sample<ipc::Service, [u8], TrajectoryHeader>) -> Result<usize, LayoutError> {
+        let h = sample.user_header();
+        check_layout(h)?;
+        let expected = self.shape.as_u32();
+        let found = (h.max_steps, h.height, h.width);
+        if found != expected {
+            return Err(LayoutError::Shape { found, expected });
+        }
+        let payload = sample.payload();
+        let expected = self.shape.payload_len().unwrap_or_default();
+        if payload.len() != expected {
+            return Err(LayoutError::PayloadLen { found: payload.len(), expected });
+        }
+        if payload.as_ptr().align_offset(PAYLOAD_ALIGN) != 0 {
+            return Err(LayoutError::Misaligned { align: PAYLOAD_ALIGN });
+        }
+        Ok(h.steps as usize)
+    }
+}
+
+/// A trajectory in shared memory, validated on receipt; reading it copies nothing. Drop it
+/// soon: the learner may hold only `learner_holds` at once.
+pub struct ReceivedTrajectory {
+    sample: Sample<ipc::Service, [u8], TrajectoryHeader>,
+    shape: TrajectoryShape,
+    steps: usize,
+}
+
+impl ReceivedTrajectory {
+    pub fn header(&self) -> &TrajectoryHeader {
+        self.sample.user_header()
+    }
+}
+
+impl TrajectoryView for ReceivedTrajectory {
+    fn meta(&self) -> TrajectoryMeta {
+        self.sample.user_header().meta()
+    }
+    fn steps(&self) -> &[StepRecord] {
+        let payload = self.sample.payload();
+        // SAFETY: `validate` checked that the payload has the full layout length (so `steps`
+        // records fit), that `steps <= max_steps` and that it is aligned for StepRecord, which
+        // has no padding and is valid for any bytes. The sample keeps the chunk alive and
+        // iceoryx2 does not let the publisher reuse it before the sample is dropped.
+        unsafe { core::slice::from_raw_parts(payload.as_ptr().cast::<StepRecord>(), self.steps) }
+    }
+    fn state_view(&self, t: usize) -> &[u8] {
+        let n = self.shape.view_len();
+        let valid = &self.sample.payload()[self.shape.state_offset(0)..self.shape.state_offset(self.steps + 1)];
+        &valid[t * n..(t + 1) * n]
+    }
+    fn goal_view(&self) -> &[u8] {
+        let at = self.shape.goal_offset();
+        &self.sample.payload()[at..at + self.shape.view_len()]
+    }
+}
+
+/// The learner's end of the weights broadcast.
+pub struct WeightsPublisher {
+    publisher: Publisher<ipc::Service, [f32], WeightsHeader>,
+    name: String,
+    len: usize,
+}
+
+impl WeightsPublisher {
+    pub fn new(node: &IpcNode, channel: &WeightsChannel) -> Result<Self, OpenError> {
+        let service = weights_service(node, channel)?;
+        let name = service.name().to_string();
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(channel.len)
+            .max_loaned_samples(1)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|source| OpenError::Publisher { service: name.clone(), source })?;
+        Ok(WeightsPublisher { publisher, name, len: channel.len })
+    }
+
+    /// Copies `flat` once, straight into a loaned sample, and sends it. Returns how many actors
+    /// were connected to receive it.
+    pub fn publish(&mut self, flat: &[f32], version: u64, episodes: u64) -> Result<usize, SendError> {
+        if flat.len() != self.len {
+            return Err(SendError::Length { service: self.name.clone(), what: "weights", found: flat.len(), expected: self.len });
+        }
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(self.len)
+            .map_err(|source| SendError::Loan { service: self.name.clone(), source })?;
+        *sample.user_header_mut() = WeightsHeader::new(self.len, version, episodes);
+        sample.write_from_slice(flat).send().map_err(|source| SendError::Send { service: self.name.clone(), source })
+    }
+
+    /// Connects actors that joined since the last publish and hands them the newest weights
+    /// (the history). Call it while idle, e.g. on every wait timeout.
+    pub fn update_connections(&self) -> Result<(), SendError> {
+        self.publisher.update_connections().map_err(|source| SendError::Connections { service: self.name.clone(), source })
+    }
+}

@@ -1,0 +1,206 @@
+//! The message formats both sides share: the iceoryx2 user headers and the byte layout of a
+//! trajectory payload.
+//!
+//! A trajectory sample is a `[u8]` payload with a [`TrajectoryHeader`] as user header. For a
+//! given [`TrajectoryShape`] the payload always has the same length and fixed offsets:
+//!
+//! ```text
+//! [StepRecord; max_steps] | goal view (h*w) | state view 0 | ... | state view max_steps
+//! ```
+//!
+//! Fixed offsets let an actor fill a loan in place, one environment step at a time, without
+//! knowing in advance where the episode ends. Only `steps` records and `steps + 1` state views
+//! are valid; the rest is whatever the chunk held before and is never read.
+//!
+//! A weights sample is an `[f32]` payload (the flat parameters) with a [`WeightsHeader`].
+
+use core::mem::{align_of, size_of};
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use super::error::LayoutError;
+use crate::map::NUM_ACTIONS;
+use crate::trajectory::{EpisodeEnd, StepRecord, TrajectoryMeta};
+
+/// Bump whenever a header, `StepRecord` or the payload layout changes. It is checked in every
+/// header and, via the header type names below, by iceoryx2 when a service is opened.
+pub const LAYOUT_VERSION: u32 = 1;
+/// "NVTR": first field of every trajectory header.
+pub const TRAJECTORY_MAGIC: u32 = u32::from_le_bytes(*b"NVTR");
+/// "NVWT": first field of every weights header.
+pub const WEIGHTS_MAGIC: u32 = u32::from_le_bytes(*b"NVWT");
+
+// Step records are read back as `&[StepRecord]` straight from shared memory. That is sound only
+// because the struct has no padding (every byte is written when a record is stored) and every
+// bit pattern of its f32/u8 fields is a valid value.
+const _: () = assert!(size_of::<StepRecord>() == 4 * NUM_ACTIONS + 8);
+
+// SAFETY: `EpisodeEnd` is `#[repr(C)]` and made of u8/u32/f32 only: no pointers, no heap,
+// valid for any bit pattern, so it may live in shared memory.
+unsafe impl ZeroCopySend for EpisodeEnd {}
+
+/// User header of a trajectory sample. The type name carries the layout version, so iceoryx2
+/// refuses to connect binaries of different versions (`OpenError::IncompatibleTypes`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("navrl::TrajectoryHeader/v1")]
+pub struct TrajectoryHeader {
+    pub magic: u32,
+    pub layout_version: u32,
+    pub step_record_size: u32,
+    pub header_size: u32,
+    pub actor_id: u32,
+    pub max_steps: u32,
+    /// Valid step records; `steps + 1` state views are valid.
+    pub steps: u32,
+    pub height: u32,
+    pub width: u32,
+    pub _pad: u32,
+    pub policy_version: u64,
+    /// Per-actor sequence number; gaps mean the learner's inbox overflowed.
+    pub seq: u64,
+    pub episode: EpisodeEnd,
+    /// Explicit tail padding, so that no byte of the header is left unwritten.
+    pub _pad2: u32,
+}
+
+/// User header of a weights sample; the type name carries the layout version.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("navrl::WeightsHeader/v1")]
+pub struct WeightsHeader {
+    pub magic: u32,
+    pub layout_version: u32,
+    pub header_size: u32,
+    pub _pad: u32,
+    /// Number of f32 parameters in the payload.
+    pub len: u64,
+    /// Version of the weights (the learner's update count).
+    pub version: u64,
+    /// The learner's training-episode count, so actors can drive ε schedules.
+    pub episodes: u64,
+}
+
+const _: () = assert!(size_of::<TrajectoryHeader>() == 72 && size_of::<WeightsHeader>() == 40);
+
+/// Dimensions that fix a trajectory payload's layout. Both sides must use the same values;
+/// they are also stored as a service attribute and checked when the service is opened.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TrajectoryShape {
+    pub max_steps: usize,
+    pub height: usize,
+    pub width: usize,
+}
+
+impl TrajectoryShape {
+    /// Bytes of one view (state or goal).
+    pub fn view_len(&self) -> usize {
+        self.height * self.width
+    }
+    pub(crate) fn goal_offset(&self) -> usize {
+        self.max_steps * size_of::<StepRecord>()
+    }
+    pub(crate) fn state_offset(&self, t: usize) -> usize {
+        self.goal_offset() + (1 + t) * self.view_len()
+    }
+    /// The payload length, `None` when it would overflow or a dimension is zero.
+    pub fn payload_len(&self) -> Option<usize> {
+        trajectory_payload_len(self.max_steps, self.height, self.width)
+    }
+    /// The shape as it appears in a header, for comparisons.
+    pub(crate) fn as_u32(&self) -> (u32, u32, u32) {
+        let c = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
+        (c(self.max_steps), c(self.height), c(self.width))
+    }
+}
+
+/// Payload bytes of a trajectory sample: `max_steps` records, one goal view and
+/// `max_steps + 1` state views. `None` when a dimension is zero or the length overflows.
+pub fn trajectory_payload_len(max_steps: usize, height: usize, width: usize) -> Option<usize> {
+    if max_steps == 0 || height == 0 || width == 0 {
+        return None;
+    }
+    let view = height.checked_mul(width)?;
+    let records = max_steps.checked_mul(size_of::<StepRecord>())?;
+    records.checked_add(view.checked_mul(max_steps.checked_add(2)?)?)
+}
+
+/// Alignment step records need to be read in place. iceoryx2 places the payload right after
+/// the user header, at a multiple of the header's alignment (8): the header's size and
+/// alignment guarantee it. The receiver still checks each sample.
+pub(crate) const PAYLOAD_ALIGN: usize = align_of::<StepRecord>();
+const _: () = assert!(
+    align_of::<TrajectoryHeader>().is_multiple_of(PAYLOAD_ALIGN) && size_of::<TrajectoryHeader>().is_multiple_of(PAYLOAD_ALIGN)
+);
+
+impl TrajectoryHeader {
+    pub(crate) fn new(shape: &TrajectoryShape, steps: usize, meta: &TrajectoryMeta) -> Self {
+        let (max_steps, height, width) = shape.as_u32();
+        TrajectoryHeader {
+            magic: TRAJECTORY_MAGIC,
+            layout_version: LAYOUT_VERSION,
+            step_record_size: size_of::<StepRecord>() as u32,
+            header_size: size_of::<Self>() as u32,
+            actor_id: meta.actor_id,
+            max_steps,
+            steps: steps as u32,
+            height,
+            width,
+            _pad: 0,
+            policy_version: meta.policy_version,
+            seq: meta.seq,
+            episode: meta.episode,
+            _pad2: 0,
+        }
+    }
+
+    pub fn meta(&self) -> TrajectoryMeta {
+        TrajectoryMeta { actor_id: self.actor_id, policy_version: self.policy_version, seq: self.seq, episode: self.episode }
+    }
+}
+
+impl WeightsHeader {
+    pub(crate) fn new(len: usize, version: u64, episodes: u64) -> Self {
+        WeightsHeader {
+            magic: WEIGHTS_MAGIC,
+            layout_version: LAYOUT_VERSION,
+            header_size: size_of::<Self>() as u32,
+            _pad: 0,
+            len: len as u64,
+            version,
+            episodes,
+        }
+    }
+}
+
+fn expect(found: u32, expected: u32, err: fn(u32, u32) -> LayoutError) -> Result<(), LayoutError> {
+    if found == expected {
+        Ok(())
+    } else {
+        Err(err(found, expected))
+    }
+}
+
+/// Checks that a trajectory header was written by a binary with our layout: magic, version,
+/// record and header sizes, and `1 <= steps <= max_steps`.
+pub fn check_layout(h: &TrajectoryHeader) -> Result<(), LayoutError> {
+    expect(h.magic, TRAJECTORY_MAGIC, |found, expected| LayoutError::Magic { found, expected })?;
+    expect(h.layout_version, LAYOUT_VERSION, |found, expected| LayoutError::Version { found, expected })?;
+    expect(h.step_record_size, size_of::<StepRecord>() as u32, |found, expected| LayoutError::RecordSize { found, expected })?;
+    expect(h.header_size, size_of::<TrajectoryHeader>() as u32, |found, expected| LayoutError::HeaderSize { found, expected })?;
+    if h.steps == 0 || h.steps > h.max_steps {
+        return Err(LayoutError::Steps { steps: h.steps, max_steps: h.max_steps });
+    }
+    Ok(())
+}
+
+/// Checks a weights header: magic, version, header size, and that `len` matches the payload.
+pub fn check_weights_layout(h: &WeightsHeader, payload_len: usize) -> Result<(), LayoutError> {
+    expect(h.magic, WEIGHTS_MAGIC, |found, expected| LayoutError::Magic { found, expected })?;
+    expect(h.layout_version, LAYOUT_VERSION, |found, expected| LayoutError::Version { found, expected })?;
+    expect(h.header_size, size_of::<WeightsHeader>() as u32, |found, expected| LayoutError::HeaderSize { found, expected })?;
+    if h.len != payload_len as u64 {
+        return Err(LayoutError::PayloadLen { found: payload_len, expected: usize::try_from(h.len).unwrap_or(usize::MAX) });
+    }
+    Ok(())
+}

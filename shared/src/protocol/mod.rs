@@ -1,0 +1,40 @@
+//! Shared-memory transport between actor processes and the learner, on iceoryx2 0.10.
+//!
+//! Three services per run (see `services.rs`): actors publish trajectories and notify a "ready"
+//! event; the learner blocks on that event, reads each trajectory in place and broadcasts
+//! weights back. Both sides open every service through the same function and channel value.
+//!
+//! Layout: a trajectory is one fixed-length `[u8]` sample per (max_steps, height, width):
+//! `max_steps` step records, the goal view, then `max_steps + 1` state views, with a
+//! [`TrajectoryHeader`] saying how many are valid (see `messages.rs`). Actors fill a loan in
+//! place step by step; the learner reads it without copying. Weights are an `[f32]` sample.
+//!
+//! Overflow: every service uses safe overflow and publishers never block. When the learner's
+//! inbox is full the oldest trajectory is overwritten; the loss shows as gaps in per-actor
+//! sequence numbers ([`TrajectorySubscriber::dropped`]). A dead or stalled learner therefore
+//! never stalls an actor, and an actor that falls behind on weights only sees the newest.
+//!
+//! Layout mismatches are caught twice: when opening (header type names carry the layout
+//! version, the shape is a service attribute) and on every received header ([`check_layout`]).
+
+mod actor_side;
+mod error;
+mod learner_side;
+mod messages;
+mod services;
+
+pub use actor_side::{LoanedTrajectory, TrajectoryPublisher, WeightsSample, WeightsSubscriber};
+pub use error::{LayoutError, OpenError, ReceiveError, SendError};
+pub use learner_side::{ReceivedTrajectory, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
+pub use messages::{
+    check_layout, check_weights_layout, trajectory_payload_len, TrajectoryHeader, TrajectoryShape, WeightsHeader,
+    LAYOUT_VERSION, TRAJECTORY_MAGIC, WEIGHTS_MAGIC,
+};
+pub use services::{
+    cleanup_stale, create_node, trajectory_ready_service, trajectory_service, weights_service, IpcNode, ReadyService,
+    TrajectoryChannel, TrajectoryService, WeightsChannel, WeightsService,
+};
+
+pub mod channels;
+mod sink;
+pub use sink::IpcSink;

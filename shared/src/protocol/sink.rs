@@ -1,0 +1,50 @@
+//! The acting loop's sink for the distributed mode: each environment copy's trajectory is a
+//! loaned shared-memory sample, filled step by step and sent when it is cut.
+
+use super::{LoanedTrajectory, SendError, TrajectoryPublisher};
+use crate::acting::{TrajectoryBuffer, TrajectorySink};
+use crate::trajectory::{StepRecord, TrajectoryMeta};
+
+impl TrajectoryBuffer for LoanedTrajectory {
+    type Error = SendError;
+    fn set_goal_view(&mut self, view: &[u8]) -> Result<(), SendError> {
+        LoanedTrajectory::set_goal_view(self, view)
+    }
+    fn push_state_view(&mut self, view: &[u8]) -> Result<(), SendError> {
+        LoanedTrajectory::push_state_view(self, view)
+    }
+    fn push_step(&mut self, step: StepRecord) -> Result<(), SendError> {
+        LoanedTrajectory::push_step(self, step)
+    }
+}
+
+/// Sends through a [`TrajectoryPublisher`]; counts what reached no learner.
+pub struct IpcSink<'a> {
+    pub publisher: &'a TrajectoryPublisher,
+    pub sent: u64,
+    /// Sent while no learner was subscribed (lost).
+    pub unheard: u64,
+}
+
+impl<'a> IpcSink<'a> {
+    pub fn new(publisher: &'a TrajectoryPublisher) -> Self {
+        IpcSink { publisher, sent: 0, unheard: 0 }
+    }
+}
+
+impl TrajectorySink for IpcSink<'_> {
+    type Error = SendError;
+    type Buffer = LoanedTrajectory;
+    fn begin(&mut self) -> Result<LoanedTrajectory, SendError> {
+        self.publisher.loan()
+    }
+    fn finish(&mut self, buffer: LoanedTrajectory, meta: TrajectoryMeta) -> Result<(), SendError> {
+        tracing::debug!(actor = meta.actor_id, seq = meta.seq, version = meta.policy_version, steps = buffer.len(), "sending trajectory");
+        let delivered = buffer.send(meta)?;
+        self.sent += 1;
+        if delivered == 0 {
+            self.unheard += 1;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,331 @@
+//! One-process tests of the transport: round trip, layout checks, weights, overflow.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::{meta, step, view, Domain, GOAL, SHAPE};
+use iceoryx2::prelude::ZeroCopySend;
+use navrl::protocol::*;
+use navrl::trajectory::TrajectoryView;
+
+/// Sends trajectory `k` with `steps` steps (the last terminal when `terminal`) and `seq`.
+fn send(publisher: &TrajectoryPublisher, k: u64, steps: usize, terminal: bool, seq: u64) -> usize {
+    let mut t = publisher.loan().unwrap();
+    t.set_goal_view(&view(k, GOAL)).unwrap();
+    t.push_state_view(&view(k, 0)).unwrap();
+    for i in 0..steps {
+        t.push_step(step(k, i, terminal && i + 1 == steps)).unwrap();
+        t.push_state_view(&view(k, i + 1)).unwrap();
+    }
+    t.send(meta(1, seq)).unwrap()
+}
+
+fn check(t: &ReceivedTrajectory, k: u64, steps: usize, terminal: bool, seq: u64) {
+    assert_eq!(t.meta(), meta(1, seq));
+    assert_eq!(t.len(), steps);
+    let expected: Vec<_> = (0..steps).map(|i| step(k, i, terminal && i + 1 == steps)).collect();
+    assert_eq!(t.steps(), &expected[..]);
+    for i in 0..=steps {
+        assert_eq!(t.state_view(i), &view(k, i)[..], "state view {i} of trajectory {k}");
+    }
+    assert_eq!(t.goal_view(), &view(k, GOAL)[..]);
+    assert_eq!(t.bootstraps(), !terminal);
+}
+
+#[test]
+fn round_trip_two_loans_filled_step_by_step() {
+    let d = Domain::new();
+    let ch = d.channel(8);
+    {
+        let learner = create_node("learner", &d.config).unwrap();
+        let actor = create_node("actor-1", &d.config).unwrap();
+        let mut sub = TrajectorySubscriber::new(&learner, &ch).unwrap();
+        let publisher = TrajectoryPublisher::new(&actor, &ch, 1, 2).unwrap();
+        assert!(publisher.learner_connected());
+
+        // Nothing yet: the wait blocks for the whole timeout.
+        let start = Instant::now();
+        assert_eq!(sub.wait(Duration::from_millis(100)).unwrap(), WaitOutcome::TimedOut);
+        assert!(start.elapsed() >= Duration::from_millis(100));
+
+        // Two loans held at once (one per environment copy), filled interleaved.
+        let mut a = publisher.loan().unwrap();
+        let mut b = publisher.loan().unwrap();
+        assert!(matches!(publisher.loan(), Err(SendError::Loan { .. })), "only `envs` loans at once");
+        a.push_state_view(&view(1, 0)).unwrap();
+        b.push_state_view(&view(2, 0)).unwrap();
+        for i in 0..4 {
+            if i < 3 {
+                a.push_step(step(1, i, false)).unwrap();
+                a.push_state_view(&view(1, i + 1)).unwrap();
+            }
+            b.push_step(step(2, i, i == 3)).unwrap();
+            b.push_state_view_with(|slot| slot.copy_from_slice(&view(2, i + 1))).unwrap();
+        }
+        assert!(b.is_full() && !a.is_full() && a.len() == 3);
+        b.set_goal_view(&view(2, GOAL)).unwrap();
+        a.set_goal_view(&view(1, GOAL)).unwrap();
+        assert_eq!(a.send(meta(1, 0)).unwrap(), 1);
+        assert_eq!(b.send(meta(1, 1)).unwrap(), 1);
+
+        assert_eq!(sub.wait(Duration::from_secs(5)).unwrap(), WaitOutcome::Ready);
+        let first = sub.receive().unwrap().expect("first trajectory");
+        let second = sub.receive().unwrap().expect("second trajectory");
+        check(&first, 1, 3, false, 0);
+        check(&second, 2, 4, true, 1);
+        assert!(sub.receive().unwrap().is_none());
+        assert_eq!(sub.dropped(), 0);
+        // The notifications were consumed: the next wait times out again.
+        assert_eq!(sub.wait(Duration::from_millis(20)).unwrap(), WaitOutcome::TimedOut);
+    }
+    d.finish();
+}
+
+#[test]
+fn misuse_is_an_error_not_a_panic() {
+    let d = Domain::new();
+    {
+        let node = create_node("actor-1", &d.config).unwrap();
+        let publisher = TrajectoryPublisher::new(&node, &d.channel(4), 1, 1).unwrap();
+        let mut t = publisher.loan().unwrap();
+        assert!(matches!(t.push_step(step(0, 0, false)), Err(SendError::OutOfOrder { .. })));
+        assert!(matches!(t.push_state_view(&[0; 3]), Err(SendError::Length { found: 3, expected: 42, .. })));
+        t.push_state_view(&view(0, 0)).unwrap();
+        assert!(matches!(t.push_state_view(&view(0, 1)), Err(SendError::OutOfOrder { .. })));
+        for i in 0..SHAPE.max_steps {
+            t.push_step(step(0, i, false)).unwrap();
+            t.push_state_view(&view(0, i + 1)).unwrap();
+        }
+        let e = t.push_step(step(0, 9, false)).unwrap_err();
+        assert!(e.to_string().contains("trajectories"), "{e}");
+        let e = publisher.loan().map(|_| ()).unwrap_err();
+        assert!(matches!(e, SendError::Loan { .. }), "{e}");
+        assert!(matches!(t.send(meta(2, 0)), Err(SendError::WrongActor { meta: 2, publisher: 1, .. })));
+        let t = publisher.loan().unwrap(); // the refused trajectory was returned
+        let e = t.send(meta(1, 0)).unwrap_err();
+        assert!(matches!(e, SendError::Incomplete { steps: 0, states: 0, goal: false, .. }), "{e}");
+    }
+    d.finish();
+}
+
+#[test]
+fn foreign_headers_are_refused_with_a_clear_error() {
+    let d = Domain::new();
+    let ch = d.channel(8);
+    {
+        let node = create_node("learner", &d.config).unwrap();
+        let mut sub = TrajectorySubscriber::new(&node, &ch).unwrap();
+        let raw = trajectory_service(&node, &ch).unwrap();
+        let len = SHAPE.payload_len().unwrap();
+        let raw = raw.publisher_builder().initial_max_slice_len(len).create().unwrap();
+        let good = TrajectoryPublisher::new(&node, &ch, 1, 1).unwrap();
+        send(&good, 7, 2, false, 0);
+        let template = *sub.receive().unwrap().unwrap().header();
+
+        let bad = |f: fn(&mut TrajectoryHeader)| {
+            let mut s = raw.loan_slice_uninit(len).unwrap();
+            let mut h = template;
+            f(&mut h);
+            *s.user_header_mut() = h;
+            s.write_from_fn(|_| 0).send().unwrap();
+        };
+        bad(|h| h.layout_version = 99);
+        bad(|h| h.step_record_size = 16);
+        bad(|h| h.magic = 0);
+        bad(|h| h.steps = 1000);
+        bad(|h| h.width = 8);
+        bad(|h| h.header_size = 64);
+        let mut errors = Vec::new();
+        while errors.len() < 6 {
+            match sub.receive() {
+                Err(ReceiveError::Layout { service, source }) => {
+                    assert_eq!(service, format!("navrl/{}/trajectories", d.run_id));
+                    errors.push(source);
+                }
+                other => panic!("expected a layout error, got {:?}", other.map(|t| t.map(|t| *t.header()))),
+            }
+        }
+        assert_eq!(errors[0], LayoutError::Version { found: 99, expected: LAYOUT_VERSION });
+        assert_eq!(errors[1], LayoutError::RecordSize { found: 16, expected: 20 });
+        assert!(matches!(errors[2], LayoutError::Magic { found: 0, .. }));
+        assert_eq!(errors[3], LayoutError::Steps { steps: 1000, max_steps: 4 });
+        assert_eq!(errors[4], LayoutError::Shape { found: (4, 6, 8), expected: (4, 6, 7) });
+        assert_eq!(errors[5], LayoutError::HeaderSize { found: 64, expected: 72 });
+        let msg = ReceiveError::Layout { service: "s".into(), source: errors[0].clone() }.to_string();
+        assert_eq!(msg, "refused a sample on \"s\": layout version 99, this binary speaks 1");
+
+        // The refused samples were released; good ones still flow.
+        send(&good, 8, 1, true, 1);
+        check(&sub.receive().unwrap().unwrap(), 8, 1, true, 1);
+    }
+    d.finish();
+}
+
+/// Same type name and size as a header of another protocol version would have.
+#[derive(Debug, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("navrl::TrajectoryHeader/v0")]
+struct OldHeader {
+    magic: u32,
+}
+
+#[test]
+fn opening_with_another_layout_or_type_names_the_service() {
+    let d = Domain::new();
+    let ch = d.channel(8);
+    {
+        let node = create_node("learner", &d.config).unwrap();
+        let _sub = TrajectorySubscriber::new(&node, &ch).unwrap();
+        let other = TrajectoryChannel { shape: TrajectoryShape { max_steps: 5, ..SHAPE }, ..ch.clone() };
+        let e = TrajectoryPublisher::new(&node, &other, 1, 1).map(|_| ()).unwrap_err();
+        assert!(matches!(e, OpenError::IncompatibleLayout { .. }), "{e}");
+        assert!(e.to_string().contains(&format!("navrl/{}/trajectories", d.run_id)), "{e}");
+        let e = TrajectoryPublisher::new(&node, &TrajectoryChannel { inbox: 9, ..ch.clone() }, 1, 1).map(|_| ()).unwrap_err();
+        assert!(matches!(e, OpenError::PubSub { .. }), "a bigger inbox than the creator's: {e}");
+
+        let weights = WeightsChannel { run_id: d.run_id.clone(), max_actors: 4, len: 10 };
+        let _publisher = WeightsPublisher::new(&node, &weights).unwrap();
+        let e = WeightsSubscriber::new(&node, &WeightsChannel { len: 11, ..weights }).map(|_| ()).unwrap_err();
+        assert!(matches!(e, OpenError::IncompatibleLayout { .. }), "{e}");
+
+        let old = create_node("old-binary", &d.config).unwrap();
+        let name = format!("navrl/{}-old/trajectories", d.run_id);
+        let _old = old
+            .service_builder(&name.as_str().try_into().unwrap())
+            .publish_subscribe::<[u8]>()
+            .user_header::<OldHeader>()
+            .create()
+            .unwrap();
+        let e = TrajectorySubscriber::new(&node, &TrajectoryChannel { run_id: format!("{}-old", d.run_id), ..ch })
+            .map(|_| ())
+            .unwrap_err();
+        assert!(matches!(e, OpenError::IncompatibleTypes { ref service } if *service == name), "{e}");
+        assert!(e.to_string().contains("incompatible message types"), "{e}");
+        let bad = TrajectoryChannel { run_id: "a/b".into(), ..d.channel(8) };
+        assert!(matches!(TrajectorySubscriber::new(&node, &bad).map(|_| ()), Err(OpenError::InvalidSetting { .. })));
+        let empty = TrajectoryChannel { shape: TrajectoryShape { width: 0, ..SHAPE }, ..d.channel(8) };
+        assert!(matches!(TrajectorySubscriber::new(&node, &empty).map(|_| ()), Err(OpenError::InvalidSetting { .. })));
+    }
+    d.finish();
+}
+
+#[test]
+fn weights_latest_and_late_joiner() {
+    let d = Domain::new();
+    let ch = WeightsChannel { run_id: d.run_id.clone(), max_actors: 4, len: 1000 };
+    let weights = |v: u64| -> Vec<f32> { (0..1000).map(|i| (v * 1000 + i) as f32).collect() };
+    {
+        let learner = create_node("learner", &d.config).unwrap();
+        let actor = create_node("actor-1", &d.config).unwrap();
+        let mut publisher = WeightsPublisher::new(&learner, &ch).unwrap();
+        let mut early = WeightsSubscriber::new(&actor, &ch).unwrap();
+        assert!(early.latest().unwrap().is_none());
+        for v in 1..=3 {
+            publisher.publish(&weights(v), v, 10 * v).unwrap();
+        }
+        let w = early.latest().unwrap().expect("weights");
+        assert_eq!((w.version(), w.episodes()), (3, 30), "older versions are skipped");
+        assert_eq!(w.as_slice(), &weights(3)[..]);
+
+        let mut late = WeightsSubscriber::new(&actor, &ch).unwrap();
+        publisher.update_connections().unwrap();
+        let l = late.latest().unwrap().expect("the late joiner gets the newest weights");
+        assert_eq!((l.version(), l.episodes()), (3, 30));
+        assert_eq!(l.as_slice(), &weights(3)[..]);
+        drop(l);
+        assert!(late.latest().unwrap().is_none(), "nothing new");
+
+        // An actor may keep the sample it is loading while asking for newer ones.
+        publisher.publish(&weights(4), 4, 40).unwrap();
+        publisher.publish(&weights(5), 5, 50).unwrap();
+        let w5 = early.latest().unwrap().unwrap();
+        assert_eq!(w5.version(), 5);
+        drop(w);
+        publisher.publish(&weights(6), 6, 60).unwrap();
+        assert_eq!(early.latest().unwrap().unwrap().version(), 6);
+        assert_eq!(w5.as_slice()[0], 5000.0, "a held sample is not overwritten");
+
+        let e = publisher.publish(&[0.0; 3], 7, 70).unwrap_err();
+        assert!(matches!(e, SendError::Length { found: 3, expected: 1000, .. }), "{e}");
+    }
+    d.finish();
+}
+
+#[test]
+fn full_inbox_never_blocks_and_keeps_the_newest() {
+    let d = Domain::new();
+    let ch = d.channel(4);
+    {
+        let learner = create_node("learner", &d.config).unwrap();
+        let actor = create_node("actor-1", &d.config).unwrap();
+        let mut sub = TrajectorySubscriber::new(&learner, &ch).unwrap();
+        let publisher = TrajectoryPublisher::new(&actor, &ch, 1, 1).unwrap();
+        send(&publisher, 0, 1, false, 0);
+        assert!(sub.receive().unwrap().is_some());
+
+        let start = Instant::now();
+        for seq in 1..=100 {
+            send(&publisher, seq, 2, false, seq);
+        }
+        let elapsed = start.elapsed();
+        assert!(elapsed < Duration::from_secs(2), "100 sends into a full inbox took {elapsed:?}");
+        let mut seqs = Vec::new();
+        while let Some(t) = sub.receive().unwrap() {
+            check(&t, t.meta().seq, 2, false, t.meta().seq);
+            seqs.push(t.meta().seq);
+        }
+        assert_eq!(seqs, vec![97, 98, 99, 100], "safe overflow keeps the newest");
+        assert_eq!(sub.dropped(), 96);
+
+        // A learner that went away blocks nobody either.
+        drop(sub);
+        let start = Instant::now();
+        for seq in 101..=110 {
+            assert_eq!(send(&publisher, seq, 1, false, seq), 0, "nobody receives");
+        }
+        assert!(start.elapsed() < Duration::from_secs(2));
+        assert!(!publisher.learner_connected());
+    }
+    d.finish();
+}
+
+#[test]
+fn header_type_names_track_the_layout_version() {
+    use iceoryx2::prelude::ZeroCopySend as Z;
+    let suffix = format!("/v{LAYOUT_VERSION}");
+    assert!(unsafe { <TrajectoryHeader as Z>::type_name() }.ends_with(&suffix));
+    assert!(unsafe { <WeightsHeader as Z>::type_name() }.ends_with(&suffix));
+    assert_eq!(trajectory_payload_len(20, 256, 691), Some(20 * 20 + 22 * 256 * 691));
+    assert_eq!(trajectory_payload_len(0, 1, 1), None);
+    assert_eq!(trajectory_payload_len(usize::MAX, 2, 2), None);
+}
+
+extern "C" fn on_sigusr1(_: libc::c_int) {}
+
+#[test]
+fn a_signal_interrupts_the_wait() {
+    let d = Domain::new();
+    {
+        let node = create_node("learner", &d.config).unwrap();
+        let mut sub = TrajectorySubscriber::new(&node, &d.channel(4)).unwrap();
+        // SAFETY: installs a handler that does nothing, without SA_RESTART, as an application
+        // that owns SIGINT/SIGTERM would; then signals only this thread.
+        unsafe {
+            let mut action: libc::sigaction = std::mem::zeroed();
+            action.sa_sigaction = on_sigusr1 as extern "C" fn(libc::c_int) as usize;
+            assert_eq!(libc::sigaction(libc::SIGUSR1, &action, std::ptr::null_mut()), 0);
+        }
+        let waiter = unsafe { libc::pthread_self() } as usize;
+        let signaller = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(200));
+            unsafe { libc::pthread_kill(waiter as libc::pthread_t, libc::SIGUSR1) };
+        });
+        let start = Instant::now();
+        let outcome = sub.wait(Duration::from_secs(10)).unwrap();
+        signaller.join().unwrap();
+        assert_eq!(outcome, WaitOutcome::Interrupted);
+        assert!(start.elapsed() < Duration::from_secs(5));
+    }
+    d.finish();
+}
