@@ -25,17 +25,7 @@ const QRET: [f64; 2] = [1.5, -0.5];
 
 /// Reference objective of sample i at logits `l`, with ρ, f, V frozen at the base logits.
 fn reference_objective(i: usize, l: &[f64]) -> f64 {
-    let base = softmax(&LOGITS[3 * i..3 * i + 3]);
-    let q = &Q[3 * i..3 * i + 3];
-    let v: f64 = (0..3).map(|b| base[b] * q[b]).sum();
-    let f = softmax(l);
-    let a = ACTIONS[i] as usize;
-    let rho: Vec<f64> = (0..3).map(|b| base[b] / MU[3 * i + b]).collect();
-    let mut obj = rho[a].min(C) * (QRET[i] - v) * f[a].ln();
-    for b in 0..3 {
-        obj += (1.0 - C / rho[b]).max(0.0) * base[b] * (q[b] - v) * f[b].ln();
-    }
-    obj - ENT * (0..3).map(|b| f[b] * f[b].ln()).sum::<f64>()
+    reference_objective_probs(i, &softmax(l))
 }
 
 /// g by central differences of the reference, per sample.
