@@ -177,3 +177,55 @@ impl Acer {
         Ok(stats)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::replay::Replay;
+    use navrl::trajectory::{EpisodeEnd, StepRecord, Trajectory, TrajectoryMeta};
+
+    fn tiny_config() -> Config {
+        let mut c = Config::default_config();
+        (c.env.image_height, c.env.image_width) = (16, 24);
+        c.model.downsample = 1;
+        c.model.conv_channels = vec![4];
+        c.model.conv_kernels = vec![4];
+        c.model.conv_strides = vec![2];
+        c.model.embedding_size = 8;
+        c.model.hidden_size = 8;
+        c
+    }
+
+    fn trajectory(seed: u8) -> Trajectory {
+        let steps = vec![
+            StepRecord { mu: [0.2, 0.5, 0.3], reward: -0.01, action: 1, terminated: 0, _pad: [0; 2] },
+            StepRecord { mu: [0.4, 0.4, 0.2], reward: 9.99, action: 0, terminated: 1, _pad: [0; 2] },
+        ];
+        let pixels = (0..4 * 16 * 24).map(|i| (i as u8).wrapping_mul(seed).wrapping_add(seed)).collect();
+        Trajectory { meta: TrajectoryMeta { episode: EpisodeEnd::default(), ..Default::default() }, steps, pixels, pixels_per_view: 16 * 24 }
+    }
+
+    #[test]
+    fn an_update_moves_the_weights_and_the_average_network_follows_them() {
+        tch::manual_seed(0);
+        let cfg = tiny_config();
+        let mut acer = Acer::new(&cfg, Device::Cpu);
+        let mut replay = Replay::new(8, 16 * 24);
+        replay.insert(&trajectory(3));
+        replay.insert(&trajectory(7));
+        let before = weights::to_flat(&acer.model.vs);
+        let avg = acer.avg.as_ref().expect("trust region is on by default");
+        assert_eq!(weights::to_flat(&avg.vs), before, "the average starts as a copy");
+        let stats = acer.update(&replay.newest(2), &replay.store).unwrap();
+        assert!(!stats.skipped && stats.samples == 4 && acer.version == 1);
+        let after = weights::to_flat(&acer.model.vs);
+        let avg_after = weights::to_flat(&acer.avg.as_ref().unwrap().vs);
+        assert_ne!(after, before, "the optimiser stepped");
+        // θ_avg = α·θ_old + (1 − α)·θ_new, value by value.
+        let a = cfg.learner.avg_alpha as f32;
+        for ((o, n), m) in before.iter().zip(&after).zip(&avg_after) {
+            assert!((a * o + (1.0 - a) * n - m).abs() < 1e-6);
+        }
+        assert!(avg_after.iter().zip(&before).any(|(m, o)| m != o), "the average network moved");
+    }
+}

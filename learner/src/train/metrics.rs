@@ -24,6 +24,8 @@ pub const COLUMNS: &[&str] = &[
     "perf/env_steps",
     "perf/learner_updates",
     "perf/skipped_updates",
+    "perf/updates_per_second",
+    "perf/policy_lag_min",
     "perf/policy_lag_mean",
     "perf/policy_lag_max",
     "perf/dropped_trajectories",

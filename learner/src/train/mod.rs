@@ -125,6 +125,9 @@ pub struct Trainer {
     lag_sum: f64,
     lag_n: f64,
     lag_max: u64,
+    lag_min: u64,
+    /// Updates and wall time at the previous evaluation row, for the update rate.
+    last_row: (u64, f64),
     metrics: MetricsWriter,
     run_dir: PathBuf,
     started: Instant,
@@ -165,6 +168,8 @@ impl Trainer {
             lag_sum: 0.0,
             lag_n: 0.0,
             lag_max: 0,
+            lag_min: u64::MAX,
+            last_row: (progress.updates, progress.wall_seconds),
             metrics,
             run_dir: run_dir.to_path_buf(),
             started: Instant::now(),
@@ -193,10 +198,12 @@ impl Trainer {
     /// Takes one trajectory from an actor.
     pub fn ingest(&mut self, t: &impl TrajectoryView) {
         let meta = t.meta();
+        tracing::debug!(actor = meta.actor_id, seq = meta.seq, version = meta.policy_version, steps = t.len(), "received trajectory");
         let lag = self.acer.version.saturating_sub(meta.policy_version);
         self.lag_sum += lag as f64;
         self.lag_n += 1.0;
         self.lag_max = self.lag_max.max(lag);
+        self.lag_min = self.lag_min.min(lag);
         self.lag_total.0 += lag as f64;
         self.lag_total.1 += 1.0;
         let a = self.actors.entry(meta.actor_id).or_insert(ActorStats { trajectories: 0, min_version: u64::MAX, max_version: 0 });
@@ -301,6 +308,10 @@ impl Trainer {
         self.train_returns.clear();
         self.train_successes.clear();
         let lag_mean = if self.lag_n > 0.0 { self.lag_sum / self.lag_n } else { 0.0 };
+        let lag_min = if self.lag_n > 0.0 { self.lag_min as f64 } else { 0.0 };
+        let wall = self.wall_seconds();
+        let updates_per_second = (self.progress.updates - self.last_row.0) as f64 / (wall - self.last_row.1).max(1e-9);
+        self.last_row = (self.progress.updates, wall);
         let row = [
             at as f64,
             r.mean_return,
@@ -319,15 +330,17 @@ impl Trainer {
             self.progress.env_steps as f64,
             self.progress.updates as f64,
             self.progress.skipped_updates as f64,
+            updates_per_second,
+            lag_min,
             lag_mean,
             self.lag_max as f64,
             self.transport.dropped as f64,
             self.transport.actor_restarts as f64,
             self.replay.len() as f64,
             self.replay.memory_bytes() as f64 / 1e6,
-            self.wall_seconds(),
+            wall,
         ];
-        (self.lag_sum, self.lag_n, self.lag_max) = (0.0, 0.0, 0);
+        (self.lag_sum, self.lag_n, self.lag_max, self.lag_min) = (0.0, 0.0, 0, u64::MAX);
         self.metrics.append(&row)?;
         self.best_eval_success = self.best_eval_success.max(r.success_rate);
         self.last_eval = Some(EvalSnapshot { success: r.success_rate, mean_return: r.mean_return });
