@@ -3,11 +3,23 @@
 
 use image::RgbImage;
 
-use super::geometry::Vec2;
+use super::geometry::{RoadGeometry, Vec2};
 use super::{Map, Target};
-use crate::render::{render_overview, OverviewEdge, OverviewNode};
+use crate::render::{node_pixels, render_overview, OverviewEdge, OverviewNode};
 
 pub fn overview(map: &Map) -> RgbImage {
+    let (geometry, nodes, edges) = parts(map);
+    render_overview(geometry, &nodes, &edges)
+}
+
+/// The overview picture and, per node index, where it is drawn: pixel position and heading (a
+/// unit vector on the picture). For drawing routes on top of the picture.
+pub fn overview_with_nodes(map: &Map) -> (RgbImage, Vec<(Vec2, Vec2)>) {
+    let (geometry, nodes, edges) = parts(map);
+    (render_overview(geometry, &nodes, &edges), node_pixels(geometry, &nodes))
+}
+
+fn parts(map: &Map) -> (Option<&RoadGeometry>, Vec<OverviewNode>, Vec<OverviewEdge>) {
     let n = map.len();
     let radius = 10.0 * n as f32;
     let nodes: Vec<OverviewNode> = map
@@ -35,5 +47,5 @@ pub fn overview(map: &Map) -> RgbImage {
         }
     }
     let geometry = if map.nodes.iter().all(|n| n.pose.is_some()) { map.geometry.as_ref() } else { None };
-    render_overview(geometry, &nodes, &edges)
+    (geometry, nodes, edges)
 }

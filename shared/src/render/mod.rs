@@ -10,13 +10,13 @@ pub mod font;
 mod ground;
 mod noise;
 pub mod overview;
-mod raster;
+pub mod raster;
 mod roads;
 mod scene;
 mod shading;
 pub mod view;
 
-pub use overview::{render_overview, OverviewEdge, OverviewNode};
+pub use overview::{edge_curve, node_pixels, render_overview, OverviewEdge, OverviewNode};
 pub use view::render_views;
 
 /// Settings of the procedural camera renderer.

@@ -76,6 +76,13 @@ pub fn render_overview(geom: Option<&RoadGeometry>, nodes: &[OverviewNode], edge
     img
 }
 
+/// Where [`render_overview`] draws each node for the same arguments: its pixel position and its
+/// heading as a unit vector on the picture, so that routes can be drawn on top of it.
+pub fn node_pixels(geom: Option<&RoadGeometry>, nodes: &[OverviewNode]) -> Vec<(Vec2, Vec2)> {
+    let frame = Frame::new(geom, nodes);
+    nodes.iter().map(|n| (frame.to_px(n.position), Vec2::from_heading(n.heading))).collect()
+}
+
 /// The map-to-picture transform and the picture size.
 struct Frame {
     origin: Vec2,
@@ -148,8 +155,9 @@ fn draw_edge(img: &mut RgbImage, frame: &Frame, from: &OverviewNode, to: &Overvi
     raster::triangle(img, [tip.add(dir.scale(1.5)), base.add(side), base.sub(side)], color);
 }
 
-/// Points along an edge from `p0` (heading `f0`) to `p3` (heading `f3`), in pixels.
-fn edge_curve(p0: Vec2, f0: Vec2, p3: Vec2, f3: Vec2) -> Vec<Vec2> {
+/// Points along an edge from `p0` (heading `f0`) to `p3` (heading `f3`), in pixels: the curve
+/// [`render_overview`] draws, public so that routes drawn on the picture follow the same roads.
+pub fn edge_curve(p0: Vec2, f0: Vec2, p3: Vec2, f3: Vec2) -> Vec<Vec2> {
     const STEPS: usize = 48;
     let rel = p3.sub(p0);
     let denom = f0.cross(f3);

@@ -1,14 +1,15 @@
 //! Anti-aliased 2-D drawing on RGB pictures: thick lines, filled triangles and rectangles.
 //!
 //! Shapes are rasterised by coverage estimated from each pixel centre's signed distance to the
-//! shape, which is enough for smooth roads, curves and arrows at overview scale.
+//! shape, which is enough for smooth roads, curves and arrows at overview scale. Public so that
+//! tools can draw on the overview picture (routes of evaluated episodes).
 
 use image::{Rgb, RgbImage};
 
 use crate::map::geometry::Vec2;
 
 /// Mixes `color` into pixel `(x, y)` with weight `alpha`; pixels outside are ignored.
-pub(crate) fn blend(img: &mut RgbImage, x: i64, y: i64, color: Rgb<u8>, alpha: f32) {
+pub fn blend(img: &mut RgbImage, x: i64, y: i64, color: Rgb<u8>, alpha: f32) {
     if alpha <= 0.0 || x < 0 || y < 0 || x >= img.width() as i64 || y >= img.height() as i64 {
         return;
     }
@@ -31,7 +32,7 @@ fn all_finite(points: &[Vec2]) -> bool {
 }
 
 /// A line from `a` to `b` with round caps, `width` pixels wide.
-pub(crate) fn line(img: &mut RgbImage, a: Vec2, b: Vec2, width: f32, color: Rgb<u8>) {
+pub fn line(img: &mut RgbImage, a: Vec2, b: Vec2, width: f32, color: Rgb<u8>) {
     if !all_finite(&[a, b]) {
         return;
     }
@@ -49,14 +50,14 @@ pub(crate) fn line(img: &mut RgbImage, a: Vec2, b: Vec2, width: f32, color: Rgb<
 }
 
 /// A polyline through `points`.
-pub(crate) fn polyline(img: &mut RgbImage, points: &[Vec2], width: f32, color: Rgb<u8>) {
+pub fn polyline(img: &mut RgbImage, points: &[Vec2], width: f32, color: Rgb<u8>) {
     for pair in points.windows(2) {
         line(img, pair[0], pair[1], width, color);
     }
 }
 
 /// A filled triangle (either winding).
-pub(crate) fn triangle(img: &mut RgbImage, t: [Vec2; 3], color: Rgb<u8>) {
+pub fn triangle(img: &mut RgbImage, t: [Vec2; 3], color: Rgb<u8>) {
     if !all_finite(&t) {
         return;
     }
@@ -83,7 +84,7 @@ pub(crate) fn triangle(img: &mut RgbImage, t: [Vec2; 3], color: Rgb<u8>) {
 }
 
 /// An axis-aligned rectangle `[x0, x1) x [y0, y1)` mixed in with weight `alpha`.
-pub(crate) fn rect(img: &mut RgbImage, x0: i64, y0: i64, x1: i64, y1: i64, color: Rgb<u8>, alpha: f32) {
+pub fn rect(img: &mut RgbImage, x0: i64, y0: i64, x1: i64, y1: i64, color: Rgb<u8>, alpha: f32) {
     for y in y0.max(0)..y1.min(img.height() as i64) {
         for x in x0.max(0)..x1.min(img.width() as i64) {
             blend(img, x, y, color, alpha);
