@@ -6,6 +6,7 @@ pub mod acer;
 pub mod commands;
 pub mod optim;
 pub mod replay;
+pub mod report;
 pub mod train;
 
 use anyhow::Result;
