@@ -2,6 +2,7 @@
 # The main job. With no arguments: train the default configuration on the built-in Town 02.
 #   ./launch.sh [--local] [--config FILE] [--set section.key=value]... [--map FILE] [--out DIR]
 #   ./launch.sh render-map [--map FILE] --out DIR
+#   ./launch.sh sweep [--grid FILE] [--seeds N] [--parallel P] [--out DIR] [--config FILE]... [--set k=v]...
 # Does any missing set-up (libtorch), builds in release mode, then runs.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
@@ -9,7 +10,7 @@ source scripts/env.sh
 cargo build --release --quiet --bins
 bin=target/release/learner
 case "${1:-}" in
-  render-map) shift; exec "$bin" render-map "$@" ;;
+  render-map|sweep) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
   ""|-*) exec "$bin" train "$@" ;;
-  *) echo "launch.sh: unknown command '$1' (commands: render-map; or training flags such as --local, --config FILE)" >&2; exit 2 ;;
+  *) echo "launch.sh: unknown command '$1' (commands: render-map, sweep; or training flags such as --local, --config FILE)" >&2; exit 2 ;;
 esac

@@ -18,6 +18,8 @@ pub enum Command {
     Train(TrainArgs),
     /// Write every node's view as PNG, an overview picture and the map in the TOML map format.
     RenderMap(RenderMapArgs),
+    /// Train the grid of settings (fusion x exploration x trust region x seeds) as child runs.
+    Sweep(SweepArgs),
 }
 
 /// Where the configuration comes from; shared by every command.
@@ -80,4 +82,27 @@ pub struct RenderMapArgs {
     /// Folder to write views/, overview.png and map.toml into.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Config layers and overrides passed to every run (the setting's own keys win).
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// A `[sweep]` table narrowing or widening the grid (fusions, explorations, trust_region,
+    /// seeds, maps); default: the paper's 3 x 3 x 2 settings.
+    #[arg(long, value_name = "FILE")]
+    pub grid: Option<PathBuf>,
+    /// Seeds 1..=N per setting (default 3, or the grid file's); overrides the grid file.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub seeds: Option<u64>,
+    /// Runs at once; each gets max(1, cores / P) learner threads.
+    #[arg(long, value_name = "P", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub parallel: u32,
+    /// Sweep folder: runs/<setting>-s<seed>/, logs/, config.toml, grid.toml (default: <run.out_root>/sweep).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// No progress bar (one line per run only).
+    #[arg(long)]
+    pub quiet: bool,
 }

@@ -1,5 +1,5 @@
 //! The learner: ACER updates over trajectories from actors, the paper's evaluation protocol,
-//! and the commands around them (`train`, `render-map`).
+//! and the commands around them (`train`, `render-map`, `sweep`).
 
 pub mod cli;
 pub mod acer;
@@ -7,6 +7,7 @@ pub mod commands;
 pub mod optim;
 pub mod replay;
 pub mod report;
+pub mod sweep;
 pub mod train;
 
 use anyhow::Result;
@@ -16,6 +17,7 @@ pub fn run(cli: cli::Cli) -> Result<()> {
     match cli.command {
         cli::Command::Train(args) => commands::train::run(&args),
         cli::Command::RenderMap(args) => commands::render_map::run(&args),
+        cli::Command::Sweep(args) => commands::sweep::run(&args),
     }
 }
 

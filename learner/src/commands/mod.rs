@@ -1,4 +1,5 @@
 //! One module per subcommand.
 
 pub mod render_map;
+pub mod sweep;
 pub mod train;
