@@ -20,6 +20,10 @@ pub enum Command {
     RenderMap(RenderMapArgs),
     /// Train the grid of settings (fusion x exploration x trust region x seeds) as child runs.
     Sweep(SweepArgs),
+    /// Rebuild Table I, figures and REPORT.md from a sweep folder or a run folder (no training).
+    Report(ReportArgs),
+    /// Evaluate a trained agent (run folder or checkpoint) on the test protocol, on any map.
+    Eval(EvalArgs),
 }
 
 /// Where the configuration comes from; shared by every command.
@@ -105,4 +109,27 @@ pub struct SweepArgs {
     /// No progress bar (one line per run only).
     #[arg(long)]
     pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A sweep folder (with runs/) or a single run folder; the report is written into it.
+    #[arg(value_name = "DIR")]
+    pub dir: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// A run folder (its latest checkpoint) or a checkpoint folder (checkpoints/epNNNNNNN).
+    #[arg(long, value_name = "PATH")]
+    pub checkpoint: PathBuf,
+    /// The map to evaluate on (default: the run's); views are built at the run's image size.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<String>,
+    /// Episodes (default: the run's protocol.test_episodes, with the test's seed).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub episodes: Option<u32>,
+    /// Folder for eval.json and routes/ (default: <run folder>/eval).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
 }

@@ -1,5 +1,5 @@
 //! The learner: ACER updates over trajectories from actors, the paper's evaluation protocol,
-//! and the commands around them (`train`, `render-map`, `sweep`).
+//! and the commands around them (`train`, `render-map`, `sweep`, `report`, `eval`).
 
 pub mod cli;
 pub mod acer;
@@ -9,6 +9,7 @@ pub mod replay;
 pub mod report;
 pub mod sweep;
 pub mod train;
+pub mod trained;
 
 use anyhow::Result;
 
@@ -18,6 +19,8 @@ pub fn run(cli: cli::Cli) -> Result<()> {
         cli::Command::Train(args) => commands::train::run(&args),
         cli::Command::RenderMap(args) => commands::render_map::run(&args),
         cli::Command::Sweep(args) => commands::sweep::run(&args),
+        cli::Command::Report(args) => commands::report::run(&args),
+        cli::Command::Eval(args) => commands::eval::run(&args),
     }
 }
 

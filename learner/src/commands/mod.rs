@@ -1,5 +1,7 @@
 //! One module per subcommand.
 
+pub mod eval;
 pub mod render_map;
+pub mod report;
 pub mod sweep;
 pub mod train;

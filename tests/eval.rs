@@ -1,0 +1,97 @@
+//! `learner report` on one run folder and `learner eval` on its checkpoints, with the real
+//! binary in a temporary folder; and bad checkpoint paths.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn learner(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_learner")).args(args).env("RUST_LOG", "warn").output().expect("learner runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = learner(args);
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{args:?} failed:\n{text}");
+    text
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+}
+
+#[test]
+fn a_trained_run_is_reported_and_evaluated() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let tiny = root().join("tests/fixtures/configs/tiny.toml");
+    let map = root().join("shared/maps/example/map.toml");
+    let r = run.to_str().unwrap();
+    ok(&["train", "--local", "--quiet", "--out", r, "--config", tiny.to_str().unwrap(), "--map", map.to_str().unwrap(), "--set", "protocol.train_episodes=200"]);
+
+    ok(&["report", r]);
+    let table = std::fs::read_to_string(run.join("TABLE.md")).unwrap();
+    // The default setting: gated attention, ε-categorical, TRPO (paper: 99).
+    let row = table.lines().find(|l| l.starts_with("| gated attention |")).unwrap();
+    assert!(row.contains("(n=1) · paper 99"), "{row}");
+    assert_eq!(row.matches("(n=1)").count(), 1, "{row}");
+    let report = std::fs::read_to_string(run.join("REPORT.md")).unwrap();
+    assert!(report.contains("figures/return_gated_attention.png") && report.contains("figures/route_1.png"), "{report}");
+    assert!(report.contains("Only gated attention was run"), "{report}");
+    image::open(run.join("figures/best_success.png")).unwrap();
+
+    // Evaluating the final checkpoint on the training map replays the run's own test.
+    let ev = tmp.path().join("eval");
+    let said = ok(&["eval", "--checkpoint", r, "--out", ev.to_str().unwrap()]);
+    assert!(said.contains("success ") && said.contains("over 100 episodes"), "{said}");
+    let e = json(&ev.join("eval.json"));
+    let s = json(&run.join("summary.json"));
+    assert_eq!(e["episodes"], 100);
+    assert_eq!(e["success_rate"], s["test_success_rate"], "same episodes, same weights, same result");
+    assert_eq!(e["mean_return"].as_f64().map(|x| (x * 1e4).round()), s["test_mean_return"].as_f64().map(|x| (x * 1e4).round()));
+    assert!(e["mean_length"].as_f64().unwrap() > 0.0);
+    assert_eq!(e["per_episode"].as_array().unwrap().len(), 100);
+    for i in 1..=8 {
+        let p = ev.join(format!("routes/route_{i:03}.png"));
+        image::open(&p).unwrap_or_else(|err| panic!("{}: {err}", p.display()));
+    }
+
+    // A checkpoint folder, another map (rendered at the run's 32x86 views) and fewer episodes.
+    let latest = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
+    let ck = run.join("checkpoints").join(latest.trim());
+    let ev2 = tmp.path().join("eval-town02");
+    ok(&["eval", "--checkpoint", ck.to_str().unwrap(), "--map", "builtin:town02", "--episodes", "10", "--out", ev2.to_str().unwrap()]);
+    let e = json(&ev2.join("eval.json"));
+    assert_eq!((e["episodes"].as_u64(), e["map"].as_str(), e["image_width"].as_u64()), (Some(10), Some("builtin:town02"), Some(86)));
+    assert!(ev2.join("routes/route_010.png").is_file() || ev2.join("routes/route_008.png").is_file());
+}
+
+#[test]
+fn bad_checkpoints_are_errors_that_name_the_path() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("eval");
+    let cases = [(tmp.path().join("no_such_run"), "no such run folder or checkpoint"), (tmp.path().to_path_buf(), "neither a run folder")];
+    for (path, want) in cases {
+        let o = learner(&["eval", "--checkpoint", path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{stderr}");
+        assert!(stderr.contains(&format!("{}: {want}", path.display())), "{stderr}");
+        assert!(!stderr.contains("panicked"));
+        assert!(!out.exists(), "nothing is written");
+    }
+    // A run folder whose checkpoint list names a missing folder.
+    let run = tmp.path().join("run");
+    std::fs::create_dir_all(run.join("checkpoints")).unwrap();
+    std::fs::write(run.join("config.toml"), "").unwrap();
+    std::fs::write(run.join("checkpoints/latest"), "ep0000100").unwrap();
+    let o = learner(&["eval", "--checkpoint", run.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("which has no model.safetensors"));
+    assert!(!out.exists());
+    let o = learner(&["report", tmp.path().join("no_such_run").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("neither a sweep folder"));
+}

@@ -1,0 +1,156 @@
+//! Drives `learner sweep` and `learner report` on a small grid of tiny runs in a temporary
+//! folder: every run completes, the report has Table I's cells and decodable figures, a second
+//! sweep skips everything, and a run that lost its summary is resumed alone.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::SystemTime;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// Runs the binary in `cwd` (relative paths in `args` are relative to it).
+fn learner_in(cwd: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_learner")).current_dir(cwd).args(args).env("RUST_LOG", "warn").output().expect("learner runs")
+}
+
+fn learner(args: &[&str]) -> Output {
+    learner_in(&root(), args)
+}
+
+fn ok_in(cwd: &Path, args: &[&str]) -> String {
+    let out = learner_in(cwd, args);
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{args:?} failed:\n{text}");
+    text
+}
+
+fn ok(args: &[&str]) -> String {
+    ok_in(&root(), args)
+}
+
+const RUNS: [&str; 4] = [
+    "concat-epsilon_categorical-tr-s1",
+    "concat-epsilon_categorical-notr-s1",
+    "hadamard-epsilon_categorical-tr-s1",
+    "hadamard-epsilon_categorical-notr-s1",
+];
+
+fn mtime(p: &Path) -> SystemTime {
+    std::fs::metadata(p).and_then(|m| m.modified()).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn a_small_sweep_completes_reports_skips_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let grid = tmp.path().join("grid.toml");
+    std::fs::write(&grid, "[sweep]\nfusions = [\"concat\", \"hadamard\"]\nexplorations = [\"epsilon_categorical\"]\ntrust_region = [true, false]\nseeds = 1\n").unwrap();
+    let out = tmp.path().join("sweep");
+    // Relative to the repository root, where the sweep runs: the runs keep it as an absolute path.
+    let args: Vec<&str> = vec![
+        "sweep",
+        "--grid",
+        grid.to_str().unwrap(),
+        "--config",
+        "tests/fixtures/configs/tiny.toml",
+        "--map",
+        "shared/maps/example/map.toml",
+        "--set",
+        "protocol.train_episodes=200",
+        "--parallel",
+        "2",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let first = ok(&args);
+    assert!(first.contains("4 runs; 0 already finished (skipped), 0 to resume, 4 to start; 2 at a time"), "{first}");
+    let summaries: Vec<PathBuf> = RUNS.iter().map(|r| out.join("runs").join(r).join("summary.json")).collect();
+    for s in &summaries {
+        assert!(s.is_file(), "{} exists; sweep said:\n{first}", s.display());
+    }
+    let cfg = std::fs::read_to_string(out.join("runs").join(RUNS[3]).join("config.toml")).unwrap();
+    assert!(cfg.contains("fusion = \"hadamard\"") && cfg.contains("trust_region = false") && cfg.contains("train_episodes = 200"), "{cfg}");
+    let abs_map = std::fs::canonicalize(root().join("shared/maps/example/map.toml")).unwrap();
+    assert!(cfg.contains(&format!("map = \"{}\"", abs_map.display())), "the map is saved as an absolute path:\n{cfg}");
+    assert!(out.join("grid.toml").is_file() && out.join("config.toml").is_file());
+
+    // From another working directory: the report finds the map again for the routes.
+    let said = ok_in(tmp.path(), &["report", out.to_str().unwrap()]);
+    assert!(said.contains("report of 4 runs (4 finished)"), "{said}");
+    let table = std::fs::read_to_string(out.join("TABLE.md")).unwrap();
+    let row = |name: &str| table.lines().find(|l| l.starts_with(&format!("| {name} |"))).unwrap_or_else(|| panic!("no {name} row in:\n{table}")).to_string();
+    // Columns 5 and 6 are ε-categorical with and without TRPO; the paper's figures sit beside them.
+    let concat = row("concat");
+    let cells: Vec<&str> = concat.split('|').map(str::trim).filter(|c| !c.is_empty()).collect();
+    assert_eq!(cells[1], "— · paper 38", "{concat}");
+    assert!(cells[5].ends_with("(n=1) · paper 65") && cells[6].ends_with("(n=1) · paper 43"), "{concat}");
+    let hadamard = row("hadamard");
+    assert!(hadamard.contains("(n=1) · paper 94") && hadamard.contains("(n=1) · paper 68"), "{hadamard}");
+    assert!(row("gated attention").contains("— · paper 99"));
+    assert!(table.contains("Final evaluation return") && table.contains("Wall time per run"));
+
+    let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let line: Vec<&str> = csv.lines().find(|l| l.contains(",test_success_pct,hadamard,")).unwrap().split(',').collect();
+    let field = |name: &str| line[header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name} in {header:?}"))];
+    assert_eq!(field("epsilon_categorical_trpo_n"), "1");
+    assert_eq!(field("epsilon_categorical_trpo_paper"), "94.0000");
+    assert_eq!(field("epsilon_greedy_trpo_n"), "0");
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summaries[2]).unwrap()).unwrap();
+    let measured: f64 = field("epsilon_categorical_trpo_mean").parse().unwrap();
+    assert!((measured - 100.0 * s["test_success_rate"].as_f64().unwrap()).abs() < 1e-3, "the cell is the run's test success");
+
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    for stem in ["return_concat", "return_hadamard", "best_return", "best_entropy", "best_success"] {
+        let png = out.join(format!("figures/{stem}.png"));
+        let img = image::open(&png).unwrap_or_else(|e| panic!("{}: {e}", png.display()));
+        assert!(img.width() > 400 && img.height() > 300);
+        let svg = std::fs::read_to_string(out.join(format!("figures/{stem}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{stem}.svg");
+        assert!(report.contains(&format!("figures/{stem}.png")) && report.contains(&format!("figures/{stem}.svg")), "REPORT.md embeds {stem}");
+    }
+    image::open(out.join("figures/route_1.png")).expect("a route picture decodes");
+    assert!(report.contains("figures/route_1.png"));
+    assert!(report.contains("## What agrees with the paper and what does not") && report.contains("The trust region (TRPO) raised test success in"), "{report}");
+    assert!(report.contains("commit `") && report.contains("```toml"));
+
+    // Everything finished: a second sweep trains nothing and touches no run.
+    let before: Vec<SystemTime> = summaries.iter().map(|s| mtime(s)).collect();
+    let started = std::time::Instant::now();
+    let again = ok(&args);
+    assert!(again.contains("4 already finished (skipped), 0 to resume, 0 to start"), "{again}");
+    assert!(!again.contains("start ") && !again.contains("resume "), "{again}");
+    assert!(started.elapsed().as_secs_f64() < 10.0, "skipping took {:?}", started.elapsed());
+    assert_eq!(summaries.iter().map(|s| mtime(s)).collect::<Vec<_>>(), before);
+
+    // A run without its summary (but with its checkpoints) is resumed, and only that one.
+    std::fs::remove_file(&summaries[1]).unwrap();
+    let third = ok(&args);
+    assert!(third.contains("3 already finished (skipped), 1 to resume, 0 to start"), "{third}");
+    assert!(third.contains(&format!("resume {}", RUNS[1])), "{third}");
+    assert_eq!(third.matches("resume ").count(), 1, "{third}");
+    assert!(summaries[1].is_file());
+    for i in [0, 2, 3] {
+        assert_eq!(mtime(&summaries[i]), before[i], "{} untouched", RUNS[i]);
+    }
+}
+
+#[test]
+fn bad_grid_files_fail_before_anything_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let grid = tmp.path().join("grid.toml");
+    std::fs::write(&grid, "[sweep]\nfusions = [\"concat\", \"dot_product\"]\n").unwrap();
+    let out = tmp.path().join("sweep");
+    let o = learner(&["sweep", "--grid", grid.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains(&format!("{}: unknown variant `dot_product`", grid.display())), "{stderr}");
+    assert!(!out.exists(), "nothing is created");
+
+    let o = learner(&["sweep", "--set", "learner.gamma=2", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--set learner.gamma=2"));
+    assert!(!out.exists());
+}
