@@ -17,9 +17,9 @@ use crate::cli::ReportArgs;
 use crate::report::figures::{self, Chart, Series};
 use crate::report::findings::findings;
 use crate::report::routes::{encode_png, pick, RoutePainter};
-use crate::report::runs::{discover, map_label, Run, Setting};
+use crate::report::runs::{discover, map_label, EvalRow, Run, Setting};
 use crate::report::stats::{mean_curve, CurvePoint};
-use crate::report::table::{column_title, fmt_duration, fusion_title, Table, COLUMNS};
+use crate::report::table::{column_title, fmt_seconds, fusion_title, Table, COLUMNS};
 use crate::trained::{test_settings, TrainedAgent};
 
 /// Routes drawn per map in the report.
@@ -127,7 +127,7 @@ fn fusion_color(f: Fusion) -> RGBColor {
 }
 
 /// A learning curve of one setting: the finished runs' metric, averaged over seeds.
-fn curve(g: &Group, s: &Setting, metric: impl Fn(&crate::report::runs::EvalRow) -> f64) -> Vec<CurvePoint> {
+fn curve(g: &Group, s: &Setting, metric: impl Fn(&EvalRow) -> f64) -> Vec<CurvePoint> {
     let per_run: Vec<Vec<(u64, f64)>> = g.runs.iter().filter(|r| r.setting == *s && r.summary.is_some()).map(|r| r.rows.iter().map(|x| (x.episode, metric(x))).collect()).collect();
     mean_curve(&per_run)
 }
@@ -184,7 +184,7 @@ fn curve_figures(g: &Group, table: &Table, h: &str, files: &mut Files) -> Result
     }
     let listed: Vec<String> = best.iter().map(|(s, m)| format!("{} {} ({m:.1}%)", fusion_title(s.fusion), column_title(s.exploration, s.trust_region))).collect();
     let _ = writeln!(md, "Best setting of each fusion by mean test success: {}. Its exploration is drawn with and without the trust region.\n", listed.join(", "));
-    let both = |metric: fn(&crate::report::runs::EvalRow) -> f64| -> Vec<Series> {
+    let both = |metric: fn(&EvalRow) -> f64| -> Vec<Series> {
         best.iter()
             .flat_map(|(s, _)| [true, false].map(|tr| Setting { trust_region: tr, ..*s }))
             .map(|s| Series {
@@ -249,14 +249,22 @@ fn route_figures(g: &Group, h: &str, files: &mut Files) -> Result<String> {
 }
 
 fn runs_table(g: &Group, h: &str) -> String {
-    let mut md = format!("{h} Runs\n\n| run | status | test success | final evaluation return | training episodes | wall time |\n| --- | --- | --- | --- | --- | --- |\n");
+    let mut md = format!(
+        "{h} Runs\n\n| run | status | test success | test return | final evaluation return | training episodes | wall time |\n| --- | --- | --- | --- | --- | --- | --- |\n"
+    );
     for r in &g.runs {
-        let (status, success, episodes, wall) = match &r.summary {
-            Some(s) => ("finished", format!("{:.1}%", 100.0 * s.test_success_rate), s.train_episodes.to_string(), fmt_duration(crate::report::stats::Spread::of(&[s.wall_seconds]))),
-            None => ("unfinished", "—".into(), r.rows.last().map_or("0".into(), |x| format!("{} (evaluated)", x.episode)), "—".into()),
-        };
         let ret = r.final_eval_return().map_or("—".into(), |x| format!("{x:.2}"));
-        let _ = writeln!(md, "| {} | {status} | {success} | {ret} | {episodes} | {wall} |", r.name);
+        let row = match &r.summary {
+            Some(s) => format!(
+                "finished | {:.1}% | {:.2} | {ret} | {} | {}",
+                100.0 * s.test_success_rate,
+                s.test_mean_return,
+                s.train_episodes,
+                fmt_seconds(s.wall_seconds)
+            ),
+            None => format!("unfinished | — | — | {ret} | {} | —", r.rows.last().map_or("0".into(), |x| format!("{} (last evaluation)", x.episode))),
+        };
+        let _ = writeln!(md, "| {} | {row} |", r.name);
     }
     md.push('\n');
     md

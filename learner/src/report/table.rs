@@ -111,11 +111,6 @@ impl Table {
         Table { rows }
     }
 
-    pub fn cell(&self, s: &Setting) -> Option<&Cell> {
-        let c = COLUMNS.iter().position(|&(e, tr)| e == s.exploration && tr == s.trust_region)?;
-        self.rows.iter().find(|r| r.fusion == s.fusion).map(|r| &r.cells[c])
-    }
-
     /// The three tables in Markdown.
     pub fn markdown(&self) -> String {
         let mut out = String::new();
@@ -189,16 +184,27 @@ pub fn fmt_spread(s: Option<Spread>, decimals: usize) -> String {
     }
 }
 
-/// Wall time in the unit that suits it: seconds, minutes or hours.
-pub fn fmt_duration(s: Option<Spread>) -> String {
-    let Some(s) = s else { return "—".into() };
-    let (k, unit) = if s.mean >= 7200.0 {
+/// The unit that suits a duration of `seconds`: its factor and name.
+fn duration_unit(seconds: f64) -> (f64, &'static str) {
+    if seconds >= 7200.0 {
         (1.0 / 3600.0, " h")
-    } else if s.mean >= 120.0 {
+    } else if seconds >= 120.0 {
         (1.0 / 60.0, " min")
     } else {
         (1.0, " s")
-    };
+    }
+}
+
+/// One duration: `37.2 min`.
+pub fn fmt_seconds(seconds: f64) -> String {
+    let (k, unit) = duration_unit(seconds);
+    format!("{:.1}{unit}", seconds * k)
+}
+
+/// Wall time over seeds in the unit that suits it: seconds, minutes or hours.
+pub fn fmt_duration(s: Option<Spread>) -> String {
+    let Some(s) = s else { return "—".into() };
+    let (k, unit) = duration_unit(s.mean);
     let s = s.scaled(k);
     match s.std {
         Some(sd) => format!("{:.1}{unit} ± {sd:.1} (n={})", s.mean, s.n),
@@ -279,6 +285,7 @@ mod tests {
         assert_eq!(fmt_duration(s(600.0, Some(60.0))), "10.0 min ± 1.0 (n=2)");
         assert_eq!(fmt_duration(s(9000.0, None)), "2.5 h (n=2)");
         assert_eq!(fmt_duration(None), "—");
+        assert_eq!(fmt_seconds(2214.0), "36.9 min");
         assert_eq!(csv_field("a,b"), "\"a,b\"");
     }
 }
