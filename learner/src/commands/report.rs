@@ -105,7 +105,12 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         navrl::fsutil::write_atomic(&path, bytes)?;
     }
     let figures = files.iter().filter(|(p, _)| p.starts_with("figures")).count();
-    println!("report of {} runs ({finished} finished): TABLE.md, table.csv, REPORT.md and {figures} figure files in {}", runs.len(), dir.display());
+    println!(
+        "report of {} run{} ({finished} finished): TABLE.md, table.csv, REPORT.md and {figures} figure files in {}",
+        runs.len(),
+        if runs.len() == 1 { "" } else { "s" },
+        dir.display()
+    );
     Ok(())
 }
 

@@ -43,6 +43,14 @@ fn argmax<T: Copy>(xs: impl IntoIterator<Item = (T, f64)>) -> Option<(T, f64)> {
     })
 }
 
+fn plural(n: usize) -> &'static str {
+    if n == 1 {
+        ""
+    } else {
+        "s"
+    }
+}
+
 /// Sentences (Markdown list items without the bullet) comparing the measured table with the
 /// paper's. Only cells the paper has and that have finished runs are compared.
 pub fn findings(t: &Table) -> Vec<String> {
@@ -52,8 +60,9 @@ pub fn findings(t: &Table) -> Vec<String> {
     }
     let mut out = Vec::new();
     let (n_lo, n_hi) = (p.iter().map(|x| x.n).min().unwrap_or(0), p.iter().map(|x| x.n).max().unwrap_or(0));
-    let seeds = if n_lo == n_hi { format!("{n_lo}") } else { format!("{n_lo}–{n_hi}") };
-    out.push(format!("{} of the paper's 18 settings have finished runs here ({seeds} seeds each); the paper reports one run per setting.", p.len()));
+    let seeds = if n_lo == n_hi { format!("{n_lo} seed{}", plural(n_lo)) } else { format!("{n_lo}–{n_hi} seeds") };
+    let verb = if p.len() == 1 { "has" } else { "have" };
+    out.push(format!("{} of the paper's 18 settings {verb} finished runs here ({seeds} each); the paper reports one run per setting.", p.len()));
 
     // Fusions, each averaged over the columns measured for it, and the paper over the same columns.
     let fusions: Vec<Fusion> = {
@@ -80,17 +89,19 @@ pub fn findings(t: &Table) -> Vec<String> {
         out.push(format!("Only {} was run, so fusions are not ranked.", fusion_title(fusions[0])));
     }
 
-    let ours = argmax(p.iter().map(|x| (*x, x.mean))).expect("non-empty");
-    let theirs = argmax(p.iter().map(|x| (*x, x.paper))).expect("non-empty");
-    let same = ours.0.fusion == theirs.0.fusion && ours.0.column == theirs.0.column;
-    out.push(format!(
-        "Best setting: {} at {:.1}% here; among the same settings the paper's best is {} at {:.0}% — {}.",
-        ours.0.name(),
-        ours.1,
-        theirs.0.name(),
-        theirs.1,
-        if same { "agrees" } else { "differs" }
-    ));
+    if p.len() >= 2 {
+        let ours = argmax(p.iter().map(|x| (*x, x.mean))).expect("non-empty");
+        let theirs = argmax(p.iter().map(|x| (*x, x.paper))).expect("non-empty");
+        let same = ours.0.fusion == theirs.0.fusion && ours.0.column == theirs.0.column;
+        out.push(format!(
+            "Best setting: {} at {:.1}% here; among the same settings the paper's best is {} at {:.0}% — {}.",
+            ours.0.name(),
+            ours.1,
+            theirs.0.name(),
+            theirs.1,
+            if same { "agrees" } else { "differs" }
+        ));
+    }
 
     // The trust region: pairs of columns (TRPO, no TRPO) with the same exploration, measured both ways.
     let mut tr = Vec::new();
@@ -123,7 +134,8 @@ pub fn findings(t: &Table) -> Vec<String> {
             .map(|x| format!("{} ({:.1} ± {:.1} vs {:.0})", x.name(), x.mean, x.std.unwrap_or(0.0), x.paper))
             .collect();
         let within = spread.len() - outside.len();
-        let mut s = format!("{within} of {} cells with at least two seeds are within ±2 std of the paper's figure", spread.len());
+        let verb = if within == 1 { "is" } else { "are" };
+        let mut s = format!("{within} of {} cell{} with at least two seeds {verb} within ±2 std of the paper's figure", spread.len(), plural(spread.len()));
         if outside.is_empty() {
             s.push('.');
         } else {
@@ -136,8 +148,11 @@ pub fn findings(t: &Table) -> Vec<String> {
         let mad = single.iter().map(|x| (x.mean - x.paper).abs()).sum::<f64>() / single.len() as f64;
         let worst = argmax(single.iter().map(|x| (**x, (x.mean - x.paper).abs()))).expect("non-empty");
         out.push(format!(
-            "{} cells have a single seed, so there is no spread to judge them by: they differ from the paper by {mad:.1} points on average, most in {} ({:.1} vs {:.0}).",
+            "{} {} a single seed, so there is no spread to judge {} by: {} from the paper by {mad:.1} points on average, most in {} ({:.1} vs {:.0}).",
             single.len(),
+            if single.len() == 1 { "cell has" } else { "cells have" },
+            if single.len() == 1 { "it" } else { "them" },
+            if single.len() == 1 { "it differs" } else { "they differ" },
             worst.0.name(),
             worst.0.mean,
             worst.0.paper
@@ -171,7 +186,7 @@ mod tests {
         assert_eq!(f[2], "Best setting: hadamard ε-greedy TRPO at 90.0% here; among the same settings the paper's best is hadamard ε-greedy TRPO at 80% — agrees.");
         // Differences: concat +10 (paper −24), hadamard +20 (paper +17).
         assert_eq!(f[3], "The trust region (TRPO) raised test success in 2 of 2 fusion × exploration pairs here (mean change +15.0 points); in the paper in 1 of the same 2; the direction agrees in 1 of 2.");
-        assert_eq!(f[4], "1 of 2 cells with at least two seeds are within ±2 std of the paper's figure; outside: concat ε-greedy TRPO (50.0 ± 5.0 vs 38).");
+        assert_eq!(f[4], "1 of 2 cells with at least two seeds is within ±2 std of the paper's figure; outside: concat ε-greedy TRPO (50.0 ± 5.0 vs 38).");
         // |90 − 80| = 10, |70 − 63| = 7: mean 8.5.
         assert_eq!(f[5], "2 cells have a single seed, so there is no spread to judge them by: they differ from the paper by 8.5 points on average, most in hadamard ε-greedy TRPO (90.0 vs 80).");
         assert_eq!(f.len(), 6);
@@ -183,7 +198,9 @@ mod tests {
         let none = Cell::default();
         let t = Table { rows: vec![Row { fusion: Fusion::GatedAttention, cells: [none, none, none, none, cell(97.0, None, 1, 99.0), none] }] };
         let f = findings(&t);
+        assert_eq!(f[0], "1 of the paper's 18 settings has finished runs here (1 seed each); the paper reports one run per setting.");
         assert_eq!(f[1], "Only gated attention was run, so fusions are not ranked.");
-        assert!(f[3].starts_with("No setting was run both with and without"), "{}", f[3]);
+        assert!(f[2].starts_with("No setting was run both with and without"), "{}", f[2]);
+        assert_eq!(f[3], "1 cell has a single seed, so there is no spread to judge it by: it differs from the paper by 2.0 points on average, most in gated attention ε-categorical TRPO (97.0 vs 99).");
     }
 }
