@@ -18,6 +18,12 @@ pub enum Command {
     Train(TrainArgs),
     /// Write every node's view as PNG, an overview picture and the map in the TOML map format.
     RenderMap(RenderMapArgs),
+    /// Train the grid of settings (fusion x exploration x trust region x seeds) as child runs.
+    Sweep(SweepArgs),
+    /// Rebuild Table I, figures and REPORT.md from a sweep folder or a run folder (no training).
+    Report(ReportArgs),
+    /// Evaluate a trained agent (run folder or checkpoint) on the test protocol, on any map.
+    Eval(EvalArgs),
 }
 
 /// Where the configuration comes from; shared by every command.
@@ -97,4 +103,50 @@ fn parse_run_id(s: &str) -> Result<String, String> {
     } else {
         Err(format!("`{s}`: a run id is 1 to 40 letters, digits or `-`"))
     }
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Config layers and overrides passed to every run (the setting's own keys win).
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// A `[sweep]` table narrowing or widening the grid (fusions, explorations, trust_region,
+    /// seeds, maps); default: the paper's 3 x 3 x 2 settings.
+    #[arg(long, value_name = "FILE")]
+    pub grid: Option<PathBuf>,
+    /// Seeds 1..=N per setting (default 3, or the grid file's); overrides the grid file.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub seeds: Option<u64>,
+    /// Runs at once; each gets max(1, cores / P) learner threads.
+    #[arg(long, value_name = "P", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub parallel: u32,
+    /// Sweep folder: runs/<setting>-s<seed>/, logs/, config.toml, grid.toml (default: <run.out_root>/sweep).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// No progress bar (one line per run only).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A sweep folder (with runs/) or a single run folder; the report is written into it.
+    #[arg(value_name = "DIR")]
+    pub dir: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// A run folder (its latest checkpoint) or a checkpoint folder (checkpoints/epNNNNNNN).
+    #[arg(long, value_name = "PATH")]
+    pub checkpoint: PathBuf,
+    /// The map to evaluate on (default: the run's); views are built at the run's image size.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<String>,
+    /// Episodes (default: the run's protocol.test_episodes, with the test's seed).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub episodes: Option<u32>,
+    /// Folder for eval.json and routes/ (default: <run folder>/eval).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
 }

@@ -1,5 +1,5 @@
 //! The learner: ACER updates over trajectories from actors, the paper's evaluation protocol,
-//! and the commands around them (`train`, `render-map`).
+//! and the commands around them (`train`, `render-map`, `sweep`, `report`, `eval`).
 
 pub mod cli;
 pub mod acer;
@@ -7,7 +7,10 @@ pub mod commands;
 pub mod distributed;
 pub mod optim;
 pub mod replay;
+pub mod report;
+pub mod sweep;
 pub mod train;
+pub mod trained;
 
 use anyhow::Result;
 
@@ -16,6 +19,9 @@ pub fn run(cli: cli::Cli) -> Result<()> {
     match cli.command {
         cli::Command::Train(args) => commands::train::run(&args),
         cli::Command::RenderMap(args) => commands::render_map::run(&args),
+        cli::Command::Sweep(args) => commands::sweep::run(&args),
+        cli::Command::Report(args) => commands::report::run(&args),
+        cli::Command::Eval(args) => commands::eval::run(&args),
     }
 }
 
