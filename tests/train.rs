@@ -88,8 +88,12 @@ fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
     assert!(dir.join("checkpoints/ep0000300").is_dir(), "a periodic checkpoint");
 }
 
+/// The metrics without the columns that measure time.
 fn strip_wall(metrics: &str) -> Vec<String> {
-    metrics.lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect()
+    let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
+    let timed: Vec<usize> = header.iter().enumerate().filter(|(_, h)| **h == "perf/wall_seconds" || **h == "perf/updates_per_second").map(|(i, _)| i).collect();
+    assert_eq!(timed.len(), 2, "both timed columns exist");
+    metrics.lines().map(|l| l.split(',').enumerate().filter(|(i, _)| !timed.contains(i)).map(|(_, v)| v).collect::<Vec<_>>().join(",")).collect()
 }
 
 #[test]
