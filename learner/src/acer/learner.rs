@@ -99,7 +99,7 @@ impl Acer {
         let mu_t = Tensor::from_slice(&mu).view([n_i, 3]).to_device(self.device);
 
         // Retrace on the CPU from detached values: a short backward loop per trajectory.
-        let (q_ret, _) = tch::no_grad(|| {
+        let q_ret = tch::no_grad(|| {
             let f = out.logits.softmax(-1, Kind::Float);
             let v_all = (&f * &out.q).sum_dim_intlist(-1, false, Kind::Float);
             let f_steps = f.narrow(0, 0, n_i);
@@ -123,7 +123,7 @@ impl Acer {
                 targets.extend(retrace(&rewards, &done, &q_a[r.clone()], &v_all[r.clone()], &rho_a[r], bootstrap, self.cfg.gamma as f32));
                 start += k;
             }
-            (Tensor::from_slice(&targets).to_device(self.device), ())
+            Tensor::from_slice(&targets).to_device(self.device)
         });
 
         let avg_probs = self.avg.as_ref().map(|a| tch::no_grad(|| a.net.forward(&vb).logits.narrow(0, 0, n_i).softmax(-1, Kind::Float)));

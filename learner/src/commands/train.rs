@@ -119,6 +119,13 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     Ok(())
 }
 
+/// The one progress display of a training run: episodes, rate, ETA, latest evaluation.
+pub fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
+    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes  {per_sec}  ETA {eta}  {msg}").expect("valid template").progress_chars("=> "));
+    bar
+}
+
 pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool, quiet: bool) -> Result<crate::train::Summary> {
     let device = device_of(cfg);
     tch::manual_seed(cfg.run.seed as i64);
@@ -135,8 +142,7 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
     actor.set_weights(&trainer.acer.flat_weights(), trainer.acer.version)?;
 
     let total = cfg.protocol.train_episodes;
-    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
-    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes  {per_sec}  ETA {eta}  {msg}").expect("valid template").progress_chars("=> "));
+    let bar = progress_bar(total, quiet);
     bar.set_position(trainer.progress.episodes.min(total));
     let started = Instant::now();
     let mut sink = LocalSink::default();

@@ -11,7 +11,6 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 
 use navrl::config::Config;
 use navrl::env::World;
@@ -86,8 +85,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     tracing::info!(actors = a.actors, "actors started");
 
     let total = cfg.protocol.train_episodes;
-    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
-    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes  {per_sec}  ETA {eta}  {msg}").expect("valid template").progress_chars("=> "));
+    let bar = crate::commands::train::progress_bar(total, a.quiet);
     let mut last_connections = Instant::now();
     let mut updates_since_publish = 0u32;
     let mut layout_errors = 0u64;
