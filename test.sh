@@ -4,4 +4,7 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 source scripts/env.sh
+# The distributed tests start the real actor binary next to the learner; cargo test alone does
+# not build another package's binaries.
+cargo build --release --bins
 cargo test --release --workspace "$@"
