@@ -118,7 +118,8 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             }
         }
         trainer.periodic()?;
-        if !supervisor.restart_dead()?.is_empty() {
+        // A terminal's Ctrl-C reaches the actors too: they exit, and must not be restarted.
+        if !stop.load(Ordering::Relaxed) && !supervisor.restart_dead()?.is_empty() {
             trainer.transport.actor_restarts = supervisor.restarts;
             write_pids(a.run_dir, &supervisor)?;
         }
