@@ -44,6 +44,12 @@ impl ConfigArgs {
     /// Layers defaults, files, `--set` and `--map` into a validated configuration.
     pub fn resolve(&self) -> Result<Config, ConfigError> {
         let mut l = ConfigLoader::new();
+        self.layer(&mut l)?;
+        l.finish()
+    }
+
+    /// Layers the files, then `--set`, then `--map` over whatever `l` already holds.
+    pub fn layer(&self, l: &mut ConfigLoader) -> Result<(), ConfigError> {
         for f in &self.configs {
             l.file(f)?;
         }
@@ -57,7 +63,7 @@ impl ConfigArgs {
             t.insert("env".into(), toml::Value::Table(env));
             l.text(&t.to_string(), "--map")?;
         }
-        l.finish()
+        Ok(())
     }
 }
 

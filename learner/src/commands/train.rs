@@ -17,12 +17,12 @@ use navrl::policy::ExplorationPolicy;
 
 use crate::cli::TrainArgs;
 use crate::distributed::{train_distributed, DistributedArgs, Ended};
+use crate::train::Trainer;
 
 /// The run was stopped by SIGINT or SIGTERM after writing its final checkpoint.
 #[derive(Debug, thiserror::Error)]
 #[error("interrupted; the final checkpoint was written (continue with --resume)")]
 pub struct Interrupted;
-use crate::train::Trainer;
 
 pub fn device_of(cfg: &Config) -> Device {
     match cfg.learner.device {
@@ -31,37 +31,19 @@ pub fn device_of(cfg: &Config) -> Device {
     }
 }
 
-/// The resolved configuration: from the run folder on `--resume` (plus any overrides given),
-/// else from the command line.
+/// The resolved configuration: the command line's layers, over the run folder's saved
+/// configuration on `--resume`, with `--actors N` last.
 fn resolve(args: &TrainArgs) -> Result<Config> {
-    if !args.resume {
-        let mut cfg = args.config.resolve()?;
-        if let Some(n) = args.actors {
-            cfg = with_actors(&args.config, n)?;
-        }
-        return Ok(cfg);
-    }
-    let dir = args.out.as_ref().expect("clap requires --out with --resume");
-    let saved = dir.join("config.toml");
     let mut l = ConfigLoader::new();
-    l.file(&saved).with_context(|| format!("{}: --resume needs the run folder of an earlier run", dir.display()))?;
-    for f in &args.config.configs {
-        l.file(f)?;
+    if args.resume {
+        let dir = args.out.as_ref().expect("clap requires --out with --resume");
+        l.file(&dir.join("config.toml")).with_context(|| format!("{}: --resume needs the run folder of an earlier run", dir.display()))?;
     }
-    for s in &args.config.sets {
-        l.set(s)?;
-    }
+    args.config.layer(&mut l)?;
     if let Some(n) = args.actors {
         l.set(&format!("distributed.actors={n}"))?;
     }
     Ok(l.finish()?)
-}
-
-/// `--actors N` as the last override, validated like any other.
-fn with_actors(c: &crate::cli::ConfigArgs, n: u32) -> Result<Config> {
-    let mut c = c.clone();
-    c.sets.push(format!("distributed.actors={n}"));
-    Ok(c.resolve()?)
 }
 
 /// A run id from the clock and the process id: unique per start on one machine.
