@@ -2,7 +2,7 @@
 //! acting with the configured exploration, writing each trajectory in place into shared memory.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -31,10 +31,7 @@ pub struct Args {
 
 /// Runs until SIGINT/SIGTERM (or the learner's death, which the kernel turns into SIGTERM).
 pub fn run(args: &Args) -> Result<()> {
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
-    }
+    let stop = navrl::process::stop_flag().context("installing signal handlers")?;
     let mut loader = ConfigLoader::new();
     loader.file(&args.config)?;
     let cfg = loader.finish()?;

@@ -24,9 +24,3 @@ pub fn run(cli: cli::Cli) -> Result<()> {
         cli::Command::Eval(args) => commands::eval::run(&args),
     }
 }
-
-/// Logs to stderr, `RUST_LOG` overriding the default `info`.
-pub fn init_tracing() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
-}

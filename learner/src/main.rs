@@ -5,7 +5,7 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let cli = learner::cli::Cli::parse();
-    learner::init_tracing();
+    navrl::process::init_tracing();
     match learner::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -9,6 +9,7 @@ pub mod fsutil;
 pub mod map;
 pub mod model;
 pub mod policy;
+pub mod process;
 pub mod protocol;
 pub mod render;
 pub mod trajectory;

@@ -6,7 +6,7 @@
 pub mod supervisor;
 
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -46,10 +46,7 @@ fn actor_program() -> Result<std::path::PathBuf> {
 }
 
 pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) -> Result<Ended> {
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
-    }
+    let stop = navrl::process::stop_flag().context("installing signal handlers")?;
     let span = tracing::info_span!("learner", run = a.run_id);
     let _enter = span.enter();
     let device = crate::commands::train::device_of(cfg);
