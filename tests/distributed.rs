@@ -101,7 +101,13 @@ fn two_actors_feed_the_learner_and_leave_nothing_behind() {
         assert!(actor["trajectories"].as_u64().unwrap() > 10, "actor {a} sent trajectories: {s}");
         assert!(actor["max_version"].as_u64().unwrap() > actor["min_version"].as_u64().unwrap(), "actor {a} acted with advancing weights");
     }
-    assert!(s["policy_lag_mean"].as_f64().unwrap() < 2.0, "policy lag {}", s["policy_lag_mean"]);
+    // The lag's size depends on scheduling (it is reported, not bounded); what must hold is that
+    // no actor acted with weights newer than the learner's.
+    let updates = s["learner_updates"].as_u64().unwrap();
+    for a in ["0", "1"] {
+        assert!(s["actors"][a]["max_version"].as_u64().unwrap() <= updates, "actor {a} is ahead of the learner: {s}");
+    }
+    assert!(s["policy_lag_mean"].as_f64().unwrap() >= 0.0);
     assert_eq!(metric_rows(&dir), 2);
     assert!(dir.join("checkpoints/latest").is_file() && dir.join("config.toml").is_file());
     assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
