@@ -77,6 +77,7 @@ pub fn run(args: &Args) -> Result<()> {
         std::thread::sleep(Duration::from_millis(5));
     };
     tracing::info!(version = actor.version(), "acting");
+    let started = Instant::now();
     let mut sink = IpcSink::new(&publisher);
     let quota = cfg.distributed.trajectories_per_version as u64;
     let mut sent_at_version = 0;
@@ -84,18 +85,25 @@ pub fn run(args: &Args) -> Result<()> {
         // New weights are taken between steps, never mid-step.
         if let Some(w) = weights_sub.latest()? {
             if w.version() != actor.version() {
-                actor.set_weights(w.as_slice(), w.version())?;
+                navrl::stage!("weights_load", actor.set_weights(w.as_slice(), w.version()))?;
                 episodes = w.episodes();
                 sent_at_version = sink.sent;
             }
         }
         if quota > 0 && sink.sent - sent_at_version >= quota {
             // Ahead of the learner: wait for the next version rather than act on stale weights.
-            std::thread::sleep(Duration::from_micros(200));
+            navrl::stage!("wait_for_weights", std::thread::sleep(Duration::from_micros(200)));
             continue;
         }
         actor.step(episodes, &mut sink)?;
     }
     tracing::info!(sent = sink.sent, unheard = sink.unheard, "stopping");
+    // The run folder holds the config; the learner's bench and report read this table.
+    if let Some(dir) = args.config.parent() {
+        let path = dir.join(format!("profile-actor-{}.json", args.actor_id));
+        if let Err(e) = navrl::profile::write(&path, started.elapsed().as_secs_f64()) {
+            tracing::warn!("cannot write {}: {e}", path.display());
+        }
+    }
     Ok(())
 }

@@ -5,7 +5,7 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let args = actor::Args::parse();
-    navrl::process::init_tracing();
+    let _tracing = navrl::process::init_tracing("actor");
     match actor::run(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -5,7 +5,7 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let cli = learner::cli::Cli::parse();
-    navrl::process::init_tracing();
+    let _tracing = navrl::process::init_tracing("learner");
     match learner::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

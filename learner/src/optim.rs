@@ -3,7 +3,7 @@
 //! optimiser state can be checkpointed with the weights and `--resume` continues exactly.
 
 use tch::nn::VarStore;
-use tch::{Kind, Tensor};
+use tch::Tensor;
 
 use navrl::config::{LearnerConfig, Optimizer};
 
@@ -17,7 +17,37 @@ pub struct Optim {
     sq: Vec<Tensor>,
     /// Adam: first moment.
     m: Vec<Tensor>,
+    /// Scratch space, one per parameter (not state: never checkpointed).
+    buf: Vec<Tensor>,
     steps: i64,
+}
+
+/// RMSProp in one pass over the values of a CPU f32 parameter, also zeroing the gradient:
+/// the tensor form needs seven passes over arrays larger than the caches. Returns false
+/// (and does nothing) for tensors it cannot address as plain slices (GPU, other kinds, strided).
+fn rmsprop_fused(p: &Tensor, g: &Tensor, sq: &Tensor, clip: f64, lr: f64, alpha: f64, eps: f64) -> bool {
+    let plain = |t: &Tensor| t.device() == tch::Device::Cpu && t.kind() == tch::Kind::Float && t.is_contiguous();
+    let n = p.numel();
+    if !(plain(p) && plain(g) && plain(sq) && g.numel() == n && sq.numel() == n) {
+        return false;
+    }
+    // SAFETY: three distinct contiguous CPU f32 tensors of n values each (checked above), not
+    // used by anything else while the optimiser steps (inside no_grad, on this thread).
+    let (p, g, sq) = unsafe {
+        (
+            std::slice::from_raw_parts_mut(p.data_ptr() as *mut f32, n),
+            std::slice::from_raw_parts_mut(g.data_ptr() as *mut f32, n),
+            std::slice::from_raw_parts_mut(sq.data_ptr() as *mut f32, n),
+        )
+    };
+    let (clip, lr, a, eps) = (clip as f32, lr as f32, alpha as f32, eps as f32);
+    for ((p, g), s) in p.iter_mut().zip(g.iter_mut()).zip(sq.iter_mut()) {
+        let gi = *g * clip;
+        *s = a * *s + (1.0 - a) * gi * gi;
+        *p -= lr * gi / (s.sqrt() + eps);
+        *g = 0.0;
+    }
+    true
 }
 
 /// The gradient had a NaN or an infinity; no step was taken.
@@ -33,7 +63,7 @@ impl Optim {
         let mut params: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
         params.sort_by(|a, b| a.0.cmp(&b.0));
         let zeros = |p: &Vec<(String, Tensor)>| p.iter().map(|(_, t)| t.zeros_like()).collect::<Vec<_>>();
-        Optim { kind: cfg.optimizer, lr: cfg.lr, alpha: cfg.rmsprop_alpha, eps: cfg.rmsprop_eps, sq: zeros(&params), m: zeros(&params), params, steps: 0 }
+        Optim { kind: cfg.optimizer, lr: cfg.lr, alpha: cfg.rmsprop_alpha, eps: cfg.rmsprop_eps, sq: zeros(&params), m: zeros(&params), buf: zeros(&params), params, steps: 0 }
     }
 
     pub fn zero_grad(&mut self) {
@@ -46,9 +76,23 @@ impl Optim {
     }
 
     /// Clips to `max_norm`, steps, zeroes the gradients; returns the norm before clipping.
+    ///
+    /// Nothing is allocated: RMSProp on the CPU is one fused pass ([`rmsprop_fused`]), and
+    /// otherwise every operation works in place on the gradient, the state or one scratch
+    /// buffer per parameter. This matters because the encoders' linear layers hold over a
+    /// million values: a fresh multi-MB tensor per operation cost page faults on every update.
     pub fn step(&mut self, max_norm: f64) -> Result<f64, NonFiniteGradient> {
-        let grads: Vec<Tensor> = self.params.iter().map(|(_, p)| p.grad()).collect();
-        let sq_sum: f64 = grads.iter().filter(|g| g.defined()).map(|g| g.pow_tensor_scalar(2).sum(Kind::Double).double_value(&[])).sum();
+        let mut grads: Vec<Tensor> = self.params.iter().map(|(_, p)| p.grad()).collect();
+        let sq_sum: f64 = tch::no_grad(|| {
+            grads
+                .iter()
+                .filter(|g| g.defined())
+                .map(|g| {
+                    let f = g.view(-1);
+                    f.vdot(&f).double_value(&[])
+                })
+                .sum()
+        });
         let norm = sq_sum.sqrt();
         if !norm.is_finite() {
             self.zero_grad();
@@ -57,33 +101,49 @@ impl Optim {
         let clip = (max_norm / (norm + 1e-6)).min(1.0);
         self.steps += 1;
         tch::no_grad(|| {
-            for (i, g) in grads.iter().enumerate() {
+            for (i, g) in grads.iter_mut().enumerate() {
                 if !g.defined() {
                     continue;
                 }
-                let g = g * clip;
                 let p = &mut self.params[i].1;
+                if self.kind == Optimizer::Rmsprop && rmsprop_fused(p, g, &self.sq[i], clip, self.lr, self.alpha, self.eps) {
+                    continue;
+                }
+                if clip < 1.0 {
+                    let _ = g.g_mul_scalar_(clip);
+                }
+                let buf = &mut self.buf[i];
                 match self.kind {
                     Optimizer::Rmsprop => {
+                        // sq <- alpha sq + (1 - alpha) g^2;  p <- p - lr g / (sqrt(sq) + eps)
                         let sq = &mut self.sq[i];
-                        let _ = sq.g_mul_scalar_(self.alpha);
-                        let _ = sq.g_add_(&(g.pow_tensor_scalar(2) * (1.0 - self.alpha)));
-                        let _ = p.g_sub_(&(g / (sq.sqrt() + self.eps) * self.lr));
+                        let _ = g.mul_out(buf, g);
+                        let _ = sq.lerp_(buf, 1.0 - self.alpha);
+                        let _ = sq.sqrt_out(buf);
+                        let _ = buf.g_add_scalar_(self.eps);
+                        let _ = g.g_mul_scalar_(-self.lr);
+                        let _ = p.addcdiv_(g, buf);
                     }
                     Optimizer::Adam => {
+                        // m <- b1 m + (1 - b1) g;  v <- b2 v + (1 - b2) g^2;
+                        // p <- p - lr (m / bc1) / (sqrt(v / bc2) + eps)
                         let (m, v) = (&mut self.m[i], &mut self.sq[i]);
-                        let _ = m.g_mul_scalar_(ADAM_BETA1);
-                        let _ = m.g_add_(&(&g * (1.0 - ADAM_BETA1)));
-                        let _ = v.g_mul_scalar_(ADAM_BETA2);
-                        let _ = v.g_add_(&(g.pow_tensor_scalar(2) * (1.0 - ADAM_BETA2)));
                         let bc1 = 1.0 - ADAM_BETA1.powi(self.steps as i32);
                         let bc2 = 1.0 - ADAM_BETA2.powi(self.steps as i32);
-                        let _ = p.g_sub_(&((&*m / bc1) / ((&*v / bc2).sqrt() + ADAM_EPS) * self.lr));
+                        let _ = m.lerp_(g, 1.0 - ADAM_BETA1);
+                        let _ = g.mul_out(buf, g);
+                        let _ = v.lerp_(buf, 1.0 - ADAM_BETA2);
+                        let _ = v.sqrt_out(buf);
+                        let _ = buf.g_mul_scalar_(1.0 / bc2.sqrt());
+                        let _ = buf.g_add_scalar_(ADAM_EPS);
+                        // p += m / (-(bc1 / lr) buf)
+                        let _ = buf.g_mul_scalar_(-bc1 / self.lr);
+                        let _ = p.addcdiv_(m, buf);
                     }
                 }
+                let _ = g.zero_();
             }
         });
-        self.zero_grad();
         Ok(norm)
     }
 
@@ -115,6 +175,7 @@ impl Optim {
 mod tests {
     use super::*;
     use navrl::config::Config;
+    use tch::Kind;
 
     #[test]
     fn rmsprop_step_by_hand_and_clipping() {
@@ -132,6 +193,39 @@ mod tests {
         // sq = 0.1·g²; step = lr·g/sqrt(0.1·g²) = 0.1/sqrt(0.1) = 0.316228 for both entries.
         let v = Vec::<f32>::try_from(&w).unwrap();
         assert!((v[0] - (1.0 - 0.316228)).abs() < 1e-4 && (v[1] - (2.0 - 0.316228)).abs() < 1e-4, "{v:?}");
+    }
+
+    #[test]
+    fn fused_rmsprop_equals_the_tensor_form() {
+        tch::manual_seed(3);
+        let (p0, g0, s0) = (Tensor::randn([1000], tch::kind::FLOAT_CPU), Tensor::randn([1000], tch::kind::FLOAT_CPU), Tensor::rand([1000], tch::kind::FLOAT_CPU));
+        let (p, g, sq) = (p0.copy(), g0.copy(), s0.copy());
+        assert!(rmsprop_fused(&p, &g, &sq, 0.5, 0.01, 0.99, 1e-5));
+        let gc = &g0 * 0.5;
+        let want_sq = &s0 * 0.99 + gc.square() * 0.01;
+        let want_p = &p0 - &gc / (want_sq.sqrt() + 1e-5) * 0.01;
+        assert!(f64::try_from((&p - want_p).abs().max()).unwrap() < 1e-6);
+        assert!(f64::try_from((&sq - want_sq).abs().max()).unwrap() < 1e-6);
+        assert_eq!(f64::try_from(g.abs().max()).unwrap(), 0.0, "the gradient is zeroed");
+        assert!(!rmsprop_fused(&p.to_kind(tch::Kind::Double), &g, &sq, 1.0, 0.01, 0.99, 1e-5), "not a plain f32 slice");
+    }
+
+    #[test]
+    fn adam_two_steps_by_hand() {
+        let vs = VarStore::new(tch::Device::Cpu);
+        let w = vs.root().var_copy("w", &Tensor::from_slice(&[1.0f32, -1.0]));
+        let mut cfg = Config::default_config().learner;
+        cfg.optimizer = Optimizer::Adam;
+        cfg.lr = 0.01;
+        let mut o = Optim::new(&vs, &cfg);
+        // Gradient (2, -0.5) twice: with bias correction m/bc1 = g and v/bc2 = g^2 after each
+        // step, so each moves by lr * g / (|g| + 1e-8) = 0.01 * sign(g).
+        for _ in 0..2 {
+            (&w * Tensor::from_slice(&[2.0f32, -0.5])).sum(Kind::Float).backward();
+            o.step(100.0).unwrap();
+        }
+        let v = Vec::<f32>::try_from(&w).unwrap();
+        assert!((v[0] - 0.98).abs() < 1e-5 && (v[1] + 0.98).abs() < 1e-5, "{v:?}");
     }
 
     #[test]

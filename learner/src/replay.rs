@@ -6,6 +6,7 @@ use std::collections::VecDeque;
 use rand::Rng;
 
 use navrl::trajectory::{StepRecord, TrajectoryView};
+use navrl::model::InputShape;
 use navrl::viewstore::ViewStore;
 
 #[derive(Clone, Debug)]
@@ -28,8 +29,8 @@ pub struct Replay {
 }
 
 impl Replay {
-    pub fn new(capacity: usize, pixels_per_view: usize) -> Replay {
-        Replay { capacity, store: ViewStore::new(pixels_per_view), items: VecDeque::with_capacity(capacity), dropped: 0, steps: 0 }
+    pub fn new(capacity: usize, shape: InputShape) -> Replay {
+        Replay { capacity, store: ViewStore::new(shape), items: VecDeque::with_capacity(capacity), dropped: 0, steps: 0 }
     }
 
     /// Stores a trajectory (dropping the oldest when full); returns its position.
@@ -102,7 +103,7 @@ mod tests {
 
     #[test]
     fn views_are_shared_and_memory_is_bounded_by_capacity() {
-        let mut r = Replay::new(2, 2);
+        let mut r = Replay::new(2, InputShape::new(1, 2, 1));
         r.insert(&traj(&[1, 2, 3], 9, true));
         r.insert(&traj(&[2, 3, 1], 9, false));
         assert_eq!(r.store.live(), 4, "views 1, 2, 3 and goal 9 stored once");
@@ -112,6 +113,6 @@ mod tests {
         }
         assert_eq!((r.len(), r.dropped(), r.steps()), (2, 50, 2));
         assert_eq!(r.store.live(), 4, "released views are freed: 2 trajectories of 2 states plus the shared goal, one view shared");
-        assert!(r.store.bytes() <= 2 * 8, "freed slots are reused, got {} bytes", r.store.bytes());
+        assert!(r.store.bytes() <= 8 * 2 * (1 + 4), "freed slots are reused, got {} bytes", r.store.bytes());
     }
 }

@@ -15,6 +15,7 @@ use tch::{Device, Kind};
 use crate::env::{EnvSettings, NavEnv, Observation, Outcome, World};
 use crate::map::Action;
 use crate::model::batch::ViewBatchBuilder;
+use crate::model::NodeInputs;
 use crate::model::{weights, Model};
 use crate::policy::{ExplorationPolicy, Probs};
 use crate::trajectory::{EpisodeEnd, StepRecord, Trajectory, TrajectoryMeta};
@@ -100,10 +101,11 @@ struct Slot<B> {
 
 pub struct Actor<B> {
     settings: ActorSettings,
-    world: Arc<World>,
     slots: Vec<Slot<B>>,
     policy: ExplorationPolicy,
     model: Model,
+    /// Network inputs of the map's views, computed once.
+    inputs: NodeInputs,
     version: u64,
     seq: u64,
     rng: ChaCha8Rng,
@@ -120,7 +122,8 @@ impl<B: TrajectoryBuffer> Actor<B> {
             slots.push(Slot { env: e, obs, buffer: None, steps: 0, episode_return: 0.0 });
         }
         let rng = ChaCha8Rng::seed_from_u64(settings.seed.wrapping_add(0xA5A5 + settings.actor_id as u64));
-        Actor { settings, world, slots, policy, model, version: 0, seq: 0, rng, device }
+        let inputs = NodeInputs::new(&world.views, model.net.input_shape().downsample);
+        Actor { settings, slots, policy, model, inputs, version: 0, seq: 0, rng, device }
     }
 
     pub fn version(&self) -> u64 {
@@ -136,10 +139,9 @@ impl<B: TrajectoryBuffer> Actor<B> {
 
     /// π(·|s,g) for each environment's current observation.
     fn policy_probs(&self) -> Vec<Probs> {
-        let v = &self.world.views;
-        let mut b = ViewBatchBuilder::new(v.height, v.width, true);
+        let mut b = ViewBatchBuilder::new(self.inputs.shape(), true);
         for s in &self.slots {
-            b.push(s.obs.node as u64, s.obs.state_view(), s.obs.goal as u64, s.obs.goal_view());
+            b.push(s.obs.node as u64, self.inputs.get(s.obs.node), s.obs.goal as u64, self.inputs.get(s.obs.goal));
         }
         let probs = tch::no_grad(|| self.model.net.forward(&b.build(self.device)).probs().to_kind(Kind::Float).to_device(Device::Cpu));
         let flat = Vec::<f32>::try_from(probs.flatten(0, -1)).expect("probabilities are f32");
@@ -157,17 +159,19 @@ impl<B: TrajectoryBuffer> Actor<B> {
                 slot.buffer = Some(b);
             }
         }
-        let probs = self.policy_probs();
+        let probs = crate::stage!("inference", self.policy_probs());
         let mut finished = 0;
         for (i, pi) in probs.iter().enumerate() {
             let b = self.policy.act(pi, episodes, &mut self.rng);
             let slot = &mut self.slots[i];
-            let step = slot.env.step(Action::from_index(b.action).expect("policies return 0..3"));
+            let step = crate::stage!("env_step", slot.env.step(Action::from_index(b.action).expect("policies return 0..3")));
             slot.episode_return += step.reward;
             slot.steps += 1;
             let buffer = slot.buffer.as_mut().expect("every slot got a buffer above");
-            buffer.push_step(StepRecord { mu: b.mu, reward: step.reward, action: b.action as u8, terminated: step.terminated as u8, _pad: [0; 2] })?;
-            buffer.push_state_view(step.obs.state_view())?;
+            crate::stage!("trajectory_write", {
+                buffer.push_step(StepRecord { mu: b.mu, reward: step.reward, action: b.action as u8, terminated: step.terminated as u8, _pad: [0; 2] })?;
+                buffer.push_state_view(step.obs.state_view())?;
+            });
             let ended = step.terminated || step.truncated;
             if ended || slot.steps >= self.settings.rollout_len {
                 let episode = if ended {
@@ -183,7 +187,7 @@ impl<B: TrajectoryBuffer> Actor<B> {
                 };
                 let meta = TrajectoryMeta { actor_id: self.settings.actor_id, policy_version: self.version, seq: self.seq, episode };
                 self.seq += 1;
-                sink.finish(slot.buffer.take().expect("checked above"), meta)?;
+                crate::stage!("publish", sink.finish(slot.buffer.take().expect("checked above"), meta))?;
                 finished += 1;
                 slot.steps = 0;
                 slot.obs = if ended {

@@ -11,6 +11,7 @@ use tch::{Device, Kind};
 use crate::env::{EnvSettings, NavEnv, Outcome, World};
 use crate::map::Action;
 use crate::model::batch::ViewBatchBuilder;
+use crate::model::NodeInputs;
 use crate::model::Network;
 use crate::policy::{argmax, sample, Probs};
 
@@ -58,11 +59,11 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
     }
     let mut active: Vec<usize> = (0..envs.len()).collect();
     let (mut entropy_sum, mut steps) = (0.0f64, 0usize);
-    let v = &world.views;
+    let inputs = NodeInputs::new(&world.views, net.input_shape().downsample);
     while !active.is_empty() {
-        let mut b = ViewBatchBuilder::new(v.height, v.width, true);
+        let mut b = ViewBatchBuilder::new(inputs.shape(), true);
         for &i in &active {
-            b.push(obs[i].node as u64, obs[i].state_view(), obs[i].goal as u64, obs[i].goal_view());
+            b.push(obs[i].node as u64, inputs.get(obs[i].node), obs[i].goal as u64, inputs.get(obs[i].goal));
         }
         let probs = tch::no_grad(|| net.forward(&b.build(device)).probs().to_kind(Kind::Float).to_device(Device::Cpu));
         let flat = Vec::<f32>::try_from(probs.flatten(0, -1)).expect("probabilities are f32");

@@ -10,6 +10,7 @@ pub mod map;
 pub mod model;
 pub mod policy;
 pub mod process;
+pub mod profile;
 pub mod protocol;
 pub mod render;
 pub mod trajectory;

@@ -1,12 +1,37 @@
-//! What every process of the system sets up the same way: logging and the shutdown flag.
+//! What every process of the system sets up the same way: logging, stage timing, the optional
+//! Chrome trace, and the shutdown flag.
 
+use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-/// Logs to stderr, `RUST_LOG` overriding the default `info`.
-pub fn init_tracing() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
+use tracing_subscriber::layer::SubscriberExt;
+use tracing_subscriber::util::SubscriberInitExt;
+use tracing_subscriber::{EnvFilter, Layer};
+
+use crate::profile::{StageLayer, TARGET};
+
+/// Keeps the Chrome trace open; the file is complete once this is dropped.
+pub struct TracingGuard {
+    _chrome: Option<tracing_chrome::FlushGuard>,
+}
+
+/// Logs to stderr (`RUST_LOG` overriding the default `info`) and times the stage spans of
+/// [`crate::profile`]; with `NAVRL_TRACE_DIR` set, also writes `trace-<role>-<pid>.json` there.
+pub fn init_tracing(role: &str) -> TracingGuard {
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let fmt = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false).with_filter(filter);
+    let (chrome, guard) = match std::env::var_os("NAVRL_TRACE_DIR").map(PathBuf::from) {
+        Some(dir) if std::fs::create_dir_all(&dir).is_ok() => {
+            let file = dir.join(format!("trace-{role}-{}.json", std::process::id()));
+            let (layer, guard) = tracing_chrome::ChromeLayerBuilder::new().file(file).include_args(true).build();
+            let layer = layer.with_filter(tracing_subscriber::filter::filter_fn(|m| m.target() == TARGET));
+            (Some(layer), Some(guard))
+        }
+        _ => (None, None),
+    };
+    let _ = tracing_subscriber::registry().with(fmt).with(StageLayer).with(chrome).try_init();
+    TracingGuard { _chrome: guard }
 }
 
 /// A flag that SIGINT or SIGTERM sets; the process checks it between units of work.

@@ -1,23 +1,33 @@
 //! Distinct views stored once, found by content hash. A topological map shows only a few
 //! distinct images while a replay buffer holds hundreds of thousands of steps: steps keep a
 //! `u32` view id, and the pixels live here once, reference-counted so memory stays bounded
-//! by what the live trajectories use.
+//! by what the live trajectories use. Each view's network input ([`crate::model::input`]) is
+//! computed once, when the view is first stored.
 
 use std::collections::HashMap;
+
+use crate::model::input::{preprocess, InputShape};
 
 /// Pixel storage with content-addressed ids.
 #[derive(Debug, Clone)]
 pub struct ViewStore {
+    shape: InputShape,
     pixels_per_view: usize,
     data: Vec<u8>,
+    /// The network input of each slot, `shape.input_len()` values per slot.
+    inputs: Vec<f32>,
     refs: Vec<u32>,
     free: Vec<u32>,
     by_hash: HashMap<u64, Vec<u32>>,
 }
 
 impl ViewStore {
-    pub fn new(pixels_per_view: usize) -> Self {
-        ViewStore { pixels_per_view, data: Vec::new(), refs: Vec::new(), free: Vec::new(), by_hash: HashMap::new() }
+    pub fn new(shape: InputShape) -> Self {
+        ViewStore { shape, pixels_per_view: shape.pixels(), data: Vec::new(), inputs: Vec::new(), refs: Vec::new(), free: Vec::new(), by_hash: HashMap::new() }
+    }
+
+    pub fn shape(&self) -> InputShape {
+        self.shape
     }
 
     pub fn pixels_per_view(&self) -> usize {
@@ -43,10 +53,13 @@ impl ViewStore {
             }
             None => {
                 self.data.extend_from_slice(pixels);
+                self.inputs.resize(self.inputs.len() + self.shape.input_len(), 0.0);
                 self.refs.push(0);
                 (self.refs.len() - 1) as u32
             }
         };
+        let m = self.shape.input_len();
+        preprocess(self.shape, pixels, &mut self.inputs[id as usize * m..(id as usize + 1) * m]);
         self.refs[id as usize] = 1;
         self.by_hash.entry(h).or_default().push(id);
         id
@@ -74,14 +87,20 @@ impl ViewStore {
         &self.data[id as usize * n..(id as usize + 1) * n]
     }
 
+    /// The network input of view `id`.
+    pub fn input(&self, id: u32) -> &[f32] {
+        let m = self.shape.input_len();
+        &self.inputs[id as usize * m..(id as usize + 1) * m]
+    }
+
     /// Views with at least one reference.
     pub fn live(&self) -> usize {
         self.refs.len() - self.free.len()
     }
 
-    /// Bytes of pixel storage held (including freed slots awaiting reuse).
+    /// Bytes of pixel and input storage held (including freed slots awaiting reuse).
     pub fn bytes(&self) -> usize {
-        self.data.len()
+        self.data.len() + self.inputs.len() * std::mem::size_of::<f32>()
     }
 }
 
@@ -91,12 +110,13 @@ mod tests {
 
     #[test]
     fn equal_pixels_share_an_id_and_slots_are_reused() {
-        let mut s = ViewStore::new(3);
+        let mut s = ViewStore::new(InputShape::new(1, 3, 1));
         let a = s.intern(&[1, 2, 3]);
         let b = s.intern(&[4, 5, 6]);
         assert_ne!(a, b);
         assert_eq!(s.intern(&[1, 2, 3]), a);
-        assert_eq!((s.live(), s.bytes()), (2, 6));
+        assert_eq!((s.live(), s.bytes()), (2, 6 + 6 * 4));
+        assert_eq!(s.input(b), &[4.0 / 255.0, 5.0 / 255.0, 6.0 / 255.0]);
         s.release(a);
         assert_eq!(s.live(), 2, "a still has one reference");
         s.release(a);
@@ -104,7 +124,8 @@ mod tests {
         let c = s.intern(&[7, 8, 9]);
         assert_eq!(c, a, "the freed slot is reused");
         assert_eq!(s.get(c), &[7, 8, 9]);
-        assert_eq!(s.bytes(), 6, "no growth when a slot is free");
+        assert_eq!(s.input(c), &[7.0 / 255.0, 8.0 / 255.0, 9.0 / 255.0], "the reused slot's input is recomputed");
+        assert_eq!(s.bytes(), 6 + 6 * 4, "no growth when a slot is free");
         assert_ne!(s.intern(&[1, 2, 3]), b);
     }
 }

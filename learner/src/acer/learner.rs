@@ -44,8 +44,6 @@ pub struct Acer {
     pub avg: Option<Model>,
     pub optim: Optim,
     device: Device,
-    height: u32,
-    width: u32,
     dedup: bool,
     /// Incremented on every applied update; actors report the version they acted with.
     pub version: u64,
@@ -64,7 +62,7 @@ impl Acer {
             m
         });
         let optim = Optim::new(&model.vs, &cfg.learner);
-        Acer { cfg: cfg.learner.clone(), model, avg, optim, device, height: h, width: w, dedup: cfg.learner.dedup_views, version: 0, nonfinite_total: 0, nonfinite_streak: 0 }
+        Acer { cfg: cfg.learner.clone(), model, avg, optim, device, dedup: cfg.learner.dedup_views, version: 0, nonfinite_total: 0, nonfinite_streak: 0 }
     }
 
     pub fn flat_weights(&self) -> Vec<f32> {
@@ -73,12 +71,13 @@ impl Acer {
 
     /// One update on `batch`, whose view ids refer to `store`.
     pub fn update(&mut self, batch: &[&ReplayTrajectory], store: &ViewStore) -> Result<UpdateStats, AcerError> {
-        let mut b = ViewBatchBuilder::new(self.height, self.width, self.dedup);
+        let batch_span = tracing::info_span!(target: "stage", "batch").entered();
+        let mut b = ViewBatchBuilder::new(store.shape(), self.dedup);
         let mut actions = Vec::new();
         let mut mu = Vec::new();
         for t in batch {
             for (i, s) in t.steps.iter().enumerate() {
-                b.push(t.states[i] as u64, store.get(t.states[i]), t.goal as u64, store.get(t.goal));
+                b.push(t.states[i] as u64, store.input(t.states[i]), t.goal as u64, store.input(t.goal));
                 actions.push(s.action as i64);
                 mu.extend_from_slice(&s.mu);
             }
@@ -87,11 +86,12 @@ impl Acer {
         // Bootstrap rows after the step rows, one per trajectory that was cut before its end.
         for t in batch.iter().filter(|t| t.bootstrap) {
             let last = *t.states.last().expect("states has len + 1 entries");
-            b.push(last as u64, store.get(last), t.goal as u64, store.get(t.goal));
+            b.push(last as u64, store.input(last), t.goal as u64, store.input(t.goal));
         }
         let vb = b.build(self.device);
+        drop(batch_span);
         let distinct_views = (vb.state_views.size()[0] + vb.goal_views.size()[0]) as usize;
-        let out = self.model.net.forward(&vb);
+        let out = navrl::stage!("forward", self.model.net.forward(&vb));
         let n_i = n as i64;
         let logits = out.logits.narrow(0, 0, n_i);
         let q = out.q.narrow(0, 0, n_i);
@@ -99,7 +99,7 @@ impl Acer {
         let mu_t = Tensor::from_slice(&mu).view([n_i, 3]).to_device(self.device);
 
         // Retrace on the CPU from detached values: a short backward loop per trajectory.
-        let q_ret = tch::no_grad(|| {
+        let q_ret = navrl::stage!("retrace", tch::no_grad(|| {
             let f = out.logits.softmax(-1, Kind::Float);
             let v_all = (&f * &out.q).sum_dim_intlist(-1, false, Kind::Float);
             let f_steps = f.narrow(0, 0, n_i);
@@ -124,9 +124,9 @@ impl Acer {
                 start += k;
             }
             Tensor::from_slice(&targets).to_device(self.device)
-        });
+        }));
 
-        let avg_probs = self.avg.as_ref().map(|a| tch::no_grad(|| a.net.forward(&vb).logits.narrow(0, 0, n_i).softmax(-1, Kind::Float)));
+        let avg_probs = navrl::stage!("avg_forward", self.avg.as_ref().map(|a| tch::no_grad(|| a.net.forward(&vb).logits.narrow(0, 0, n_i).softmax(-1, Kind::Float))));
         let settings = LossSettings {
             truncation_c: self.cfg.truncation_c,
             q_coef: self.cfg.q_coef,
@@ -134,7 +134,7 @@ impl Acer {
             trust_region_delta: self.cfg.trust_region.then_some(self.cfg.trust_region_delta),
         };
         let inputs = LossInputs { logits: &logits, q: &q, actions: &actions_t, mu: &mu_t, q_ret: &q_ret, avg_probs: avg_probs.as_ref() };
-        let loss = acer_loss(&inputs, &settings);
+        let loss = navrl::stage!("loss", acer_loss(&inputs, &settings));
         let total = loss.total.double_value(&[]);
         let mut stats = UpdateStats {
             samples: n,
@@ -149,8 +149,8 @@ impl Acer {
             ..Default::default()
         };
         let step = if total.is_finite() {
-            loss.total.backward();
-            self.optim.step(self.cfg.max_grad_norm).ok()
+            navrl::stage!("backward", loss.total.backward());
+            navrl::stage!("optimizer", self.optim.step(self.cfg.max_grad_norm).ok())
         } else {
             None
         };
@@ -159,7 +159,7 @@ impl Acer {
                 stats.grad_norm = norm;
                 self.nonfinite_streak = 0;
                 if let Some(a) = &self.avg {
-                    weights::ema_update(&a.vs, &self.model.vs, self.cfg.avg_alpha);
+                    navrl::stage!("avg_update", weights::ema_update(&a.vs, &self.model.vs, self.cfg.avg_alpha));
                 }
                 self.version += 1;
             }
@@ -210,7 +210,7 @@ mod tests {
         tch::manual_seed(0);
         let cfg = tiny_config();
         let mut acer = Acer::new(&cfg, Device::Cpu);
-        let mut replay = Replay::new(8, 16 * 24);
+        let mut replay = Replay::new(8, acer.model.net.input_shape());
         replay.insert(&trajectory(3));
         replay.insert(&trajectory(7));
         let before = weights::to_flat(&acer.model.vs);

@@ -91,7 +91,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         if subscriber.wait(Duration::from_millis(200))? == WaitOutcome::Ready {
             last_arrival = Instant::now();
             loop {
-                match subscriber.receive() {
+                match navrl::stage!("receive", subscriber.receive()) {
                     Ok(Some(t)) => trainer.ingest(&t),
                     Ok(None) => break,
                     Err(e @ ReceiveError::Layout { .. }) => {
@@ -110,7 +110,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             trainer.train_iteration()?;
             updates_since_publish += (trainer.acer.version - before) as u32;
             if updates_since_publish >= cfg.distributed.publish_every {
-                publisher.publish(&trainer.acer.flat_weights(), trainer.acer.version, trainer.progress.episodes)?;
+                navrl::stage!("publish_weights", publisher.publish(&trainer.acer.flat_weights(), trainer.acer.version, trainer.progress.episodes))?;
                 updates_since_publish = 0;
             }
         }

@@ -151,7 +151,7 @@ impl Trainer {
             Progress { next_eval: cfg.protocol.eval_every, next_checkpoint: cfg.protocol.checkpoint_every, ..Default::default() }
         };
         let metrics = MetricsWriter::open(run_dir, resume.then_some(progress.episodes))?;
-        let replay = Replay::new(cfg.learner.replay_capacity as usize, world.views.pixels_per_view());
+        let replay = Replay::new(cfg.learner.replay_capacity as usize, acer.model.net.input_shape());
         let rng = ChaCha8Rng::seed_from_u64(cfg.run.seed ^ 0x5EED ^ progress.episodes);
         Ok(Trainer {
             world,
@@ -216,7 +216,7 @@ impl Trainer {
             self.train_returns.push(meta.episode.episode_return);
             self.train_successes.push(meta.episode.success != 0);
         }
-        self.replay.insert(t);
+        navrl::stage!("replay_insert", self.replay.insert(t));
         self.pending += 1;
     }
 
@@ -251,7 +251,7 @@ impl Trainer {
                 l.replay_ratio
             };
             for _ in 0..n {
-                let batch = self.replay.sample(l.replay_batch_trajectories as usize, &mut self.rng);
+                let batch = navrl::stage!("replay_sample", self.replay.sample(l.replay_batch_trajectories as usize, &mut self.rng));
                 let stats = self.acer.update(&batch, &self.replay.store)?;
                 self.record(&stats);
             }
@@ -280,7 +280,7 @@ impl Trainer {
 
     pub fn evaluate(&self, episodes: u32, salt: u64) -> EvalResult {
         let env = EnvSettings::from_config(&self.cfg);
-        evaluate(&self.acer.model.net, &self.world, env, self.eval_settings(episodes, salt), self.device)
+        navrl::stage!("evaluation", evaluate(&self.acer.model.net, &self.world, env, self.eval_settings(episodes, salt), self.device))
     }
 
     /// Runs the evaluations and checkpoints that are due.
@@ -358,7 +358,7 @@ impl Trainer {
 
     pub fn checkpoint(&mut self) -> Result<PathBuf> {
         self.progress.wall_seconds = self.wall_seconds();
-        checkpoint::save(&self.run_dir, &self.acer, &self.progress)
+        navrl::stage!("checkpoint", checkpoint::save(&self.run_dir, &self.acer, &self.progress))
     }
 
     /// The final test episodes, the last checkpoint and `summary.json`.
@@ -388,6 +388,9 @@ impl Trainer {
         };
         let path = self.run_dir.join("summary.json");
         navrl::fsutil::write_atomic(&path, &serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
+        let path = self.run_dir.join("profile.json");
+        navrl::profile::write(&path, summary.wall_seconds).with_context(|| format!("writing {}", path.display()))?;
         Ok(summary)
     }
 }
+

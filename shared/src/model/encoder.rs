@@ -1,5 +1,5 @@
-//! One CNN stream: average-pool downsampling on the way in, a conv stack (Nature DQN by
-//! default), and a linear embedding. The embedding has no activation so that Hadamard and
+//! One CNN stream: a conv stack (Nature DQN by default) over the preprocessed view
+//! ([`super::input`]: averaged down and scaled), and a linear embedding. The embedding has no activation so that Hadamard and
 //! gated fusion can use signed values.
 
 use tch::nn::{self, Module};
@@ -9,7 +9,6 @@ use crate::config::ModelConfig;
 
 #[derive(Debug)]
 pub struct Encoder {
-    downsample: i64,
     convs: Vec<nn::Conv2D>,
     fc: nn::Linear,
     channels: i64,
@@ -35,20 +34,16 @@ impl Encoder {
         }
         let (h, w) = feature_size(cfg, height, width);
         let fc = nn::linear(p / "fc", cin * h * w, cfg.embedding_size, Default::default());
-        Encoder { downsample: cfg.downsample as i64, convs, fc, channels: cin }
+        Encoder { convs, fc, channels: cin }
     }
 
     pub fn feature_channels(&self) -> i64 {
         self.channels
     }
 
-    /// `[N, 1, H, W]` u8 views to conv features `[N, C, h, w]`.
-    pub fn features(&self, views: &Tensor) -> Tensor {
-        let mut x = views.to_kind(tch::Kind::Float) / 255.0;
-        if self.downsample > 1 {
-            let k = self.downsample;
-            x = x.avg_pool2d([k, k], [k, k], [0, 0], false, true, None);
-        }
+    /// `[N, 1, h, w]` network inputs to conv features `[N, C, h', w']`.
+    pub fn features(&self, inputs: &Tensor) -> Tensor {
+        let mut x = inputs.shallow_clone();
         for c in &self.convs {
             x = c.forward(&x).relu();
         }

@@ -7,13 +7,15 @@
 pub mod batch;
 pub mod encoder;
 pub mod fusion;
+pub mod input;
 pub mod weights;
 
 use tch::nn::{self, Module};
 use tch::{Device, Tensor};
 
 use crate::config::{Fusion, ModelConfig};
-pub use batch::ViewBatch;
+pub use batch::{ViewBatch, ViewBatchBuilder};
+pub use input::{InputShape, NodeInputs};
 use encoder::Encoder;
 use fusion::FusionLayer;
 
@@ -43,6 +45,7 @@ pub struct Network {
     q2: nn::Linear,
     pi1: nn::Linear,
     pi2: nn::Linear,
+    shape: InputShape,
 }
 
 impl Network {
@@ -62,7 +65,13 @@ impl Network {
             q2: nn::linear(vs / "q2", h, crate::map::NUM_ACTIONS as i64, Default::default()),
             pi1: nn::linear(vs / "pi1", fused, h, Default::default()),
             pi2: nn::linear(vs / "pi2", h, crate::map::NUM_ACTIONS as i64, Default::default()),
+            shape: InputShape::new(height, width, cfg.downsample),
         }
+    }
+
+    /// The views this network takes and the input it makes of them.
+    pub fn input_shape(&self) -> InputShape {
+        self.shape
     }
 
     pub fn forward(&self, batch: &ViewBatch) -> Output {

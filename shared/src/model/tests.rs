@@ -50,15 +50,24 @@ fn small_cfg(fusion: Fusion, gate_map: bool) -> crate::config::ModelConfig {
     m
 }
 
-fn views(n: usize) -> Vec<Vec<u8>> {
-    (0..n).map(|i| (0..24 * 32).map(|p| ((p * (i + 3) + i * 17) % 251) as u8).collect()).collect()
+/// Network inputs (downsample 2) of `n` distinct 24x32 views.
+fn views(n: usize) -> Vec<Vec<f32>> {
+    let shape = InputShape::new(24, 32, 2);
+    (0..n)
+        .map(|i| {
+            let px: Vec<u8> = (0..24 * 32).map(|p| ((p * (i + 3) + i * 17) % 251) as u8).collect();
+            let mut out = vec![0.0; shape.input_len()];
+            input::preprocess(shape, &px, &mut out);
+            out
+        })
+        .collect()
 }
 
 /// (loss, gradient per variable) for a batch where views repeat.
 fn loss_and_grads(model: &Model, dedup: bool) -> (f64, Vec<Vec<f32>>) {
     let v = views(4);
     let samples = [(0usize, 1usize), (2, 1), (0, 3), (0, 1), (3, 2), (2, 1)];
-    let mut b = ViewBatchBuilder::new(24, 32, dedup);
+    let mut b = ViewBatchBuilder::new(InputShape::new(24, 32, 2), dedup);
     for &(s, g) in &samples {
         b.push(s as u64, &v[s], g as u64, &v[g]);
     }
@@ -137,7 +146,7 @@ fn flat_weights_round_trip_and_ema_moves() {
 fn outputs_have_one_row_per_sample() {
     let model = Model::new(&small_cfg(Fusion::Concat, false), 24, 32, Device::Cpu);
     let v = views(2);
-    let mut b = ViewBatchBuilder::new(24, 32, true);
+    let mut b = ViewBatchBuilder::new(InputShape::new(24, 32, 2), true);
     for _ in 0..5 {
         b.push(0, &v[0], 1, &v[1]);
     }

@@ -63,8 +63,8 @@ pub fn ema_update(avg: &VarStore, src: &VarStore, alpha: f64) {
     tch::no_grad(|| {
         for ((na, mut ta), (ns, ts)) in a.into_iter().zip(s) {
             debug_assert_eq!(na, ns);
-            let _ = ta.g_mul_scalar_(alpha);
-            let _ = ta.g_add_(&(ts * (1.0 - alpha)));
+            // avg <- alpha avg + (1 - alpha) src, in one pass without a temporary.
+            let _ = ta.lerp_(&ts, 1.0 - alpha);
         }
     });
 }

@@ -1,0 +1,124 @@
+//! The network's input: a view averaged down by `model.downsample` and scaled to [0, 1].
+//!
+//! This is a fixed function of the pixels, so it is computed once per distinct view (when the
+//! replay buffer first stores it, or once per map node for acting and evaluation) instead of
+//! inside every forward pass: at 256x691 the u8-to-float conversion and the pooling of the full
+//! image cost more than the whole conv stack on the pooled one.
+
+use crate::env::ViewSet;
+
+/// Sizes of a view and of the network input made from it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct InputShape {
+    /// The view, in pixels.
+    pub height: u32,
+    pub width: u32,
+    /// Average-pool factor (1 keeps the view's size); a partial last block is dropped, as
+    /// `avg_pool2d` without ceil mode does.
+    pub downsample: u32,
+}
+
+impl InputShape {
+    pub fn new(height: u32, width: u32, downsample: u32) -> InputShape {
+        assert!(downsample >= 1, "downsample is validated to be at least 1");
+        InputShape { height, width, downsample }
+    }
+    pub fn net_height(&self) -> usize {
+        (self.height / self.downsample) as usize
+    }
+    pub fn net_width(&self) -> usize {
+        (self.width / self.downsample) as usize
+    }
+    /// f32 values of one network input.
+    pub fn input_len(&self) -> usize {
+        self.net_height() * self.net_width()
+    }
+    /// u8 pixels of one view.
+    pub fn pixels(&self) -> usize {
+        self.height as usize * self.width as usize
+    }
+}
+
+/// Writes the network input of `pixels` (a `height x width` view, row-major) into `out`.
+pub fn preprocess(shape: InputShape, pixels: &[u8], out: &mut [f32]) {
+    assert_eq!(pixels.len(), shape.pixels(), "view size differs from the input shape");
+    assert_eq!(out.len(), shape.input_len(), "output size differs from the input shape");
+    let (k, w) = (shape.downsample as usize, shape.width as usize);
+    let (oh, ow) = (shape.net_height(), shape.net_width());
+    let scale = 1.0 / (255.0 * (k * k) as f32);
+    // Integer sums are exact, so the only rounding is the final scaling.
+    let mut sums = vec![0u32; ow];
+    for oy in 0..oh {
+        sums.iter_mut().for_each(|s| *s = 0);
+        for dy in 0..k {
+            let row = &pixels[(oy * k + dy) * w..][..ow * k];
+            for (s, block) in sums.iter_mut().zip(row.chunks_exact(k)) {
+                *s += block.iter().map(|&p| p as u32).sum::<u32>();
+            }
+        }
+        for (o, &s) in out[oy * ow..(oy + 1) * ow].iter_mut().zip(&sums) {
+            *o = s as f32 * scale;
+        }
+    }
+}
+
+/// The network inputs of a map's node views, computed once.
+#[derive(Clone, Debug)]
+pub struct NodeInputs {
+    shape: InputShape,
+    data: Vec<f32>,
+}
+
+impl NodeInputs {
+    pub fn new(views: &ViewSet, downsample: u32) -> NodeInputs {
+        let shape = InputShape::new(views.height, views.width, downsample);
+        let n = shape.input_len();
+        let mut data = vec![0.0; views.len() * n];
+        for (node, out) in data.chunks_exact_mut(n.max(1)).enumerate().take(views.len()) {
+            preprocess(shape, views.view(node), out);
+        }
+        NodeInputs { shape, data }
+    }
+    pub fn shape(&self) -> InputShape {
+        self.shape
+    }
+    pub fn get(&self, node: usize) -> &[f32] {
+        let n = self.shape.input_len();
+        &self.data[node * n..(node + 1) * n]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::{Kind, Tensor};
+
+    #[test]
+    fn two_by_two_blocks_by_hand() {
+        // 2x5 view, factor 2: one output row of 2 (the fifth column is dropped).
+        let px = [0u8, 255, 10, 20, 99, 255, 0, 30, 40, 99];
+        let mut out = [0.0f32; 2];
+        preprocess(InputShape::new(2, 5, 2), &px, &mut out);
+        assert!((out[0] - 0.5).abs() < 1e-7, "{out:?}");
+        assert!((out[1] - 100.0 / 4.0 / 255.0).abs() < 1e-7, "{out:?}");
+    }
+
+    #[test]
+    fn matches_libtorch_avg_pool_of_the_scaled_view() {
+        let (h, w) = (26u32, 43u32);
+        let px: Vec<u8> = (0..h * w).map(|i| ((i * 37 + i / 7) % 256) as u8).collect();
+        for k in [1u32, 2, 4] {
+            let shape = InputShape::new(h, w, k);
+            let mut out = vec![0.0; shape.input_len()];
+            preprocess(shape, &px, &mut out);
+            let x = Tensor::from_slice(&px).view([1, 1, h as i64, w as i64]).to_kind(Kind::Float) / 255.0;
+            let k = k as i64;
+            let want = x.avg_pool2d([k, k], [k, k], [0, 0], false, true, None);
+            assert_eq!(want.size(), vec![1, 1, shape.net_height() as i64, shape.net_width() as i64]);
+            let want = Vec::<f32>::try_from(want.flatten(0, -1)).unwrap();
+            for (a, b) in out.iter().zip(&want) {
+                assert!((a - b).abs() < 1e-6, "factor {k}: {a} vs {b}");
+            }
+        }
+    }
+}
