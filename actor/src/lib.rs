@@ -74,7 +74,7 @@ pub fn run(args: &Args) -> Result<()> {
         if Instant::now() > deadline {
             bail!("no weights from the learner of run {} within {} s (distributed.connect_timeout_s)", args.run_id, cfg.distributed.connect_timeout_s);
         }
-        std::thread::sleep(Duration::from_millis(5));
+        weights_sub.wait(Duration::from_millis(50))?;
     };
     tracing::info!(version = actor.version(), "acting");
     let started = Instant::now();
@@ -92,7 +92,9 @@ pub fn run(args: &Args) -> Result<()> {
         }
         if quota > 0 && sink.sent - sent_at_version >= quota {
             // Ahead of the learner: wait for the next version rather than act on stale weights.
-            navrl::stage!("wait_for_weights", std::thread::sleep(Duration::from_micros(200)));
+            // Blocked in the kernel on the weights event, not polling: the learner's threads
+            // get the core.
+            navrl::stage!("wait_for_weights", weights_sub.wait(Duration::from_millis(100)))?;
             continue;
         }
         actor.step(episodes, &mut sink)?;

@@ -24,6 +24,12 @@ pub enum Command {
     Report(ReportArgs),
     /// Evaluate a trained agent (run folder or checkpoint) on the test protocol, on any map.
     Eval(EvalArgs),
+    /// Measure transport, learner speed, scaling and the whole system; print ratios and write
+    /// bench.json.
+    Bench(BenchArgs),
+    /// The other side of a transport benchmark (started by `bench`).
+    #[command(hide = true)]
+    BenchPeer { what: String, address: String, trials: usize },
 }
 
 /// Where the configuration comes from; shared by every command.
@@ -155,4 +161,28 @@ pub struct EvalArgs {
     /// Folder for eval.json and routes/ (default: <run folder>/eval).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Config layers and overrides for the compute, scaling and system benchmarks.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// What to measure: transport, compute, scaling, system, protocol, or all (transport,
+    /// compute, scaling and system; protocol is the full 5000-episode run and is asked for
+    /// by name).
+    #[arg(value_name = "WHAT", value_parser = ["transport", "compute", "scaling", "system", "protocol", "all"], default_value = "all")]
+    pub what: Vec<String>,
+    /// Folder for bench.json, the benchmark's runs and traces (default: <run.out_root>/bench).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Repetitions of each timed operation (medians and spread are over these).
+    #[arg(long, value_name = "N", default_value_t = 30, value_parser = clap::value_parser!(u64).range(5..))]
+    pub trials: u64,
+    /// Training episodes of each whole-system run (`system`).
+    #[arg(long, value_name = "N", default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub episodes: u64,
+    /// Seconds each actor-scaling measurement counts steps for (after 3 s of warm-up).
+    #[arg(long, value_name = "S", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    pub window: u64,
 }

@@ -1,8 +1,9 @@
 //! The learner: ACER updates over trajectories from actors, the paper's evaluation protocol,
-//! and the commands around them (`train`, `render-map`, `sweep`, `report`, `eval`).
+//! and the commands around them (`train`, `render-map`, `sweep`, `report`, `eval`, `bench`).
 
 pub mod cli;
 pub mod acer;
+pub mod bench;
 pub mod commands;
 pub mod distributed;
 pub mod optim;
@@ -22,5 +23,7 @@ pub fn run(cli: cli::Cli) -> Result<()> {
         cli::Command::Sweep(args) => commands::sweep::run(&args),
         cli::Command::Report(args) => commands::report::run(&args),
         cli::Command::Eval(args) => commands::eval::run(&args),
+        cli::Command::Bench(args) => bench::run(&args),
+        cli::Command::BenchPeer { what, address, trials } => bench::transport::peer(&what, &address, trials),
     }
 }

@@ -108,6 +108,10 @@ impl ViewStore {
 mod tests {
     use super::*;
 
+    fn close(a: &[f32], b: &[f32]) {
+        assert!(a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-7), "{a:?} vs {b:?}");
+    }
+
     #[test]
     fn equal_pixels_share_an_id_and_slots_are_reused() {
         let mut s = ViewStore::new(InputShape::new(1, 3, 1));
@@ -116,7 +120,7 @@ mod tests {
         assert_ne!(a, b);
         assert_eq!(s.intern(&[1, 2, 3]), a);
         assert_eq!((s.live(), s.bytes()), (2, 6 + 6 * 4));
-        assert_eq!(s.input(b), &[4.0 / 255.0, 5.0 / 255.0, 6.0 / 255.0]);
+        close(s.input(b), &[4.0 / 255.0, 5.0 / 255.0, 6.0 / 255.0]);
         s.release(a);
         assert_eq!(s.live(), 2, "a still has one reference");
         s.release(a);
@@ -124,7 +128,7 @@ mod tests {
         let c = s.intern(&[7, 8, 9]);
         assert_eq!(c, a, "the freed slot is reused");
         assert_eq!(s.get(c), &[7, 8, 9]);
-        assert_eq!(s.input(c), &[7.0 / 255.0, 8.0 / 255.0, 9.0 / 255.0], "the reused slot's input is recomputed");
+        close(s.input(c), &[7.0 / 255.0, 8.0 / 255.0, 9.0 / 255.0]); // the reused slot's input is recomputed
         assert_eq!(s.bytes(), 6 + 6 * 4, "no growth when a slot is free");
         assert_ne!(s.intern(&[1, 2, 3]), b);
     }

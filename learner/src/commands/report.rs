@@ -284,7 +284,7 @@ fn config_listing(dir: &Path, runs: &[Run]) -> Result<(String, String)> {
 }
 
 /// `git rev-parse HEAD` (marked when the tree has changes), or "unknown" outside a checkout.
-fn commit() -> String {
+pub fn commit() -> String {
     let git = |args: &[&str]| std::process::Command::new("git").args(args).output().ok().filter(|o| o.status.success()).map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
     match git(&["rev-parse", "HEAD"]) {
         Some(head) if !head.is_empty() => {

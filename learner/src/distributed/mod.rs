@@ -35,7 +35,7 @@ pub struct DistributedArgs<'a> {
     pub quiet: bool,
 }
 
-fn actor_program() -> Result<std::path::PathBuf> {
+pub fn actor_program() -> Result<std::path::PathBuf> {
     if let Some(p) = std::env::var_os("NAVRL_ACTOR_BIN") {
         return Ok(p.into());
     }

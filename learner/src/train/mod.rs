@@ -107,6 +107,19 @@ pub struct Summary {
     pub transport: TransportStats,
     /// Mean policy lag over the whole run (learner version minus the acting version).
     pub policy_lag_mean: f64,
+    /// The replay buffer's memory at the end (pixels, inputs and step records), MB.
+    pub replay_memory_mb: f64,
+    /// The learner process's peak resident memory (VmHWM), MB; 0 where /proc is missing.
+    pub peak_rss_mb: f64,
+}
+
+/// This process's peak resident set size in MB, from /proc/self/status.
+pub fn peak_rss_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
+        .map(|kb| kb / 1024.0)
+        .unwrap_or(0.0)
 }
 
 pub struct Trainer {
@@ -385,6 +398,8 @@ impl Trainer {
             actors: self.actors.clone(),
             transport: self.transport,
             policy_lag_mean: if self.lag_total.1 > 0.0 { self.lag_total.0 / self.lag_total.1 } else { 0.0 },
+            replay_memory_mb: self.replay.memory_bytes() as f64 / 1e6,
+            peak_rss_mb: peak_rss_mb(),
         };
         let path = self.run_dir.join("summary.json");
         navrl::fsutil::write_atomic(&path, &serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;

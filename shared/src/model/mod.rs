@@ -6,6 +6,7 @@
 
 pub mod batch;
 pub mod encoder;
+pub mod flops;
 pub mod fusion;
 pub mod input;
 pub mod weights;

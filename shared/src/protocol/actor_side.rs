@@ -8,7 +8,9 @@
 
 use core::mem::MaybeUninit;
 use std::rc::Rc;
+use std::time::Duration;
 
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -19,7 +21,7 @@ use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use super::error::{OpenError, ReceiveError, SendError};
 use super::messages::{check_weights_layout, TrajectoryHeader, TrajectoryShape, WeightsHeader};
 use super::services::{
-    trajectory_ready_service, trajectory_service, weights_service, IpcNode, TrajectoryChannel, TrajectoryService,
+    trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel, TrajectoryService,
     WeightsChannel,
 };
 use crate::trajectory::{StepRecord, TrajectoryMeta};
@@ -213,6 +215,7 @@ impl LoanedTrajectory {
 /// The actor's end of the weights broadcast.
 pub struct WeightsSubscriber {
     subscriber: Subscriber<ipc::Service, [f32], WeightsHeader>,
+    listener: Listener<ipc::Service>,
     name: String,
 }
 
@@ -225,7 +228,29 @@ impl WeightsSubscriber {
             .buffer_size(1)
             .create()
             .map_err(|source| OpenError::Subscriber { service: name.clone(), source })?;
-        Ok(WeightsSubscriber { subscriber, name })
+        let ready = weights_ready_service(node, channel)?;
+        let listener = ready
+            .listener_builder()
+            .create()
+            .map_err(|source| OpenError::Listener { service: ready.name().to_string(), source })?;
+        Ok(WeightsSubscriber { subscriber, listener, name })
+    }
+
+    /// Blocks (in the kernel) until weights newer than the last received may be waiting, or
+    /// `timeout` passes, or a signal arrives; then call [`latest`](Self::latest). Spurious
+    /// returns are harmless: the caller checks `latest` and its own stop flag.
+    pub fn wait(&mut self, timeout: Duration) -> Result<(), ReceiveError> {
+        if self.subscriber.has_samples().map_err(|source| ReceiveError::Connections { service: self.name.clone(), source })? {
+            return Ok(());
+        }
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {
+                // Forget further wake-ups of the same publication.
+                let _ = self.listener.try_wait(|_| {});
+                Ok(())
+            }
+            Err(source) => Err(ReceiveError::Wait { service: self.name.clone(), source }),
+        }
     }
 
     /// The newest weights that arrived since the last call (older ones are skipped), or

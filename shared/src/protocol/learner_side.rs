@@ -6,6 +6,7 @@ use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -15,7 +16,7 @@ use iceoryx2::sample::Sample;
 use super::error::{LayoutError, OpenError, ReceiveError, SendError};
 use super::messages::{check_layout, TrajectoryHeader, TrajectoryShape, WeightsHeader, PAYLOAD_ALIGN};
 use super::services::{
-    trajectory_ready_service, trajectory_service, weights_service, IpcNode, TrajectoryChannel, WeightsChannel,
+    trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel, WeightsChannel,
 };
 use crate::trajectory::{StepRecord, TrajectoryMeta, TrajectoryView};
 
@@ -168,6 +169,7 @@ impl TrajectoryView for ReceivedTrajectory {
 /// The learner's end of the weights broadcast.
 pub struct WeightsPublisher {
     publisher: Publisher<ipc::Service, [f32], WeightsHeader>,
+    notifier: Notifier<ipc::Service>,
     name: String,
     len: usize,
 }
@@ -183,7 +185,12 @@ impl WeightsPublisher {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|source| OpenError::Publisher { service: name.clone(), source })?;
-        Ok(WeightsPublisher { publisher, name, len: channel.len })
+        let ready = weights_ready_service(node, channel)?;
+        let notifier = ready
+            .notifier_builder()
+            .create()
+            .map_err(|source| OpenError::Notifier { service: ready.name().to_string(), source })?;
+        Ok(WeightsPublisher { publisher, notifier, name, len: channel.len })
     }
 
     /// Copies `flat` once, straight into a loaned sample, and sends it. Returns how many actors
@@ -197,7 +204,9 @@ impl WeightsPublisher {
             .loan_slice_uninit(self.len)
             .map_err(|source| SendError::Loan { service: self.name.clone(), source })?;
         *sample.user_header_mut() = WeightsHeader::new(self.len, version, episodes);
-        sample.write_from_slice(flat).send().map_err(|source| SendError::Send { service: self.name.clone(), source })
+        let delivered = sample.write_from_slice(flat).send().map_err(|source| SendError::Send { service: self.name.clone(), source })?;
+        self.notifier.notify().map_err(|source| SendError::Notify { service: self.name.clone(), source })?;
+        Ok(delivered)
     }
 
     /// Connects actors that joined since the last publish and hands them the newest weights

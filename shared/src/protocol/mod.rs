@@ -31,7 +31,7 @@ pub use messages::{
     LAYOUT_VERSION, TRAJECTORY_MAGIC, WEIGHTS_MAGIC,
 };
 pub use services::{
-    cleanup_stale, create_node, trajectory_ready_service, trajectory_service, weights_service, IpcNode, ReadyService,
+    cleanup_stale, create_node, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, ReadyService,
     TrajectoryChannel, TrajectoryService, WeightsChannel, WeightsService,
 };
 

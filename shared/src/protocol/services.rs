@@ -4,7 +4,8 @@
 //! settings differ from its creator's, and defaults could differ through a config file.
 //!
 //! Names carry the run id: `navrl/{run_id}/trajectories`, `navrl/{run_id}/trajectories-ready`
-//! (event, wakes the learner) and `navrl/{run_id}/weights`.
+//! (event, wakes the learner), `navrl/{run_id}/weights` and `navrl/{run_id}/weights-ready`
+//! (event, wakes actors waiting for newer weights).
 
 use iceoryx2::config::Config;
 use iceoryx2::node::{Node, NodeBuilder, NodeState, NodeView};
@@ -158,6 +159,20 @@ pub fn trajectory_ready_service(node: &IpcNode, ch: &TrajectoryChannel) -> Resul
         .event()
         .max_notifiers(ch.max_actors)
         .max_listeners(1)
+        .max_nodes(ch.max_actors + 2)
+        .event_id_max_value(1)
+        .open_or_create()
+        .map_err(|source| OpenError::Event { service: name.to_string(), source })
+}
+
+/// Creates or opens `navrl/{run_id}/weights-ready`, the event actors block on while they wait
+/// for newer weights (instead of polling, which would steal the learner's core).
+pub fn weights_ready_service(node: &IpcNode, ch: &WeightsChannel) -> Result<ReadyService, OpenError> {
+    let name = service_name(&ch.run_id, "weights-ready")?;
+    node.service_builder(&name)
+        .event()
+        .max_notifiers(2)
+        .max_listeners(ch.max_actors + 2)
         .max_nodes(ch.max_actors + 2)
         .event_id_max_value(1)
         .open_or_create()

@@ -1,0 +1,112 @@
+//! The learner's own speed, with no transport: updates per second on Town 02 replay batches
+//! with the deduplicated input path against the plain one, with 1 and 2 libtorch threads, and
+//! the achieved FLOP/s of an update against libtorch's own matrix multiply.
+
+use std::collections::HashSet;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Result;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use tch::{Device, Kind, Tensor};
+
+use navrl::acting::{Actor, ActorSettings, LocalSink, OwnedBuffer};
+use navrl::config::Config;
+use navrl::env::{EnvSettings, World};
+use navrl::model::{flops, Model};
+use navrl::policy::ExplorationPolicy;
+
+use super::{stats, Stats};
+use crate::acer::Acer;
+use crate::replay::{Replay, ReplayTrajectory};
+
+pub struct ComputeResult {
+    /// Seconds per replay update, deduplicated inputs, at each thread count.
+    pub dedup: Vec<(i32, Stats)>,
+    /// Seconds per replay update, every sample encoded on its own.
+    pub plain: Vec<(i32, Stats)>,
+    /// Mean rows and distinct views of the benchmark's batches.
+    pub rows: f64,
+    pub distinct_views: f64,
+    /// FLOPs of one update (forward, backward as twice the forward, average-network forward).
+    pub update_flops: f64,
+    /// FLOP/s of a 1024x1024 f32 matrix multiply, per thread count.
+    pub matmul: Vec<(i32, f64)>,
+}
+
+/// A replay buffer of real Town 02 trajectories from an untrained actor.
+fn filled_replay(cfg: &Config, world: &Arc<World>, acer: &Acer, trajectories: usize) -> Replay {
+    let mut replay = Replay::new(cfg.learner.replay_capacity as usize, acer.model.net.input_shape());
+    let settings = ActorSettings { actor_id: 0, envs: cfg.actor.envs, rollout_len: cfg.learner.rollout_len, success_below_actions: cfg.protocol.success_below_actions, seed: cfg.run.seed };
+    let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, Device::Cpu);
+    let mut actor: Actor<OwnedBuffer> = Actor::new(world.clone(), EnvSettings::from_config(cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), model, Device::Cpu);
+    let mut sink = LocalSink::default();
+    while replay.len() < trajectories {
+        let Ok(_) = actor.step(0, &mut sink);
+        for t in sink.done.drain(..) {
+            replay.insert(&t);
+        }
+    }
+    replay
+}
+
+fn batch_shape(batch: &[&ReplayTrajectory]) -> (u64, u64, u64) {
+    let mut states: HashSet<u32> = HashSet::new();
+    let mut goals: HashSet<u32> = HashSet::new();
+    let mut rows = 0;
+    for t in batch {
+        let n = t.steps.len() + t.bootstrap as usize;
+        states.extend(&t.states[..n]);
+        goals.insert(t.goal);
+        rows += n as u64;
+    }
+    (states.len() as u64, goals.len() as u64, rows)
+}
+
+pub fn run(cfg: &Config, trials: usize, threads: &[i32]) -> Result<ComputeResult> {
+    let world = Arc::new(World::from_config(cfg)?);
+    tch::manual_seed(cfg.run.seed as i64);
+    let mut plain_cfg = cfg.clone();
+    plain_cfg.learner.dedup_views = false;
+    let mut dedup_acer = Acer::new(cfg, Device::Cpu);
+    let mut plain_acer = Acer::new(&plain_cfg, Device::Cpu);
+    let replay = filled_replay(cfg, &world, &dedup_acer, 400);
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.run.seed);
+    let n = cfg.learner.replay_batch_trajectories as usize;
+    let batches: Vec<Vec<&ReplayTrajectory>> = (0..trials + 2).map(|_| replay.sample(n, &mut rng)).collect();
+    let shapes: Vec<(u64, u64, u64)> = batches.iter().map(|b| batch_shape(b)).collect();
+    let m = shapes.len() as f64;
+    let rows = shapes.iter().map(|s| s.2 as f64).sum::<f64>() / m;
+    let distinct_views = shapes.iter().map(|s| (s.0 + s.1) as f64).sum::<f64>() / m;
+    let passes = 3 + cfg.learner.trust_region as u64;
+    let update_flops = shapes.iter().map(|&(s, g, r)| (passes * flops::forward_flops(&cfg.model, cfg.env.image_height, cfg.env.image_width, s, g, r)) as f64).sum::<f64>() / m;
+
+    let (mut dedup, mut plain, mut matmul) = (Vec::new(), Vec::new(), Vec::new());
+    for &th in threads {
+        tch::set_num_threads(th);
+        let (mut d, mut p) = (Vec::new(), Vec::new());
+        // Alternate the two paths so machine noise hits both alike; the first two warm up.
+        for (i, b) in batches.iter().enumerate() {
+            let t0 = Instant::now();
+            dedup_acer.update(b, &replay.store)?;
+            let t1 = Instant::now();
+            plain_acer.update(b, &replay.store)?;
+            if i >= 2 {
+                d.push((t1 - t0).as_secs_f64());
+                p.push(t1.elapsed().as_secs_f64());
+            }
+        }
+        dedup.push((th, stats(&d)));
+        plain.push((th, stats(&p)));
+        let a = Tensor::randn([1024, 1024], (Kind::Float, Device::Cpu));
+        let _ = a.matmul(&a);
+        let t0 = Instant::now();
+        let reps = 20;
+        for _ in 0..reps {
+            let _ = std::hint::black_box(a.matmul(&a));
+        }
+        matmul.push((th, reps as f64 * 2.0 * 1024f64.powi(3) / t0.elapsed().as_secs_f64()));
+    }
+    Ok(ComputeResult { dedup, plain, rows, distinct_views, update_flops, matmul })
+}

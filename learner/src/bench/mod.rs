@@ -1,0 +1,218 @@
+//! `learner bench [WHAT…]`: every comparison measured side by side in one run, reported as
+//! ratios with medians and spread over repeated trials, printed as a table and written to
+//! `bench.json`. Benchmarks, not tests: these machines are shared and noisy, so nothing here
+//! fails a build; the table says which targets the measurement met.
+
+pub mod compute;
+pub mod system;
+pub mod transport;
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use serde_json::{json, Value};
+
+use crate::cli::BenchArgs;
+
+/// Median and spread of repeated measurements (seconds, or whatever was measured).
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Stats {
+    pub median: f64,
+    pub p10: f64,
+    pub p90: f64,
+    pub min: f64,
+    pub n: usize,
+}
+
+pub fn stats(xs: &[f64]) -> Stats {
+    let mut v: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
+    v.sort_by(|a, b| a.total_cmp(b));
+    if v.is_empty() {
+        return Stats { median: f64::NAN, p10: f64::NAN, p90: f64::NAN, min: f64::NAN, n: 0 };
+    }
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    Stats { median: q(0.5), p10: q(0.1), p90: q(0.9), min: v[0], n: v.len() }
+}
+
+/// One line of the printed table.
+struct Row {
+    metric: String,
+    measured: String,
+    target: String,
+    met: Option<bool>,
+}
+
+struct Report {
+    rows: Vec<Row>,
+    json: serde_json::Map<String, Value>,
+    path: PathBuf,
+}
+
+impl Report {
+    fn row(&mut self, metric: impl Into<String>, measured: impl Into<String>, target: impl Into<String>, met: Option<bool>) {
+        let r = Row { metric: metric.into(), measured: measured.into(), target: target.into(), met };
+        println!("{:<58} {:>26}  {:<16} {}", r.metric, r.measured, r.target, mark(r.met));
+        self.rows.push(r);
+    }
+
+    /// Saves what was measured so far (a later item failing keeps the earlier ones).
+    fn section(&mut self, name: &str, v: Value) -> Result<()> {
+        self.json.insert(name.into(), v);
+        let rows: Vec<Value> = self.rows.iter().map(|r| json!({"metric": r.metric, "measured": r.measured, "target": r.target, "met": r.met})).collect();
+        let mut all = self.json.clone();
+        all.insert("table".into(), Value::Array(rows));
+        navrl::fsutil::write_atomic(&self.path, &serde_json::to_vec_pretty(&Value::Object(all))?).with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+fn mark(met: Option<bool>) -> &'static str {
+    match met {
+        Some(true) => "met",
+        Some(false) => "NOT met",
+        None => "",
+    }
+}
+
+fn ms(s: &Stats) -> String {
+    format!("{:.3} ms [{:.3}–{:.3}]", s.median * 1e3, s.p10 * 1e3, s.p90 * 1e3)
+}
+
+fn us(s: &Stats) -> String {
+    format!("{:.1} µs [{:.1}–{:.1}]", s.median * 1e6, s.p10 * 1e6, s.p90 * 1e6)
+}
+
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let cfg = args.config.resolve()?;
+    let out = args.out.clone().unwrap_or_else(|| Path::new(&cfg.run.out_root).join("bench"));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let all = args.what.iter().any(|w| w == "all");
+    let want = |w: &str| args.what.iter().any(|x| x == w) || (all && w != "protocol");
+    let mut rep = Report { rows: Vec::new(), json: serde_json::Map::new(), path: out.join("bench.json") };
+    rep.json.insert("machine".into(), json!({"cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), "commit": crate::commands::report::commit()}));
+    println!("{:<58} {:>26}  {:<16}", "measurement (median [p10–p90])", "measured", "target");
+    let trials = args.trials as usize;
+
+    if want("transport") {
+        let t = transport::run(trials, &out)?;
+        let mb = t.payload_bytes as f64 / 1e6;
+        rep.row(format!("trajectory {mb:.1} MB: iceoryx2 loan+write+send+receive+read"), ms(&t.iox_whole), "", None);
+        rep.row("  one memcpy of the same bytes", ms(&t.memcpy), "", None);
+        let whole_ratio = t.iox_whole.median / t.memcpy.median;
+        rep.row("  ratio whole / memcpy", format!("{whole_ratio:.2}x"), "<= 1.5x", Some(whole_ratio <= 1.5));
+        rep.row("  of which loan + write the views in place", ms(&t.iox_fill), "", None);
+        rep.row("  of which transport (send -> receiver holds it)", us(&t.iox_transport), "", None);
+        rep.row("  of which the receiver reading (hashing) every view", ms(&t.iox_read), "", None);
+        rep.row("  Unix socket transport (first write -> last byte read)", ms(&t.uds_transport), "", None);
+        let tr = t.uds_transport.median / t.iox_transport.median;
+        rep.row("  ratio socket / iceoryx2 transport", format!("{tr:.0}x"), ">= 10x", Some(tr >= 10.0));
+        rep.row("  Unix socket whole (write+transfer+read)", ms(&t.uds_whole), "", None);
+        rep.row("64-byte round trip: iceoryx2 (polling)", us(&t.iox_rtt_64), "", None);
+        rep.row("64-byte round trip: Unix socket", us(&t.uds_rtt_64), "", None);
+        rep.section(
+            "transport",
+            json!({"payload_bytes": t.payload_bytes, "iceoryx2_whole_s": t.iox_whole, "iceoryx2_transport_s": t.iox_transport, "iceoryx2_fill_s": t.iox_fill, "iceoryx2_read_s": t.iox_read, "uds_transport_s": t.uds_transport,
+                   "uds_whole_s": t.uds_whole, "memcpy_s": t.memcpy, "rtt64_iceoryx2_s": t.iox_rtt_64, "rtt64_uds_s": t.uds_rtt_64,
+                   "ratio_whole_over_memcpy": whole_ratio, "ratio_uds_over_iceoryx2_transport": tr}),
+        )?;
+    }
+
+    if want("compute") {
+        let cores = std::thread::available_parallelism().map(|n| n.get() as i32).unwrap_or(1);
+        let threads: Vec<i32> = if cores >= 2 { vec![1, 2] } else { vec![1] };
+        let c = compute::run(&cfg, trials, &threads)?;
+        rep.row("replay batch: rows / distinct views", format!("{:.0} / {:.0}", c.rows, c.distinct_views), "", None);
+        let mut per = Vec::new();
+        for ((th, d), (_, p)) in c.dedup.iter().zip(&c.plain) {
+            let ratio = p.median / d.median;
+            rep.row(format!("replay update, {th} thread(s): distinct views"), ms(d), "", None);
+            rep.row(format!("replay update, {th} thread(s): every sample encoded"), ms(p), "", None);
+            rep.row(format!("  speed-up of the deduplicated path, {th} thread(s)"), format!("{ratio:.1}x"), ">= 3x", Some(ratio >= 3.0));
+            let mm = c.matmul.iter().find(|m| m.0 == *th).map(|m| m.1).unwrap_or(f64::NAN);
+            let achieved = c.update_flops / d.median;
+            rep.row(format!("  update {:.2} GFLOP/s vs matmul {:.1} GFLOP/s, {th} thread(s)", achieved / 1e9, mm / 1e9), format!("{:.2}", achieved / mm), "(ratio)", None);
+            per.push(json!({"threads": th, "dedup_update_s": d, "plain_update_s": p, "speedup": ratio, "updates_per_second": 1.0 / d.median,
+                            "update_flops_per_s": achieved, "matmul_flops_per_s": mm, "efficiency": achieved / mm}));
+        }
+        if let (Some(a), Some(b)) = (c.dedup.first(), c.dedup.get(1)) {
+            rep.row("learner updates/s alone, 1 -> 2 threads", format!("{:.1} -> {:.1}", 1.0 / a.1.median, 1.0 / b.1.median), "", None);
+        }
+        rep.section("compute", json!({"rows": c.rows, "distinct_views": c.distinct_views, "update_flops": c.update_flops, "per_threads": per}))?;
+    }
+
+    if want("scaling") {
+        let warm = Duration::from_secs(3);
+        let window = Duration::from_secs(args.window);
+        let one = system::actor_steps_per_second(&cfg, &out, 1, warm, window)?;
+        let two = system::actor_steps_per_second(&cfg, &out, 2, warm, window)?;
+        rep.row("environment steps/s, 1 actor process (learner draining)", format!("{one:.0}"), "", None);
+        rep.row("environment steps/s, 2 actor processes", format!("{two:.0}"), "", None);
+        rep.row("  ratio 2 / 1 actors", format!("{:.2}x", two / one), ">= 1.8x", Some(two / one >= 1.8));
+        rep.section("scaling", json!({"steps_per_second_1": one, "steps_per_second_2": two, "ratio": two / one, "window_s": args.window}))?;
+    }
+
+    let cfg_args = config_args(&args.config);
+    if want("system") {
+        let mut runs = Vec::new();
+        for actors in [None, Some(1), Some(2)] {
+            let r = system::timed_run(&cfg_args, &out, actors, args.episodes, actors == Some(2))?;
+            rep.row(
+                format!("{} episodes, {}: wall / test success / lag", args.episodes, r.mode),
+                format!("{:.1} s / {:.0}% / {:.2}", r.wall_seconds, r.test_success_rate * 100.0, r.policy_lag_mean),
+                "",
+                None,
+            );
+            rep.row(format!("  {}: replay memory / learner peak RSS", r.mode), format!("{:.0} MB / {:.0} MB", r.replay_memory_mb, r.peak_rss_mb), "", None);
+            runs.push(r);
+        }
+        let speed = runs[0].wall_seconds / runs[2].wall_seconds;
+        rep.row("  speed-up of 2 actors over the local mode", format!("{speed:.2}x"), "> 1x", Some(speed > 1.0));
+        print_profile(&runs[2]);
+        rep.section("system", json!({"runs": runs, "speedup_2_actors_over_local": speed, "trace_dir": out.join("trace")}))?;
+    }
+
+    if want("protocol") {
+        let r = system::timed_run(&cfg_args, &out, Some(2), cfg.protocol.train_episodes, false)?;
+        rep.row(
+            format!("paper protocol ({} episodes), 2 actors: wall", cfg.protocol.train_episodes),
+            format!("{:.0} s", r.wall_seconds),
+            "< 180 s",
+            Some(r.wall_seconds < 180.0),
+        );
+        rep.row("  test success / mean lag", format!("{:.0}% / {:.2}", r.test_success_rate * 100.0, r.policy_lag_mean), "", None);
+        rep.row("  replay memory / learner peak RSS", format!("{:.0} MB / {:.0} MB", r.replay_memory_mb, r.peak_rss_mb), "a few GB", Some(r.peak_rss_mb < 4096.0));
+        print_profile(&r);
+        rep.section("protocol", json!(r))?;
+    }
+    println!("wrote {}", rep.path.display());
+    Ok(())
+}
+
+/// The config layers as command-line flags for the child training runs.
+fn config_args(c: &crate::cli::ConfigArgs) -> Vec<String> {
+    let mut v = Vec::new();
+    for f in &c.configs {
+        v.push("--config".into());
+        v.push(f.display().to_string());
+    }
+    for s in &c.sets {
+        v.push("--set".into());
+        v.push(s.clone());
+    }
+    if let Some(m) = &c.map {
+        v.push("--map".into());
+        v.push(m.clone());
+    }
+    v
+}
+
+fn print_profile(r: &system::SystemRun) {
+    println!("  time per stage, {} run ({:.1} s wall):", r.mode, r.wall_seconds);
+    for (process, stages) in &r.profile {
+        let mut s: Vec<_> = stages.iter().collect();
+        s.sort_by(|a, b| b.1 .0.total_cmp(&a.1 .0));
+        let line: Vec<String> = s.iter().take(9).map(|(k, (sec, share))| format!("{k} {sec:.1}s ({:.0}%)", share * 100.0)).collect();
+        println!("    {process:<8} {}", line.join(", "));
+    }
+}

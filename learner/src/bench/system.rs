@@ -1,0 +1,147 @@
+//! The system at 2 cores: environment steps per second of 1 and 2 real actor processes against
+//! a learner that only drains their trajectories (so the actors are the bottleneck), and the
+//! whole system — local mode, 1 actor, 2 actors — timed to finish a fixed number of training
+//! episodes, with each process's stage profile and a Chrome trace of the 2-actor run.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+
+use navrl::config::Config;
+use navrl::model::{weights, Model};
+use navrl::protocol::{self, channels, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
+use navrl::trajectory::TrajectoryView;
+
+use crate::distributed::supervisor::{ActorCommand, Supervisor};
+
+/// Steps per second of `actors` actor processes that never wait for weights.
+pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Duration, window: Duration) -> Result<f64> {
+    let mut cfg = cfg.clone();
+    cfg.distributed.trajectories_per_version = 0;
+    let run_dir = dir.join(format!("scaling-{actors}"));
+    std::fs::create_dir_all(&run_dir)?;
+    navrl::fsutil::write_atomic(&run_dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    let run_id = format!("bench{}a{actors}", std::process::id());
+    let iox = channels::domain(&run_id)?;
+    let result = (|| -> Result<f64> {
+        let node = protocol::create_node("bench-drain", &iox)?;
+        let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, tch::Device::Cpu);
+        let mut sub = TrajectorySubscriber::new(&node, &channels::trajectory_channel(&cfg, &run_id))?;
+        let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(&cfg, &run_id, weights::flat_len(&model.vs)))?;
+        publisher.publish(&weights::to_flat(&model.vs), 1, 0)?;
+        let cmd = ActorCommand {
+            program: crate::distributed::actor_program()?,
+            args: vec!["--config".into(), run_dir.join("config.toml").display().to_string(), "--run-id".into(), run_id.clone()],
+        };
+        let mut supervisor = Supervisor::start(cmd, actors)?;
+        let started = Instant::now();
+        let (mut steps, mut t0) = (0u64, None);
+        while started.elapsed() < warmup + window {
+            if started.elapsed() > Duration::from_secs(60) && t0.is_none() {
+                bail!("no trajectories from the actors within 60 s");
+            }
+            if sub.wait(Duration::from_millis(100))? == WaitOutcome::Ready {
+                while let Some(t) = sub.receive()? {
+                    if started.elapsed() >= warmup {
+                        t0.get_or_insert_with(Instant::now);
+                        steps += t.len() as u64;
+                    }
+                }
+            }
+            if !supervisor.restart_dead()?.is_empty() {
+                bail!("an actor process exited during the benchmark");
+            }
+        }
+        let secs = t0.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);
+        supervisor.stop(Duration::from_secs(5));
+        drop((sub, publisher));
+        Ok(steps as f64 / secs.max(1e-9))
+    })();
+    let _ = protocol::cleanup_stale(&iox);
+    let _ = channels::remove_domain(&run_id);
+    result
+}
+
+/// One finished training run of the whole-system benchmark.
+#[derive(Clone, Debug, Serialize)]
+pub struct SystemRun {
+    pub mode: String,
+    pub wall_seconds: f64,
+    pub train_episodes: u64,
+    pub learner_updates: u64,
+    pub test_success_rate: f64,
+    pub policy_lag_mean: f64,
+    pub replay_memory_mb: f64,
+    pub peak_rss_mb: f64,
+    pub run_dir: PathBuf,
+    /// Stage -> (seconds, share of wall), per process (`learner`, `actor-0`, …).
+    pub profile: BTreeMap<String, BTreeMap<String, (f64, f64)>>,
+}
+
+fn read_json(path: &Path) -> Result<serde_json::Value> {
+    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_slice(&text).with_context(|| format!("parsing {}", path.display()))
+}
+
+fn read_profile(path: &Path) -> Result<BTreeMap<String, (f64, f64)>> {
+    let v = read_json(path)?;
+    let mut out = BTreeMap::new();
+    if let Some(stages) = v["stages"].as_object() {
+        for (k, s) in stages {
+            out.insert(k.clone(), (s["seconds"].as_f64().unwrap_or(0.0), s["share_of_wall"].as_f64().unwrap_or(0.0)));
+        }
+    }
+    Ok(out)
+}
+
+/// Trains with `learner train` as a child process: `actors` None is the local mode.
+pub fn timed_run(cfg_args: &[String], dir: &Path, actors: Option<u32>, episodes: u64, trace: bool) -> Result<SystemRun> {
+    let mode = match actors {
+        None => "local".to_string(),
+        Some(n) => format!("{n}-actor"),
+    };
+    let run_dir = dir.join(format!("system-{mode}"));
+    if run_dir.exists() {
+        std::fs::remove_dir_all(&run_dir).with_context(|| format!("clearing {}", run_dir.display()))?;
+    }
+    let me = std::env::current_exe().context("locating the learner binary")?;
+    let mut c = Command::new(me);
+    c.arg("train").arg("--quiet").arg("--out").arg(&run_dir).args(cfg_args).arg("--set").arg(format!("protocol.train_episodes={episodes}"));
+    match actors {
+        None => c.arg("--local"),
+        Some(n) => c.arg("--actors").arg(n.to_string()),
+    };
+    if trace {
+        c.env("NAVRL_TRACE_DIR", dir.join("trace"));
+    }
+    let log = std::fs::File::create(dir.join(format!("system-{mode}.log")))?;
+    let status = c.stderr(log).stdout(std::process::Stdio::null()).status().context("starting the training run")?;
+    if !status.success() {
+        bail!("the {mode} training run failed ({status}); see {}", dir.join(format!("system-{mode}.log")).display());
+    }
+    let s = read_json(&run_dir.join("summary.json"))?;
+    let mut profile = BTreeMap::new();
+    profile.insert("learner".to_string(), read_profile(&run_dir.join("profile.json"))?);
+    for e in std::fs::read_dir(&run_dir)?.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if let Some(id) = name.strip_prefix("profile-actor-").and_then(|n| n.strip_suffix(".json")) {
+            profile.insert(format!("actor-{id}"), read_profile(&e.path())?);
+        }
+    }
+    Ok(SystemRun {
+        mode,
+        wall_seconds: s["wall_seconds"].as_f64().unwrap_or(f64::NAN),
+        train_episodes: s["train_episodes"].as_u64().unwrap_or(0),
+        learner_updates: s["learner_updates"].as_u64().unwrap_or(0),
+        test_success_rate: s["test_success_rate"].as_f64().unwrap_or(f64::NAN),
+        policy_lag_mean: s["policy_lag_mean"].as_f64().unwrap_or(0.0),
+        replay_memory_mb: s["replay_memory_mb"].as_f64().unwrap_or(f64::NAN),
+        peak_rss_mb: s["peak_rss_mb"].as_f64().unwrap_or(f64::NAN),
+        run_dir,
+        profile,
+    })
+}

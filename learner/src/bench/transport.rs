@@ -1,0 +1,326 @@
+//! Transport between two processes: one 20-step trajectory of 256x691 views through the run's
+//! iceoryx2 service (loan, write in place, send, receive, read) against the same bytes over a
+//! Unix domain socket and one in-process memcpy; and a 64-byte round trip over both.
+//!
+//! The bench process receives; a child (`learner bench-peer …`, this same binary) sends. The
+//! two share CLOCK_MONOTONIC, so the sender's clock readings travel with the data (in the
+//! trajectory's `seq` and `policy_version` fields, which the bench has no other use for).
+
+use std::hint::black_box;
+use std::io::{Read, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::Path;
+use std::process::{Child, Command};
+use std::time::Duration;
+
+use anyhow::{bail, Context, Result};
+use iceoryx2::prelude::*;
+
+use navrl::protocol::{self, TrajectoryChannel, TrajectoryPublisher, TrajectoryShape, TrajectorySubscriber, WaitOutcome};
+use navrl::trajectory::{StepRecord, TrajectoryMeta, TrajectoryView};
+
+use super::{stats, Stats};
+
+const STEPS: usize = 20;
+const SHAPE: TrajectoryShape = TrajectoryShape { max_steps: STEPS, height: 256, width: 691 };
+/// Pause between the sender's trials, so every trial finds the receiver waiting.
+const GAP: Duration = Duration::from_millis(15);
+
+/// CLOCK_MONOTONIC in nanoseconds: the same clock in every process of the machine.
+pub fn now_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: a valid timespec to write into; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// The views the sender writes: 21 states and a goal, as an actor's renderer output.
+fn source_views() -> Vec<u8> {
+    let n = SHAPE.view_len();
+    (0..(STEPS + 2) * n).map(|i| (i * 7 % 251) as u8).collect()
+}
+
+/// What the learner does with every byte it receives: hash each view to find it in the view
+/// store.
+fn read_views(t: &impl TrajectoryView) -> u64 {
+    let mut h = xxhash_rust::xxh3::xxh3_64(t.goal_view());
+    for i in 0..=t.len() {
+        h ^= xxhash_rust::xxh3::xxh3_64(t.state_view(i));
+    }
+    h
+}
+
+fn read_bytes(bytes: &[u8], view: usize) -> u64 {
+    bytes.chunks(view).fold(0, |h, c| h ^ xxhash_rust::xxh3::xxh3_64(c))
+}
+
+pub struct TransportResult {
+    pub payload_bytes: usize,
+    /// Whole cost with iceoryx2: loan + write in place + send + receive + read, seconds.
+    pub iox_whole: Stats,
+    /// iceoryx2 from send to the receiver holding the sample.
+    pub iox_transport: Stats,
+    /// iceoryx2: loan and write every view in place.
+    pub iox_fill: Stats,
+    /// Receiver reading (hashing) every view of the sample.
+    pub iox_read: Stats,
+    /// The same bytes over a Unix socket: first write to last byte in the receiver's buffer.
+    pub uds_transport: Stats,
+    /// Unix socket whole cost: write + transfer + read.
+    pub uds_whole: Stats,
+    pub memcpy: Stats,
+    pub iox_rtt_64: Stats,
+    pub uds_rtt_64: Stats,
+}
+
+fn channel(run_id: &str) -> TrajectoryChannel {
+    TrajectoryChannel { run_id: run_id.into(), max_actors: 1, inbox: 4, learner_holds: 1, shape: SHAPE }
+}
+
+fn spawn_peer(args: &[&str]) -> Result<Child> {
+    let me = std::env::current_exe().context("locating the learner binary")?;
+    Command::new(me).arg("bench-peer").args(args).spawn().context("starting the bench peer process")
+}
+
+fn domain(run_id: &str) -> Result<iceoryx2::config::Config> {
+    Ok(navrl::protocol::channels::domain(run_id)?)
+}
+
+pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
+    let run_id = format!("bench{}", std::process::id());
+    let iox = domain(&run_id)?;
+    let result = (|| -> Result<TransportResult> {
+        let node = protocol::create_node("bench-receiver", &iox)?;
+        let mut sub = TrajectorySubscriber::new(&node, &channel(&run_id))?;
+        let mut peer = spawn_peer(&["trajectories", &run_id, &trials.to_string()])?;
+        let (mut whole, mut transport, mut fill, mut read_t) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut last = std::time::Instant::now();
+        while whole.len() < trials {
+            match sub.wait(Duration::from_secs(10))? {
+                WaitOutcome::Ready => {}
+                _ => bail!("the bench peer sent no trajectory within 10 s"),
+            }
+            while let Some(t) = sub.receive()? {
+                let received = now_ns();
+                black_box(read_views(&t));
+                let read = now_ns();
+                let m = t.meta();
+                // The first trials warm the pages of the shared memory.
+                if m.seq >= 5 * 1_000_000_000_000_000_000 {
+                    continue;
+                }
+                whole.push((read - m.seq) as f64 * 1e-9);
+                transport.push((received - m.policy_version) as f64 * 1e-9);
+                fill.push((m.policy_version - m.seq) as f64 * 1e-9);
+                read_t.push((read - received) as f64 * 1e-9);
+                last = std::time::Instant::now();
+            }
+            if last.elapsed() > Duration::from_secs(10) {
+                bail!("bench peer stalled");
+            }
+        }
+        let _ = peer.wait();
+        let payload_bytes = SHAPE.payload_len().unwrap_or(0);
+
+        // The same bytes over a Unix socket, written straight from the source views.
+        let sock = dir.join(format!("bench-{}.sock", std::process::id()));
+        let _ = std::fs::remove_file(&sock);
+        let listener = UnixListener::bind(&sock).with_context(|| format!("binding {}", sock.display()))?;
+        let mut peer = spawn_peer(&["uds", sock.to_str().unwrap_or_default(), &trials.to_string()])?;
+        let (mut stream, _) = listener.accept()?;
+        let total = (STEPS + 2) * SHAPE.view_len() + STEPS * std::mem::size_of::<StepRecord>();
+        let mut buf = vec![0u8; total];
+        let (mut uds_whole, mut uds_transport) = (Vec::new(), Vec::new());
+        for i in 0..trials + 5 {
+            let mut t0 = [0u8; 8];
+            stream.read_exact(&mut t0)?;
+            stream.read_exact(&mut buf)?;
+            let received = now_ns();
+            black_box(read_bytes(&buf[..(STEPS + 2) * SHAPE.view_len()], SHAPE.view_len()));
+            let read = now_ns();
+            if i >= 5 {
+                let t0 = u64::from_ne_bytes(t0);
+                uds_transport.push((received - t0) as f64 * 1e-9);
+                uds_whole.push((read - t0) as f64 * 1e-9);
+            }
+        }
+        let _ = peer.wait();
+        drop(listener);
+        let _ = std::fs::remove_file(&sock);
+
+        // One memcpy of the payload's bytes, warm destination.
+        let src = source_views();
+        let len = payload_bytes.min(src.len());
+        let mut dst = vec![0u8; len];
+        let mut memcpy = Vec::new();
+        for i in 0..trials + 5 {
+            let t0 = now_ns();
+            dst.copy_from_slice(&src[..len]);
+            black_box(&dst);
+            if i >= 5 {
+                memcpy.push((now_ns() - t0) as f64 * 1e-9);
+            }
+        }
+
+        let (iox_rtt, uds_rtt) = round_trips(&node, &run_id, dir, trials * 20)?;
+        Ok(TransportResult {
+            payload_bytes,
+            iox_whole: stats(&whole),
+            iox_transport: stats(&transport),
+            iox_fill: stats(&fill),
+            iox_read: stats(&read_t),
+            uds_transport: stats(&uds_transport),
+            uds_whole: stats(&uds_whole),
+            memcpy: stats(&memcpy),
+            iox_rtt_64: stats(&iox_rtt),
+            uds_rtt_64: stats(&uds_rtt),
+        })
+    })();
+    let _ = protocol::cleanup_stale(&iox);
+    let _ = navrl::protocol::channels::remove_domain(&run_id);
+    result
+}
+
+type Ping = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8; 64], ()>;
+
+fn ping_service(node: &protocol::IpcNode, run_id: &str, which: &str) -> Result<Ping> {
+    let name = ServiceName::new(&format!("navrl/{run_id}/bench-{which}")).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    node.service_builder(&name).publish_subscribe::<[u8; 64]>().open_or_create().map_err(|e| anyhow::anyhow!("opening {which}: {e:?}"))
+}
+
+/// Median-friendly samples of 64-byte round trips, iceoryx2 (busy polling on both sides, as a
+/// latency-bound caller would) and Unix socket (blocking reads).
+fn round_trips(node: &protocol::IpcNode, run_id: &str, dir: &Path, n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
+    let ping = ping_service(node, run_id, "ping")?;
+    let pong = ping_service(node, run_id, "pong")?;
+    let publisher = ping.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let subscriber = pong.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let mut peer = spawn_peer(&["ping", run_id, &n.to_string()])?;
+    // Wait until the echo side is connected.
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    while ping.dynamic_config().number_of_subscribers() == 0 || pong.dynamic_config().number_of_publishers() == 0 {
+        anyhow::ensure!(std::time::Instant::now() < deadline, "the ping peer did not connect");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    let mut iox = Vec::with_capacity(n);
+    for i in 0..n + 100 {
+        let t0 = now_ns();
+        publisher.send_copy([i as u8; 64]).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        loop {
+            if let Some(s) = subscriber.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+                black_box(s.payload()[0]);
+                break;
+            }
+            std::hint::spin_loop();
+        }
+        if i >= 100 {
+            iox.push((now_ns() - t0) as f64 * 1e-9);
+        }
+    }
+    let _ = peer.wait();
+
+    let sock = dir.join(format!("bench-rtt-{}.sock", std::process::id()));
+    let _ = std::fs::remove_file(&sock);
+    let listener = UnixListener::bind(&sock)?;
+    let mut peer = spawn_peer(&["uds-ping", sock.to_str().unwrap_or_default(), &n.to_string()])?;
+    let (mut s, _) = listener.accept()?;
+    let mut uds = Vec::with_capacity(n);
+    let mut b = [0u8; 64];
+    for i in 0..n + 100 {
+        let t0 = now_ns();
+        s.write_all(&[i as u8; 64])?;
+        s.read_exact(&mut b)?;
+        if i >= 100 {
+            uds.push((now_ns() - t0) as f64 * 1e-9);
+        }
+    }
+    let _ = peer.wait();
+    let _ = std::fs::remove_file(&sock);
+    Ok((iox, uds))
+}
+
+/// The sending side, run as `learner bench-peer WHAT ADDRESS TRIALS`.
+pub fn peer(what: &str, address: &str, trials: usize) -> Result<()> {
+    let src = source_views();
+    let n = SHAPE.view_len();
+    let view = |i: usize| &src[i * n..(i + 1) * n];
+    let record = StepRecord { mu: [0.2, 0.3, 0.5], reward: -0.01, action: 1, terminated: 0, _pad: [0; 2] };
+    match what {
+        "trajectories" => {
+            let iox = domain(address)?;
+            let node = protocol::create_node("bench-sender", &iox)?;
+            let publisher = TrajectoryPublisher::new(&node, &channel(address), 0, 1)?;
+            let deadline = std::time::Instant::now() + Duration::from_secs(10);
+            while !publisher.learner_connected() {
+                anyhow::ensure!(std::time::Instant::now() < deadline, "no receiver");
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            for i in 0..trials + 5 {
+                std::thread::sleep(GAP);
+                let t0 = now_ns();
+                let mut t = publisher.loan()?;
+                t.set_goal_view(view(STEPS + 1))?;
+                t.push_state_view(view(0))?;
+                for s in 0..STEPS {
+                    t.push_step(record)?;
+                    t.push_state_view(view(s + 1))?;
+                }
+                // Warm-up trials are marked by a seq the receiver skips.
+                let seq = if i < 5 { 5 * 1_000_000_000_000_000_000 + i as u64 } else { t0 };
+                let sent = now_ns();
+                t.send(TrajectoryMeta { actor_id: 0, seq, policy_version: sent, ..Default::default() })?;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        "uds" => {
+            let mut s = UnixStream::connect(address).with_context(|| format!("connecting to {address}"))?;
+            let records: Vec<u8> = (0..STEPS).flat_map(|_| bytes_of(&record).to_vec()).collect();
+            for _ in 0..trials + 5 {
+                std::thread::sleep(GAP);
+                let t0 = now_ns();
+                s.write_all(&t0.to_ne_bytes())?;
+                // Straight from the source views: no intermediate buffer, as with the loan.
+                s.write_all(view(STEPS + 1))?;
+                for i in 0..=STEPS {
+                    s.write_all(view(i))?;
+                }
+                s.write_all(&records)?;
+            }
+        }
+        "ping" => {
+            let iox = domain(address)?;
+            let node = protocol::create_node("bench-echo", &iox)?;
+            let ping = ping_service(&node, address, "ping")?;
+            let pong = ping_service(&node, address, "pong")?;
+            let subscriber = ping.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let publisher = pong.publisher_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            let mut echoed = 0;
+            let deadline = std::time::Instant::now() + Duration::from_secs(60);
+            while echoed < trials + 100 && std::time::Instant::now() < deadline {
+                if let Some(s) = subscriber.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+                    publisher.send_copy(*s.payload()).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+                    echoed += 1;
+                } else {
+                    std::hint::spin_loop();
+                }
+            }
+        }
+        "uds-ping" => {
+            let mut s = UnixStream::connect(address)?;
+            let mut b = [0u8; 64];
+            for _ in 0..trials + 100 {
+                s.read_exact(&mut b)?;
+                s.write_all(&b)?;
+            }
+        }
+        other => bail!("bench-peer: unknown WHAT '{other}'"),
+    }
+    Ok(())
+}
+
+fn bytes_of(r: &StepRecord) -> &[u8] {
+    // SAFETY: StepRecord is repr(C) plain data without padding bytes left uninitialised (its
+    // padding is an explicit field).
+    unsafe { std::slice::from_raw_parts(r as *const StepRecord as *const u8, std::mem::size_of::<StepRecord>()) }
+}
