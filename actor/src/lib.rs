@@ -38,6 +38,11 @@ pub fn run(args: &Args) -> Result<()> {
     let span = tracing::info_span!("actor", id = args.actor_id);
     let _enter = span.enter();
     tch::set_num_threads(cfg.distributed.actor_threads.max(1) as i32);
+    if cfg.distributed.idle_priority_actors {
+        if let Err(e) = navrl::process::set_idle_priority() {
+            tracing::warn!("cannot switch to SCHED_IDLE (distributed.idle_priority_actors): {e}");
+        }
+    }
     tch::manual_seed(cfg.run.seed as i64 + 1000 + args.actor_id as i64);
     let world = Arc::new(World::from_config(&cfg)?);
     let device = tch::Device::Cpu;

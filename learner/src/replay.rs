@@ -76,6 +76,12 @@ impl Replay {
         self.items.iter().skip(self.items.len().saturating_sub(n)).collect()
     }
 
+    /// `take` trajectories starting `back` from the newest end: `window(n, n)` is `newest(n)`.
+    pub fn window(&self, back: usize, take: usize) -> Vec<&ReplayTrajectory> {
+        let start = self.items.len().saturating_sub(back);
+        self.items.iter().skip(start).take(take).collect()
+    }
+
     /// `n` trajectories drawn uniformly (with replacement).
     pub fn sample(&self, n: usize, rng: &mut impl Rng) -> Vec<&ReplayTrajectory> {
         (0..n).map(|_| &self.items[rng.random_range(0..self.items.len())]).collect()
@@ -108,6 +114,8 @@ mod tests {
         r.insert(&traj(&[2, 3, 1], 9, false));
         assert_eq!(r.store.live(), 4, "views 1, 2, 3 and goal 9 stored once");
         assert!(!r.newest(2)[0].bootstrap && r.newest(2)[1].bootstrap);
+        assert!(!r.window(2, 1)[0].bootstrap && r.window(2, 1).len() == 1, "the older of the two newest");
+        assert!(r.window(1, 5)[0].bootstrap && r.window(1, 5).len() == 1, "never past the newest");
         for i in 0..50u8 {
             r.insert(&traj(&[10 + i, 11 + i], 200, false));
         }

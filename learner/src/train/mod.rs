@@ -251,9 +251,13 @@ impl Trainer {
 
     /// One on-policy update on the newest trajectories, then the replay updates.
     pub fn train_iteration(&mut self) -> Result<()> {
-        let newest = self.pending.min(self.replay.len());
-        self.pending = 0;
-        let batch = self.replay.newest(newest);
+        // The oldest `onpolicy_batch` of the pending trajectories, so that when actors run
+        // ahead every trajectory still gets exactly one on-policy update and the updates per
+        // episode stay those of the single-process mode.
+        let pending = self.pending.min(self.replay.len());
+        let take = pending.min(self.onpolicy_batch);
+        self.pending = pending - take;
+        let batch = self.replay.window(pending, take);
         let stats = self.acer.update(&batch, &self.replay.store)?;
         self.record(&stats);
         let l = self.cfg.learner.clone();

@@ -185,6 +185,8 @@ pub struct DistributedConfig {
     pub trajectories_per_version: u32,
     /// libtorch threads per actor process.
     pub actor_threads: u32,
+    /// Actors run under SCHED_IDLE: only on cycles the learner leaves free.
+    pub idle_priority_actors: bool,
     /// Seconds an actor waits for the first weights.
     pub connect_timeout_s: u32,
 }
