@@ -5,12 +5,39 @@
 #   ./launch.sh sweep [--grid FILE] [--seeds N] [--parallel P] [--out DIR] [--config FILE]... [--set k=v]...
 #   ./launch.sh report DIR
 #   ./launch.sh eval --checkpoint PATH [--map FILE] [--episodes N] [--out DIR]
+# Actors on other machines, over Zenoh (README: "Actors on other machines (Zenoh)"):
+#   ./launch.sh --role learner --listen tcp/0.0.0.0:7447 [training flags]   (learner + local actors)
+#   ./launch.sh --role actors --connect tcp/HOST:7447 [--actors N] [--run-id ID] [--actor-id-offset K]
 # Does any missing set-up (libtorch), builds in release mode, then runs.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 source scripts/env.sh
 cargo build --release --quiet --bins
 bin=target/release/learner
+# --role may stand anywhere among the flags; it picks the program, the rest passes through.
+role="" rest=() listen=()
+while (($#)); do
+  case "$1" in
+    --role) [[ $# -ge 2 ]] || { echo "launch.sh: --role needs a value: learner or actors" >&2; exit 2; }; role=$2; shift 2 ;;
+    --role=*) role=${1#--role=}; shift ;;
+    --listen) [[ $# -ge 2 ]] || { echo "launch.sh: --listen needs a Zenoh endpoint, e.g. tcp/0.0.0.0:7447" >&2; exit 2; }; listen+=("\"$2\""); shift 2 ;;
+    --listen=*) listen+=("\"${1#--listen=}\""); shift ;;
+    *) rest+=("$1"); shift ;;
+  esac
+done
+set -- ${rest[@]+"${rest[@]}"}
+if ((${#listen[@]})) && [[ "$role" != learner ]]; then
+  echo "launch.sh: --listen belongs to --role learner" >&2; exit 2
+fi
+case "$role" in
+  "") ;;
+  learner)
+    if ((${#listen[@]})); then set -- --set "remote.listen=[$(IFS=,; echo "${listen[*]}")]" "$@"
+    else echo "launch.sh: --role learner without --listen: remote.listen of the config decides" >&2; fi
+    exec "$bin" train "$@" ;;
+  actors) exec target/release/navrl-bridge actors "$@" ;;
+  *) echo "launch.sh: --role '$role': expected learner or actors" >&2; exit 2 ;;
+esac
 case "${1:-}" in
   render-map|sweep|report|eval) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
   ""|-*) exec "$bin" train "$@" ;;

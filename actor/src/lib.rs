@@ -27,6 +27,10 @@ pub struct Args {
     pub run_id: String,
     #[arg(long)]
     pub actor_id: u32,
+    /// The iceoryx2 domain to join (default: the run id). An actor host's bridge passes its
+    /// own, so that its actors never meet the learner's host's through shared memory.
+    #[arg(long, value_name = "ID")]
+    pub domain: Option<String>,
 }
 
 /// Runs until SIGINT/SIGTERM (or the learner's death, which the kernel turns into SIGTERM).
@@ -45,7 +49,7 @@ pub fn run(args: &Args) -> Result<()> {
     let weights_len = weights::flat_len(&model.vs);
 
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let node = protocol::create_node(&format!("navrl-actor-{}", args.actor_id), &channels::domain(&args.run_id)?)?;
+    let node = protocol::create_node(&format!("navrl-actor-{}", args.actor_id), &channels::domain(args.domain.as_deref().unwrap_or(&args.run_id))?)?;
     let tch_ = channels::trajectory_channel(&cfg, &args.run_id);
     let publisher = TrajectoryPublisher::new(&node, &tch_, args.actor_id, cfg.actor.envs as usize)?;
     let mut weights_sub = WeightsSubscriber::new(&node, &channels::weights_channel(&cfg, &args.run_id, weights_len))?;

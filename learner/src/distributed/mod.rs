@@ -3,6 +3,7 @@
 //! their trajectories while blocked on the "ready" event, trains through the same
 //! [`Trainer`] as the single-process mode, and broadcasts the weights.
 
+pub mod bridge;
 pub mod supervisor;
 
 use std::path::Path;
@@ -80,6 +81,8 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut supervisor = Supervisor::start(cmd, a.actors)?;
     write_pids(a.run_dir, &supervisor)?;
     tracing::info!(actors = a.actors, "actors started");
+    // Actor hosts over Zenoh (remote.listen): they only add trajectories, nothing waits on them.
+    let mut bridge = bridge::Bridge::start(cfg, a.run_dir, a.run_id)?;
 
     let total = cfg.protocol.train_episodes;
     let bar = crate::commands::train::progress_bar(total, a.quiet);
@@ -120,6 +123,9 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             trainer.transport.actor_restarts = supervisor.restarts;
             write_pids(a.run_dir, &supervisor)?;
         }
+        if let Some(b) = bridge.as_mut().filter(|_| !stop.load(Ordering::Relaxed)) {
+            b.restart_if_dead()?;
+        }
         if last_connections.elapsed() > Duration::from_millis(500) {
             // An idle publisher must connect late joiners (restarted actors) itself.
             publisher.update_connections()?;
@@ -131,6 +137,9 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         }
     }
     bar.finish_and_clear();
+    if let Some(mut b) = bridge.take() {
+        b.stop(Duration::from_secs(5));
+    }
     supervisor.stop(Duration::from_secs(5));
     drop((subscriber, publisher, node));
     protocol::cleanup_stale(&iox)?;

@@ -7,6 +7,7 @@ mod validate;
 use serde::{Deserialize, Serialize};
 
 pub use load::{ConfigError, ConfigLoader};
+pub use validate::tcp_endpoint;
 
 /// The built-in defaults; the single place where default values are written.
 pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
@@ -23,6 +24,7 @@ pub struct Config {
     pub actor: ActorConfig,
     pub distributed: DistributedConfig,
     pub protocol: ProtocolConfig,
+    pub remote: RemoteConfig,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -199,6 +201,22 @@ pub struct ProtocolConfig {
     pub success_below_actions: u32,
     pub eval_greedy: bool,
     pub checkpoint_every: u64,
+}
+
+/// Actors on other hosts, joined to the learner's host over Zenoh by `navrl-bridge`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RemoteConfig {
+    /// Zenoh endpoints the learner's host listens on for actor hosts; empty: no actor hosts.
+    pub listen: Vec<String>,
+    /// Zenoh endpoints of the learner's host that an actor host connects to.
+    pub connect: Vec<String>,
+    /// Actor processes an actor host starts.
+    pub actors: u32,
+    /// An actor host's actor ids start here, apart from the learner host's (0..).
+    pub actor_id_offset: u32,
+    /// Seconds an actor host waits for the learner's host (run, config, first weights).
+    pub connect_timeout_s: u32,
 }
 
 impl Config {

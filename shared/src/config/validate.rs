@@ -87,10 +87,32 @@ pub(super) fn validate(c: &Config) -> Check {
     ensure(d.publish_every >= 1, "distributed.publish_every", "must be at least 1")?;
     ensure(d.connect_timeout_s >= 1, "distributed.connect_timeout_s", "must be at least 1")?;
 
+    let r = &c.remote;
+    for (key, list) in [("remote.listen", &r.listen), ("remote.connect", &r.connect)] {
+        for e in list {
+            ensure(tcp_endpoint(e), key, format!("`{e}` is not a Zenoh TCP endpoint (expected tcp/HOST:PORT, e.g. tcp/0.0.0.0:7447)"))?;
+        }
+    }
+    // The bridge's publisher on the learner's trajectory service takes one of its slots.
+    ensure(r.listen.is_empty() || d.actors < d.max_actors, "distributed.actors", format!("must leave one of distributed.max_actors ({}) to the bridge of remote.listen, got {}", d.max_actors, d.actors))?;
+    ensure((1..=d.max_actors).contains(&r.actors), "remote.actors", format!("must be 1..={} (distributed.max_actors), got {}", d.max_actors, r.actors))?;
+    ensure(r.connect_timeout_s >= 1, "remote.connect_timeout_s", "must be at least 1")?;
+
     let p = &c.protocol;
     ensure(p.train_episodes >= 1, "protocol.train_episodes", "must be at least 1")?;
     ensure(p.eval_every >= 1, "protocol.eval_every", "must be at least 1")?;
     ensure(p.success_below_actions >= 1, "protocol.success_below_actions", "must be at least 1")?;
     ensure(p.checkpoint_every >= 1, "protocol.checkpoint_every", "must be at least 1")?;
     Ok(())
+}
+
+/// `tcp/HOST:PORT` with a numeric port (the bridge is built with Zenoh's TCP transport only);
+/// the bridge parses it once more with Zenoh's own parser.
+pub fn tcp_endpoint(e: &str) -> bool {
+    let Some(addr) = e.strip_prefix("tcp/") else { return false };
+    let addr = addr.split('#').next().unwrap_or_default();
+    match addr.rsplit_once(':') {
+        Some((host, port)) => !host.is_empty() && port.parse::<u16>().is_ok_and(|p| p > 0),
+        None => false,
+    }
 }

@@ -1,0 +1,269 @@
+//! `navrl-bridge actors`: an actor host. It finds the run on the learner's host (its id, its
+//! config), creates the run's services in a domain of its own (`<run id>-<host tag>`) where it
+//! stands in for the learner, starts the actor processes there, and relays: local trajectories
+//! out over Zenoh, weights from Zenoh in. The actors are the ordinary `actor` binary and talk
+//! to local iceoryx2 only.
+//!
+//! The host's domain differs from the learner's even on one machine (shared memory does not
+//! stop at network namespaces), so what reaches the learner from here always went through the
+//! link. When the link drops the actors keep their last weights (and, with a per-version quota,
+//! wait); Zenoh reconnects on its own and the flow resumes. The run's "end" message stops the
+//! host.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use zenoh::handlers::RingChannel;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::SampleKind;
+use zenoh::{Session, Wait};
+
+use navrl::config::{Config, ConfigLoader};
+use navrl::protocol::{self, channels};
+
+use crate::actors::{actor_program, ActorSet};
+use crate::link::{self, check_endpoints, key, LinkError, Role};
+use crate::local::ActorHostPorts;
+use crate::stats::Stats;
+
+pub struct ActorsArgs {
+    pub connect: Vec<String>,
+    pub run_id: Option<String>,
+    pub actors: Option<u32>,
+    pub actor_id_offset: Option<u32>,
+    pub host_tag: String,
+    pub out: Option<PathBuf>,
+    /// This host's own settings (`[remote]`), layered like the learner's `--config`/`--set`.
+    pub configs: Vec<PathBuf>,
+    pub sets: Vec<String>,
+}
+
+/// Why the actor host could not join a run.
+#[derive(Debug, thiserror::Error)]
+pub enum JoinError {
+    /// No learner answered within the timeout.
+    #[error("no run found at {endpoints:?} within {seconds} s (is the learner started with --role learner --listen ...? remote.connect_timeout_s)")]
+    NoRun { endpoints: Vec<String>, seconds: u32 },
+    /// Several runs answered and no `--run-id` chose one.
+    #[error("several runs at {endpoints:?}: {ids:?}; choose one with --run-id")]
+    SeveralRuns { endpoints: Vec<String>, ids: Vec<String> },
+    /// The learner's host did not send its config in time.
+    #[error("run {run_id}: no config from the learner's host within {seconds} s")]
+    NoConfig { run_id: String, seconds: u32 },
+    /// The learner's host did not send weights in time.
+    #[error("run {run_id}: no weights from the learner's host within {seconds} s")]
+    NoWeights { run_id: String, seconds: u32 },
+}
+
+/// Host tags name this host's domain and liveliness token: letters, digits and `-`.
+pub fn parse_host_tag(s: &str) -> Result<String, String> {
+    if !s.is_empty() && s.len() <= 24 && s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
+        Ok(s.to_owned())
+    } else {
+        Err(format!("`{s}`: a host tag is 1 to 24 letters, digits or `-`"))
+    }
+}
+
+/// The default host tag: the host name, cut to what a tag may hold.
+pub fn default_host_tag() -> String {
+    let name = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+    let tag: String = name.trim().chars().filter(|c| c.is_ascii_alphanumeric() || *c == '-').take(24).collect();
+    if tag.is_empty() { "host".into() } else { tag }
+}
+
+/// Run ids of the learners reachable through `session`.
+fn runs(session: &Session) -> Vec<String> {
+    let Ok(replies) = session.liveliness().get("navrl/*/learner").timeout(Duration::from_millis(500)).wait() else { return Vec::new() };
+    let mut ids: Vec<String> = Vec::new();
+    while let Ok(r) = replies.recv() {
+        if let Ok(s) = r.result() {
+            if let Some(id) = s.key_expr().as_str().split('/').nth(1) {
+                ids.push(id.to_owned());
+            }
+        }
+    }
+    ids.sort();
+    ids.dedup();
+    ids
+}
+
+fn fetch_config(session: &Session, run_id: &str) -> Option<String> {
+    let replies = session.get(key(run_id, "config")).timeout(Duration::from_secs(2)).wait().ok()?;
+    while let Ok(r) = replies.recv() {
+        if let Ok(s) = r.result() {
+            if let Ok(text) = s.payload().try_to_string() {
+                return Some(text.into_owned());
+            }
+        }
+    }
+    None
+}
+
+/// Retries `f` until it gives a value, the deadline passes or a signal arrives.
+fn retry<T>(deadline: Instant, stop: &AtomicBool, mut f: impl FnMut() -> Option<T>) -> Option<T> {
+    while Instant::now() < deadline && !stop.load(Ordering::Relaxed) {
+        if let Some(v) = f() {
+            return Some(v);
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    None
+}
+
+fn local_config(a: &ActorsArgs) -> Result<Config> {
+    let mut l = ConfigLoader::new();
+    for f in &a.configs {
+        l.file(f)?;
+    }
+    for s in &a.sets {
+        l.set(s)?;
+    }
+    Ok(l.finish()?)
+}
+
+pub fn run(a: &ActorsArgs) -> Result<()> {
+    let stop = navrl::process::stop_flag().context("installing signal handlers")?;
+    let local = local_config(a)?;
+    let connect = if a.connect.is_empty() { local.remote.connect.clone() } else { a.connect.clone() };
+    if connect.is_empty() {
+        return Err(LinkError::NoEndpoint { flag: "--connect", key: "remote.connect" }.into());
+    }
+    check_endpoints("--connect", &connect)?;
+    let n = a.actors.unwrap_or(local.remote.actors);
+    let offset = a.actor_id_offset.unwrap_or(local.remote.actor_id_offset);
+    let wait_s = local.remote.connect_timeout_s;
+    let session = link::open(Role::Connect(&connect))?;
+    tracing::info!(connect = ?connect, "looking for the run on the learner's host");
+    let deadline = Instant::now() + Duration::from_secs(wait_s as u64);
+
+    let run_id = match &a.run_id {
+        Some(id) => id.clone(),
+        None => {
+            let ids = retry(deadline, &stop, || Some(runs(&session)).filter(|v| !v.is_empty()));
+            match ids {
+                None if stop.load(Ordering::Relaxed) => return Ok(()),
+                None => return Err(JoinError::NoRun { endpoints: connect, seconds: wait_s }.into()),
+                Some(ids) if ids.len() > 1 => return Err(JoinError::SeveralRuns { endpoints: connect, ids }.into()),
+                Some(mut ids) => ids.remove(0),
+            }
+        }
+    };
+    let Some(text) = retry(deadline, &stop, || fetch_config(&session, &run_id)) else {
+        if stop.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        return Err(JoinError::NoConfig { run_id, seconds: wait_s }.into());
+    };
+    let cfg = ConfigLoader::new().text(&text, "the learner host's config")?.finish()?;
+    anyhow::ensure!(n <= cfg.distributed.max_actors, "--actors {n}: the run accepts at most distributed.max_actors = {} per host", cfg.distributed.max_actors);
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(&local.run.out_root).join(format!("remote-{run_id}-{}", a.host_tag)));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let config_path = out.join("config.toml");
+    navrl::fsutil::write_atomic(&config_path, text.as_bytes())?;
+    let weights_len = crate::weights_len(&cfg);
+
+    // This host's own domain: see the module doc.
+    let domain = format!("{run_id}-{}", a.host_tag);
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let iox = channels::domain(&domain)?;
+    protocol::cleanup_stale(&iox)?;
+    let node = protocol::create_node("navrl-bridge", &iox)?;
+    let ports = ActorHostPorts::new(&node, &channels::trajectory_channel(&cfg, &run_id), &channels::weights_channel(&cfg, &run_id, weights_len))?;
+
+    let (kt, kw, ke, kl) = (key(&run_id, "trajectories"), key(&run_id, "weights"), key(&run_id, "end"), key(&run_id, "learner"));
+    let kh = key(&run_id, &format!("actors/{}", a.host_tag));
+    let derr = |what: &'static str, k: &str| {
+        let k = k.to_owned();
+        move |e: zenoh::Error| LinkError::Declare { what, key: k, reason: e.to_string() }
+    };
+    let trajectories = session.declare_publisher(&kt).congestion_control(CongestionControl::Block).wait().map_err(derr("publisher", &kt))?;
+    // Only the newest weights matter.
+    let weights = session.declare_subscriber(&kw).with(RingChannel::new(1)).wait().map_err(derr("subscriber", &kw))?;
+    let end = session.declare_subscriber(&ke).wait().map_err(derr("subscriber", &ke))?;
+    let learner = session.liveliness().declare_subscriber(&kl).wait().map_err(derr("liveliness subscriber", &kl))?;
+    // Declared last: the learner's host answers it with the weights, to subscribers that exist.
+    let token = session.liveliness().declare_token(&kh).wait().map_err(derr("liveliness token", &kh))?;
+
+    let mut stats = Stats::new("actors", &run_id, Some(out.join("bridge.json")));
+    let Some(first) = retry(deadline, &stop, || weights.try_recv().ok().flatten()) else {
+        if stop.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        return Err(JoinError::NoWeights { run_id, seconds: wait_s }.into());
+    };
+    let msg = first.payload().to_bytes();
+    let mut version = ports.publish_weights(&msg)?;
+    stats.weights(version, msg.len());
+
+    let args = vec!["--config".into(), config_path.display().to_string(), "--run-id".into(), run_id.clone(), "--domain".into(), domain.clone()];
+    let ids: Vec<u32> = (offset..offset + n).collect();
+    let mut actors = ActorSet::start(actor_program()?, args, ids.clone())?;
+    tracing::info!(run = run_id, host = a.host_tag, actors = ?ids, dir = %out.display(), "actor host joined the run");
+
+    let mut last_tick = Instant::now();
+    let mut ended = false;
+    let mut refused_logged = 0;
+    while !stop.load(Ordering::Relaxed) && !ended {
+        if ports.wait(Duration::from_millis(5))? {
+            loop {
+                match ports.next_trajectory() {
+                    Ok(Some((h, msg))) => {
+                        let len = msg.len();
+                        trajectories.put(msg).wait().map_err(|e| LinkError::Io { op: "put", key: kt.clone(), reason: e.to_string() })?;
+                        stats.trajectory(h.actor_id, h.policy_version, len);
+                    }
+                    Ok(None) => break,
+                    Err(crate::local::LocalError::Wire(e)) => {
+                        stats.refused += 1;
+                        if stats.refused.is_power_of_two() && stats.refused > refused_logged {
+                            refused_logged = stats.refused;
+                            tracing::error!(count = stats.refused, "refused a local trajectory: {e}");
+                        }
+                    }
+                    Err(e) => return Err(e.into()),
+                }
+            }
+        }
+        if let Ok(Some(w)) = weights.try_recv() {
+            let msg = w.payload().to_bytes();
+            let (h, _) = crate::wire::decode_weights(&msg)?;
+            if h.version != version {
+                version = ports.publish_weights(&msg)?;
+                stats.weights(version, msg.len());
+            }
+        }
+        if let Ok(Some(_)) = end.try_recv() {
+            tracing::info!("the run ended on the learner's host; stopping");
+            ended = true;
+        }
+        while let Ok(Some(s)) = learner.try_recv() {
+            match s.kind() {
+                SampleKind::Put => tracing::info!("learner's host reachable again"),
+                SampleKind::Delete => tracing::warn!("learner's host unreachable; actors keep their weights, Zenoh reconnects"),
+            }
+        }
+        if last_tick.elapsed() > Duration::from_millis(500) {
+            ports.update_connections()?;
+            if !stop.load(Ordering::Relaxed) {
+                actors.restart_dead()?;
+                stats.actor_restarts = actors.restarts;
+            }
+            stats.write();
+            last_tick = Instant::now();
+        }
+    }
+    actors.stop(Duration::from_secs(5));
+    stats.write();
+    tracing::info!(trajectories = stats.trajectories, weights = stats.weights, "actor host stopped");
+    drop((trajectories, weights, end, learner, token));
+    let _ = session.close().wait();
+    drop((ports, node));
+    protocol::cleanup_stale(&iox)?;
+    channels::remove_domain(&domain)?;
+    if !ended && !stop.load(Ordering::Relaxed) {
+        bail!("stopped unexpectedly");
+    }
+    Ok(())
+}

@@ -1,0 +1,240 @@
+//! `navrl-bridge bench`: the same actor processes, first on local iceoryx2 (the ordinary
+//! distributed mode), then behind an actor-host bridge, a Zenoh TCP link on this machine and
+//! a learner-host bridge. In both cases this process stands in for the learner: it publishes
+//! weights once and counts what arrives, so the numbers are the transport's and the actors',
+//! not training's. Actors never wait for new weights here (`trajectories_per_version = 0`).
+//!
+//! Bytes are counted as they cross the link: header + valid parts ([`crate::wire`]); the
+//! local figure uses the same measure so the two compare.
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+
+use navrl::config::{Config, ConfigLoader};
+use navrl::model::{weights, Model};
+use navrl::protocol::{self, channels, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
+use navrl::trajectory::TrajectoryView;
+
+use crate::actors::{actor_program, ActorSet};
+
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Config layers over configs/default.toml (repeatable): the view size sets the trajectory size.
+    #[arg(long = "config", value_name = "FILE")]
+    configs: Vec<PathBuf>,
+    /// Override one key (repeatable), e.g. --set env.map=shared/maps/example/map.toml.
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    sets: Vec<String>,
+    /// Actor processes in each phase.
+    #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=16))]
+    actors: u32,
+    /// Seconds measured per phase, after the first trajectory arrived.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    seconds: f64,
+    /// TCP port of the link on 127.0.0.1.
+    #[arg(long, value_name = "PORT", default_value_t = 17447)]
+    port: u16,
+    /// Write the results as JSON here.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+}
+
+#[derive(Debug, Serialize)]
+struct Phase {
+    path: &'static str,
+    trajectories: u64,
+    seconds: f64,
+    trajectories_per_s: f64,
+    /// Link bytes (header + valid parts) per second.
+    bytes_per_s: f64,
+    /// Mean link bytes per trajectory.
+    mean_trajectory_bytes: f64,
+    /// Newest trajectories' policy version minus the published one (0: weights arrived).
+    version_seen: u64,
+}
+
+#[derive(Debug, Serialize)]
+struct Report {
+    actors: u32,
+    image: (u32, u32),
+    rollout_len: u32,
+    phases: Vec<Phase>,
+    /// Remote trajectories/s over local trajectories/s.
+    remote_over_local: f64,
+}
+
+struct Children(Vec<Child>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            // SAFETY: a signal to our own child.
+            unsafe {
+                libc::kill(c.id() as libc::pid_t, libc::SIGTERM);
+            }
+        }
+        let deadline = Instant::now() + Duration::from_secs(5);
+        for c in &mut self.0 {
+            while matches!(c.try_wait(), Ok(None)) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn spawn_self(args: &[String]) -> Result<Child> {
+    let me = std::env::current_exe().context("locating navrl-bridge")?;
+    let mut c = Command::new(me);
+    c.args(args).stdin(Stdio::null()).env("RUST_LOG", std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into()));
+    use std::os::unix::process::CommandExt;
+    // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+    unsafe {
+        c.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            Ok(())
+        });
+    }
+    Ok(c.spawn()?)
+}
+
+/// Stands in for the learner in the run's domain, counts trajectories for `seconds` after the
+/// first one; `start` launches whatever produces them once the services exist.
+fn measure(path: &'static str, cfg: &Config, run_id: &str, seconds: f64, start: impl FnOnce() -> Result<Box<dyn std::any::Any>>) -> Result<Phase> {
+    let stop = navrl::process::stop_flag()?;
+    let iox = channels::domain(run_id)?;
+    protocol::cleanup_stale(&iox)?;
+    let node = protocol::create_node("navrl-bench", &iox)?;
+    let tch_ = channels::trajectory_channel(cfg, run_id);
+    let mut sub = TrajectorySubscriber::new(&node, &tch_)?;
+    let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, tch::Device::Cpu);
+    let flat = weights::to_flat(&model.vs);
+    let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, run_id, flat.len()))?;
+    const VERSION: u64 = 7;
+    publisher.publish(&flat, VERSION, 0)?;
+    let producers = start()?;
+    let (mut n, mut bytes, mut version_seen) = (0u64, 0u64, 0u64);
+    let mut t0: Option<Instant> = None;
+    let first_deadline = Instant::now() + Duration::from_secs(120);
+    let mut last_conn = Instant::now();
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            bail!("interrupted");
+        }
+        if t0.is_some_and(|t| t.elapsed().as_secs_f64() >= seconds) {
+            break;
+        }
+        if t0.is_none() && Instant::now() > first_deadline {
+            bail!("{path}: no trajectory within 120 s");
+        }
+        if sub.wait(Duration::from_millis(50))? == WaitOutcome::Ready {
+            while let Some(t) = sub.receive()? {
+                if t0.is_none() {
+                    // The clock starts at the first arrival: start-up is not throughput.
+                    t0 = Some(Instant::now());
+                    continue;
+                }
+                n += 1;
+                bytes += crate::wire::trajectory_wire_len(&tch_.shape, t.steps().len()) as u64;
+                version_seen = version_seen.max(t.meta().policy_version);
+            }
+        }
+        if last_conn.elapsed() > Duration::from_millis(200) {
+            publisher.update_connections()?;
+            last_conn = Instant::now();
+        }
+    }
+    let secs = t0.map(|t| t.elapsed().as_secs_f64()).unwrap_or(seconds);
+    drop(producers);
+    drop((sub, publisher, node));
+    protocol::cleanup_stale(&iox)?;
+    channels::remove_domain(run_id)?;
+    Ok(Phase {
+        path,
+        trajectories: n,
+        seconds: secs,
+        trajectories_per_s: n as f64 / secs,
+        bytes_per_s: bytes as f64 / secs,
+        mean_trajectory_bytes: if n > 0 { bytes as f64 / n as f64 } else { 0.0 },
+        version_seen: VERSION.saturating_sub(version_seen),
+    })
+}
+
+pub fn run(a: &BenchArgs) -> Result<()> {
+    let mut l = ConfigLoader::new();
+    for f in &a.configs {
+        l.file(f)?;
+    }
+    for s in &a.sets {
+        l.set(s)?;
+    }
+    l.set("distributed.trajectories_per_version=0")?;
+    let cfg = l.finish()?;
+    let dir = std::env::temp_dir().join(format!("navrl-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let config_path = dir.join("config.toml");
+    navrl::fsutil::write_atomic(&config_path, cfg.to_toml().as_bytes())?;
+    let config_s = config_path.display().to_string();
+    let pid = std::process::id();
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+
+    let local_id = format!("bench-l{pid}");
+    let ids: Vec<u32> = (0..a.actors).collect();
+    let local = measure("local iceoryx2", &cfg, &local_id, a.seconds, || {
+        let args = vec!["--config".into(), config_s.clone(), "--run-id".into(), local_id.clone()];
+        Ok(Box::new(ActorSet::start(actor_program()?, args, ids.clone())?))
+    })?;
+    eprintln!("bench: local done: {:.1} trajectories/s", local.trajectories_per_s);
+
+    let remote_id = format!("bench-r{pid}");
+    let endpoint = format!("tcp/127.0.0.1:{}", a.port);
+    let remote = measure("bridge + Zenoh TCP (127.0.0.1)", &cfg, &remote_id, a.seconds, || {
+        let learner = spawn_self(&["learner".into(), "--run-id".into(), remote_id.clone(), "--config".into(), config_s.clone(), "--listen".into(), endpoint.clone()])?;
+        let actors = spawn_self(&[
+            "actors".into(),
+            "--connect".into(),
+            endpoint.clone(),
+            "--run-id".into(),
+            remote_id.clone(),
+            "--actors".into(),
+            a.actors.to_string(),
+            "--host-tag".into(),
+            "bench".into(),
+            "--out".into(),
+            dir.join("actors").display().to_string(),
+        ])?;
+        Ok(Box::new(Children(vec![actors, learner])))
+    })?;
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let report = Report {
+        actors: a.actors,
+        image: (cfg.env.image_height, cfg.env.image_width),
+        rollout_len: cfg.learner.rollout_len,
+        remote_over_local: if local.trajectories_per_s > 0.0 { remote.trajectories_per_s / local.trajectories_per_s } else { 0.0 },
+        phases: vec![local, remote],
+    };
+    println!("{} actors, {}x{} views, rollouts of up to {} steps, {:.0} s per path", a.actors, report.image.0, report.image.1, report.rollout_len, a.seconds);
+    println!("{:<32} {:>12} {:>14} {:>14} {:>10}", "path", "traj/s", "MB/s", "KB/traj", "weights");
+    for p in &report.phases {
+        println!(
+            "{:<32} {:>12.1} {:>14.2} {:>14.1} {:>10}",
+            p.path,
+            p.trajectories_per_s,
+            p.bytes_per_s / 1e6,
+            p.mean_trajectory_bytes / 1e3,
+            if p.version_seen == 0 { "crossed" } else { "MISSING" }
+        );
+    }
+    println!("remote / local: {:.2}", report.remote_over_local);
+    if let Some(out) = &a.out {
+        navrl::fsutil::write_atomic(out, &serde_json::to_vec_pretty(&report)?)?;
+    }
+    Ok(())
+}

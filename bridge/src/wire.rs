@@ -1,0 +1,207 @@
+//! What crosses the Zenoh link, byte for byte: a trajectory is its 72-byte
+//! [`TrajectoryHeader`] followed by only the *valid* parts of its payload (the `steps` step
+//! records, the goal view, the `steps + 1` state views); the receiving host puts each part back
+//! at its fixed offset in a full-length loan. A weights sample is its 40-byte [`WeightsHeader`]
+//! followed by the f32 parameters.
+//!
+//! Headers travel as the exact bytes the sender had in shared memory, so the learner's layout
+//! check, policy versions and lag see remote trajectories as they see local ones. Bytes are the
+//! hosts' native order (both little-endian in practice); a host of the other order would fail
+//! the magic check and be refused, never misread.
+
+use core::mem::size_of;
+
+use navrl::protocol::{check_layout, check_weights_layout, LayoutError, TrajectoryHeader, TrajectoryShape, WeightsHeader};
+use navrl::trajectory::StepRecord;
+
+/// Why a message from the link was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum WireError {
+    /// Shorter than its header, or its length disagrees with what the header announces.
+    #[error("{what}: {found} bytes, expected {expected}")]
+    Length { what: &'static str, found: usize, expected: usize },
+    /// The header fails the same layout check the learner applies to local trajectories.
+    #[error("{what}: {source}")]
+    Layout {
+        what: &'static str,
+        #[source]
+        source: LayoutError,
+    },
+    /// A trajectory of another shape than this run's (max_steps, height, width).
+    #[error("trajectory of shape {found:?}, this run's is {expected:?} (max_steps, height, width)")]
+    Shape { found: (u32, u32, u32), expected: (u32, u32, u32) },
+}
+
+/// Raw bytes of a `repr(C)` header without padding.
+fn header_bytes<H: Copy>(h: &H) -> &[u8] {
+    // SAFETY: both header types are repr(C) with explicit padding fields (their size is
+    // asserted in `navrl::protocol`), so every byte is initialised.
+    unsafe { core::slice::from_raw_parts((h as *const H).cast::<u8>(), size_of::<H>()) }
+}
+
+fn read_header<H: Copy>(bytes: &[u8], what: &'static str) -> Result<H, WireError> {
+    if bytes.len() < size_of::<H>() {
+        return Err(WireError::Length { what, found: bytes.len(), expected: size_of::<H>() });
+    }
+    // SAFETY: length checked; both headers are made of integers and floats only, valid for
+    // any bit pattern; read_unaligned because a network buffer has no alignment guarantee.
+    Ok(unsafe { bytes.as_ptr().cast::<H>().read_unaligned() })
+}
+
+/// The byte ranges of the valid parts of a payload with `steps` steps, in wire order.
+fn valid_parts(shape: &TrajectoryShape, steps: usize) -> [core::ops::Range<usize>; 2] {
+    let records = shape.max_steps * size_of::<StepRecord>();
+    let view = shape.view_len();
+    // Goal view and state views are contiguous: goal | state 0 | ... | state max_steps.
+    [0..steps * size_of::<StepRecord>(), records..records + view * (steps + 2)]
+}
+
+/// Wire length of a trajectory with `steps` steps.
+pub fn trajectory_wire_len(shape: &TrajectoryShape, steps: usize) -> usize {
+    size_of::<TrajectoryHeader>() + valid_parts(shape, steps).iter().map(|r| r.len()).sum::<usize>()
+}
+
+/// Encodes a trajectory read from shared memory (its header already passed `check_layout`
+/// on the sending host, which the receiver repeats).
+pub fn encode_trajectory(header: &TrajectoryHeader, payload: &[u8], shape: &TrajectoryShape) -> Result<Vec<u8>, WireError> {
+    check(header, shape)?;
+    let expected = shape.payload_len().unwrap_or_default();
+    if payload.len() != expected {
+        return Err(WireError::Length { what: "trajectory payload", found: payload.len(), expected });
+    }
+    let steps = header.steps as usize;
+    let mut out = Vec::with_capacity(trajectory_wire_len(shape, steps));
+    out.extend_from_slice(header_bytes(header));
+    for r in valid_parts(shape, steps) {
+        out.extend_from_slice(&payload[r]);
+    }
+    Ok(out)
+}
+
+fn check(h: &TrajectoryHeader, shape: &TrajectoryShape) -> Result<(), WireError> {
+    check_layout(h).map_err(|source| WireError::Layout { what: "trajectory", source })?;
+    let c = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
+    let expected = (c(shape.max_steps), c(shape.height), c(shape.width));
+    let found = (h.max_steps, h.height, h.width);
+    if found != expected {
+        return Err(WireError::Shape { found, expected });
+    }
+    Ok(())
+}
+
+/// Reads and checks a trajectory's header from the link; returns it with the message so that
+/// [`expand_trajectory`] can fill a loan.
+pub fn decode_trajectory_header(msg: &[u8], shape: &TrajectoryShape) -> Result<TrajectoryHeader, WireError> {
+    let h: TrajectoryHeader = read_header(msg, "trajectory")?;
+    check(&h, shape)?;
+    let expected = trajectory_wire_len(shape, h.steps as usize);
+    if msg.len() != expected {
+        return Err(WireError::Length { what: "trajectory", found: msg.len(), expected });
+    }
+    Ok(h)
+}
+
+/// Copies the valid parts of a checked message (see [`decode_trajectory_header`]) to their
+/// offsets in a full-length payload; the rest of `payload` is left as it was (never read).
+pub fn expand_trajectory(msg: &[u8], h: &TrajectoryHeader, shape: &TrajectoryShape, payload: &mut [u8]) {
+    let mut at = size_of::<TrajectoryHeader>();
+    for r in valid_parts(shape, h.steps as usize) {
+        let n = r.len();
+        payload[r].copy_from_slice(&msg[at..at + n]);
+        at += n;
+    }
+}
+
+/// Encodes a weights sample read from shared memory.
+pub fn encode_weights(header: &WeightsHeader, flat: &[f32]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(size_of::<WeightsHeader>() + size_of_val(flat));
+    out.extend_from_slice(header_bytes(header));
+    // SAFETY: f32 has no padding and any alignment-1 view of it is valid.
+    out.extend_from_slice(unsafe { core::slice::from_raw_parts(flat.as_ptr().cast::<u8>(), size_of_val(flat)) });
+    out
+}
+
+/// Reads and checks a weights message; returns the header and the parameter bytes.
+pub fn decode_weights(msg: &[u8]) -> Result<(WeightsHeader, &[u8]), WireError> {
+    let h: WeightsHeader = read_header(msg, "weights")?;
+    let body = &msg[size_of::<WeightsHeader>()..];
+    if body.len() % size_of::<f32>() != 0 {
+        return Err(WireError::Length { what: "weights", found: msg.len(), expected: size_of::<WeightsHeader>() + h.len as usize * 4 });
+    }
+    check_weights_layout(&h, body.len() / size_of::<f32>()).map_err(|source| WireError::Layout { what: "weights", source })?;
+    Ok((h, body))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use navrl::protocol::{LAYOUT_VERSION, TRAJECTORY_MAGIC, WEIGHTS_MAGIC};
+
+    fn shape() -> TrajectoryShape {
+        TrajectoryShape { max_steps: 5, height: 3, width: 4 }
+    }
+
+    fn header(steps: u32) -> TrajectoryHeader {
+        let s = shape();
+        TrajectoryHeader {
+            magic: TRAJECTORY_MAGIC,
+            layout_version: LAYOUT_VERSION,
+            step_record_size: size_of::<StepRecord>() as u32,
+            header_size: size_of::<TrajectoryHeader>() as u32,
+            actor_id: 101,
+            max_steps: s.max_steps as u32,
+            steps,
+            height: s.height as u32,
+            width: s.width as u32,
+            policy_version: 42,
+            seq: 7,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_trajectory_crosses_with_its_valid_bytes_identical() {
+        let s = shape();
+        let len = s.payload_len().unwrap();
+        let payload: Vec<u8> = (0..len).map(|i| (i * 7 % 251) as u8).collect();
+        let h = header(2);
+        let msg = encode_trajectory(&h, &payload, &s).unwrap();
+        assert_eq!(msg.len(), trajectory_wire_len(&s, 2));
+        assert!(msg.len() < size_of::<TrajectoryHeader>() + len, "only the valid parts travel");
+        let got = decode_trajectory_header(&msg, &s).unwrap();
+        assert_eq!(got, h);
+        let mut out = vec![0u8; len];
+        expand_trajectory(&msg, &got, &s, &mut out);
+        for r in valid_parts(&s, 2) {
+            assert_eq!(out[r.clone()], payload[r]);
+        }
+    }
+
+    #[test]
+    fn a_truncated_or_foreign_trajectory_is_refused() {
+        let s = shape();
+        let payload = vec![0u8; s.payload_len().unwrap()];
+        let msg = encode_trajectory(&header(3), &payload, &s).unwrap();
+        assert!(matches!(decode_trajectory_header(&msg[..msg.len() - 1], &s), Err(WireError::Length { .. })));
+        assert!(matches!(decode_trajectory_header(&msg[..10], &s), Err(WireError::Length { .. })));
+        let other = TrajectoryShape { max_steps: 5, height: 4, width: 4 };
+        assert!(matches!(decode_trajectory_header(&msg, &other), Err(WireError::Shape { .. })));
+        let mut bad = msg.clone();
+        bad[0] ^= 0xff;
+        assert!(matches!(decode_trajectory_header(&bad, &s), Err(WireError::Layout { .. })));
+        assert!(encode_trajectory(&header(0), &payload, &s).is_err(), "zero steps is not a trajectory");
+    }
+
+    #[test]
+    fn weights_cross_with_header_and_parameters() {
+        let flat = [1.0f32, -2.5, 3.25];
+        let h = WeightsHeader { magic: WEIGHTS_MAGIC, layout_version: LAYOUT_VERSION, header_size: 40, _pad: 0, len: 3, version: 9, episodes: 11 };
+        let msg = encode_weights(&h, &flat);
+        let (got, body) = decode_weights(&msg).unwrap();
+        assert_eq!(got, h);
+        let back: Vec<f32> = body.chunks(4).map(|c| f32::from_ne_bytes(c.try_into().unwrap())).collect();
+        assert_eq!(back, flat);
+        assert!(decode_weights(&msg[..msg.len() - 4]).is_err());
+        assert!(decode_weights(&msg[..msg.len() - 1]).is_err());
+    }
+}

@@ -1,0 +1,76 @@
+//! Actors on another host, over Zenoh: `scripts/netns-test.sh` puts the learner and an actor
+//! host in two network namespaces joined by a veth pair (loopback where namespaces are not
+//! allowed), and these tests check its run folders: remote actor ids delivered trajectories,
+//! through the learner-side bridge, with advancing policy versions (so weights crossed back).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+
+/// One scenario at a time: each runs a learner and three actors on a small machine.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_slice(&bytes).unwrap()
+}
+
+fn run_script(extra: &[&str]) -> (tempfile::TempDir, String) {
+    let bin_dir = Path::new(env!("CARGO_BIN_EXE_navrl-bridge")).parent().unwrap().to_path_buf();
+    for b in ["learner", "actor"] {
+        assert!(bin_dir.join(b).exists(), "{}/{b} missing: build the binaries first (./test.sh does: cargo build --release --bins)", bin_dir.display());
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let out = Command::new("bash")
+        .arg(root().join("scripts/netns-test.sh"))
+        .args(extra)
+        .arg("--keep")
+        .arg(tmp.path())
+        .env("NAVRL_BIN_DIR", &bin_dir)
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let logs = ["learner.log", "actors.log"].iter().map(|f| std::fs::read_to_string(tmp.path().join(f)).unwrap_or_default()).collect::<Vec<_>>().join("\n");
+    assert!(out.status.success(), "netns-test.sh failed:\n{text}\n--- logs ---\n{logs}");
+    (tmp, text)
+}
+
+fn check_crossed(dir: &Path) {
+    let s = json(&dir.join("learner/summary.json"));
+    let b = json(&dir.join("learner/bridge.json"));
+    for id in ["100", "101"] {
+        let a = &s["actors"][id];
+        assert!(a["trajectories"].as_u64().unwrap() > 3, "remote actor {id} fed the learner: {s}");
+        assert!(a["max_version"].as_u64().unwrap() > a["min_version"].as_u64().unwrap(), "remote actor {id} got new weights: {s}");
+        // Every remote trajectory the learner counted came through the bridge: the actor host
+        // has a domain of its own, so shared memory cannot carry them.
+        assert_eq!(a["trajectories"], b["by_actor"][id]["trajectories"], "actor {id}: learner and bridge counts differ: {s} {b}");
+    }
+    assert!(s["actors"]["0"]["trajectories"].as_u64().unwrap() > 0, "the local actor trained too");
+    let h = json(&dir.join("actors/bridge.json"));
+    assert!(h["weights"].as_u64().unwrap() > 1 && h["trajectories"].as_u64().unwrap() > 0, "actor host counters: {h}");
+}
+
+#[test]
+fn remote_actors_feed_the_learner_across_two_network_namespaces() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (tmp, text) = run_script(&[]);
+    assert!(text.contains("PASS"), "{text}");
+    check_crossed(tmp.path());
+}
+
+#[test]
+fn a_disconnected_actor_host_does_not_stop_training_and_resumes_when_back() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (tmp, text) = run_script(&["--disconnect"]);
+    assert!(text.contains("trajectories resumed"), "{text}");
+    let b = json(&tmp.path().join("learner/bridge.json"));
+    let before: u64 = std::fs::read_to_string(tmp.path().join("before-reconnect")).unwrap().trim().parse().unwrap();
+    assert!(b["trajectories"].as_u64().unwrap() > before, "trajectories after the reconnect: {b}");
+    assert!(b["hosts_joined"].as_u64().unwrap() >= 2 && b["hosts_left"].as_u64().unwrap() >= 1, "{b}");
+}
