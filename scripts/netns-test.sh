@@ -24,7 +24,7 @@ while (($#)); do
     *) echo "netns-test: unknown flag '$1' (flags: --disconnect, --episodes N, --keep DIR)" >&2; exit 2 ;;
   esac
 done
-[[ -n "$episodes" ]] || episodes=$((disconnect ? 700 : 250))
+[[ -n "$episodes" ]] || episodes=$((disconnect ? 1500 : 500))
 for b in learner actor navrl-bridge; do
   [[ -x "$bin/$b" ]] || { echo "netns-test: $bin/$b missing; build with: cargo build --release --bins" >&2; exit 2; }
 done
@@ -71,12 +71,6 @@ else
 fi
 endpoint="tcp/$addr:$port"
 
-"${in_l[@]}" "$bin/learner" train --quiet --actors 1 --run-id "$run_id" --out "$work/learner" \
-  --config "$root/tests/fixtures/configs/tiny.toml" --map "$root/shared/maps/example/map.toml" \
-  --set "protocol.train_episodes=$episodes" --set "remote.listen=[\"$endpoint\"]" >"$work/learner.log" 2>&1 &
-learner=$!
-pids+=("$learner")
-
 start_actor_host() {
   # Own domain (tag nt): never the learner's shared memory, even on one machine.
   "${in_a[@]}" "$bin/navrl-bridge" actors --connect "$endpoint" --actors 2 --host-tag nt \
@@ -84,7 +78,14 @@ start_actor_host() {
   actor_host=$!
   pids+=("$actor_host")
 }
+# The actor host first: it waits for the run, so it joins within a second of the learner's start.
 start_actor_host
+
+"${in_l[@]}" "$bin/learner" train --quiet --actors 1 --run-id "$run_id" --out "$work/learner" \
+  --config "$root/tests/fixtures/configs/tiny.toml" --map "$root/shared/maps/example/map.toml" \
+  --set "protocol.train_episodes=$episodes" --set "remote.listen=[\"$endpoint\"]" >"$work/learner.log" 2>&1 &
+learner=$!
+pids+=("$learner")
 
 # Counters of the learner-side bridge, written every second.
 json() {  # json FILE EXPR: evaluates a Python expression over the file's object `j`

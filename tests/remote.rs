@@ -49,7 +49,9 @@ fn check_crossed(dir: &Path) {
         assert!(a["max_version"].as_u64().unwrap() > a["min_version"].as_u64().unwrap(), "remote actor {id} got new weights: {s}");
         // Every remote trajectory the learner counted came through the bridge: the actor host
         // has a domain of its own, so shared memory cannot carry them.
-        assert_eq!(a["trajectories"], b["by_actor"][id]["trajectories"], "actor {id}: learner and bridge counts differ: {s} {b}");
+        // (The learner may stop before taking in the last few the bridge passed on.)
+        let (got, bridged) = (a["trajectories"].as_u64().unwrap(), b["by_actor"][id]["trajectories"].as_u64().unwrap());
+        assert!(got <= bridged, "actor {id}: the learner counted {got}, the bridge carried only {bridged}: {s} {b}");
     }
     assert!(s["actors"]["0"]["trajectories"].as_u64().unwrap() > 0, "the local actor trained too");
     let h = json(&dir.join("actors/bridge.json"));

@@ -66,14 +66,13 @@ fn json_list(v: &[String]) -> String {
     serde_json::to_string(v).expect("strings serialise")
 }
 
-/// Opens a peer session with only the given endpoints: no multicast scouting, no gossip, so
-/// the session meets only the hosts named on the command line.
+/// Opens a peer session with only the given endpoints and no multicast scouting, so the
+/// session meets only the hosts named on the command line (and, by gossip, hosts those know).
 pub fn open(role: Role) -> Result<Session, LinkError> {
     let mut c = Config::default();
     let set = |c: &mut Config, key: &str, value: &str| c.insert_json5(key, value).map_err(|e| LinkError::Open(format!("setting {key}: {e}")));
     set(&mut c, "mode", r#""peer""#)?;
     set(&mut c, "scouting/multicast/enabled", "false")?;
-    set(&mut c, "scouting/gossip/enabled", "false")?;
     match role {
         Role::Listen(eps) => {
             set(&mut c, "listen/endpoints", &json_list(eps))?;
@@ -86,8 +85,8 @@ pub fn open(role: Role) -> Result<Session, LinkError> {
             // a disconnect): the bridge waits for the run itself, with its own timeout.
             set(&mut c, "connect/timeout_ms", "-1")?;
             set(&mut c, "connect/exit_on_failure", "false")?;
-            set(&mut c, "connect/retry/period_init_ms", "250")?;
-            set(&mut c, "connect/retry/period_max_ms", "2000")?;
+            set(&mut c, "open/return_conditions/connect_scouted", "false")?;
+            set(&mut c, "connect/retry", "{ period_init_ms: 250, period_max_ms: 2000, period_increase_factor: 2 }")?;
         }
     }
     zenoh::open(c).wait().map_err(|e| LinkError::Open(e.to_string()))
