@@ -38,6 +38,8 @@ pub struct ActorsArgs {
     /// This host's own settings (`[remote]`), layered like the learner's `--config`/`--set`.
     pub configs: Vec<PathBuf>,
     pub sets: Vec<String>,
+    /// Benchmark only: synthetic sources instead of actors.
+    pub synthetic: bool,
 }
 
 /// Why the actor host could not join a run.
@@ -199,7 +201,8 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
 
     let args = vec!["--config".into(), config_path.display().to_string(), "--run-id".into(), run_id.clone(), "--domain".into(), domain.clone()];
     let ids: Vec<u32> = (offset..offset + n).collect();
-    let mut actors = ActorSet::start(actor_program()?, args, ids.clone())?;
+    let (program, args) = if a.synthetic { crate::bench::source_command(args)? } else { (actor_program()?, args) };
+    let mut actors = ActorSet::start(program, args, ids.clone())?;
     tracing::info!(run = run_id, host = a.host_tag, actors = ?ids, dir = %out.display(), "actor host joined the run");
 
     let mut last_tick = Instant::now();
@@ -257,8 +260,9 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
     actors.stop(Duration::from_secs(5));
     stats.write();
     tracing::info!(trajectories = stats.trajectories, weights = stats.weights, "actor host stopped");
-    drop((trajectories, weights, end, learner, token));
+    // Close first: it undeclares everything, so no sample arrives for a dropped channel.
     let _ = session.close().wait();
+    drop((trajectories, weights, end, learner, token));
     drop((ports, node));
     protocol::cleanup_stale(&iox)?;
     channels::remove_domain(&domain)?;

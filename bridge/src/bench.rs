@@ -42,6 +42,54 @@ pub struct BenchArgs {
     /// Write the results as JSON here.
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
+    /// What sends: `actors` (the real actor processes: environment, rendering, inference) or
+    /// `synthetic` (full-length trajectories as fast as possible: the transport's ceiling).
+    #[arg(long, value_enum, default_value_t = Source::Actors)]
+    source: Source,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Source {
+    Actors,
+    Synthetic,
+}
+
+/// The synthetic source's command: this binary's hidden `bench-source`, then `args`.
+pub fn source_command(args: Vec<String>) -> Result<(PathBuf, Vec<String>)> {
+    let me = std::env::current_exe().context("locating navrl-bridge")?;
+    Ok((me, std::iter::once("bench-source".to_string()).chain(args).collect()))
+}
+
+/// `navrl-bridge bench-source`: sends full-length trajectories of constant bytes through the
+/// ordinary actor-side publisher until SIGTERM.
+pub fn source(config: &std::path::Path, run_id: &str, domain: Option<&str>, actor_id: u32) -> Result<()> {
+    use navrl::protocol::TrajectoryPublisher;
+    use navrl::trajectory::{StepRecord, TrajectoryMeta};
+    let stop = navrl::process::stop_flag()?;
+    let mut l = ConfigLoader::new();
+    l.file(config)?;
+    let cfg = l.finish()?;
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let node = protocol::create_node(&format!("navrl-bench-source-{actor_id}"), &channels::domain(domain.unwrap_or(run_id))?)?;
+    let tch_ = channels::trajectory_channel(&cfg, run_id);
+    let publisher = TrajectoryPublisher::new(&node, &tch_, actor_id, 1)?;
+    let view = vec![128u8; tch_.shape.view_len()];
+    let n = navrl::map::NUM_ACTIONS;
+    let record = StepRecord { mu: [1.0 / n as f32; navrl::map::NUM_ACTIONS], reward: -0.01, action: 0, terminated: 0, _pad: [0; 2] };
+    let mut seq = 0;
+    while !stop.load(Ordering::Relaxed) {
+        let mut t = publisher.loan()?;
+        t.set_goal_view(&view)?;
+        t.push_state_view(&view)?;
+        while !t.is_full() {
+            t.push_step(record)?;
+            t.push_state_view(&view)?;
+        }
+        t.send(TrajectoryMeta { actor_id, policy_version: 7, seq, episode: Default::default() })?;
+        seq += 1;
+    }
+    Ok(())
 }
 
 #[derive(Debug, Serialize)]
@@ -60,6 +108,7 @@ struct Phase {
 
 #[derive(Debug, Serialize)]
 struct Report {
+    source: Source,
     actors: u32,
     image: (u32, u32),
     rollout_len: u32,
@@ -186,9 +235,11 @@ pub fn run(a: &BenchArgs) -> Result<()> {
 
     let local_id = format!("bench-l{pid}");
     let ids: Vec<u32> = (0..a.actors).collect();
+    let synthetic = a.source == Source::Synthetic;
     let local = measure("local iceoryx2", &cfg, &local_id, a.seconds, || {
         let args = vec!["--config".into(), config_s.clone(), "--run-id".into(), local_id.clone()];
-        Ok(Box::new(ActorSet::start(actor_program()?, args, ids.clone())?))
+        let (program, args) = if synthetic { source_command(args)? } else { (actor_program()?, args) };
+        Ok(Box::new(ActorSet::start(program, args, ids.clone())?))
     })?;
     eprintln!("bench: local done: {:.1} trajectories/s", local.trajectories_per_s);
 
@@ -196,7 +247,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let endpoint = format!("tcp/127.0.0.1:{}", a.port);
     let remote = measure("bridge + Zenoh TCP (127.0.0.1)", &cfg, &remote_id, a.seconds, || {
         let learner = spawn_self(&["learner".into(), "--run-id".into(), remote_id.clone(), "--config".into(), config_s.clone(), "--listen".into(), endpoint.clone()])?;
-        let actors = spawn_self(&[
+        let mut args: Vec<String> = vec![
             "actors".into(),
             "--connect".into(),
             endpoint.clone(),
@@ -208,19 +259,24 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             "bench".into(),
             "--out".into(),
             dir.join("actors").display().to_string(),
-        ])?;
+        ];
+        if synthetic {
+            args.push("--synthetic".into());
+        }
+        let actors = spawn_self(&args)?;
         Ok(Box::new(Children(vec![actors, learner])))
     })?;
     let _ = std::fs::remove_dir_all(&dir);
 
     let report = Report {
+        source: a.source,
         actors: a.actors,
         image: (cfg.env.image_height, cfg.env.image_width),
         rollout_len: cfg.learner.rollout_len,
         remote_over_local: if local.trajectories_per_s > 0.0 { remote.trajectories_per_s / local.trajectories_per_s } else { 0.0 },
         phases: vec![local, remote],
     };
-    println!("{} actors, {}x{} views, rollouts of up to {} steps, {:.0} s per path", a.actors, report.image.0, report.image.1, report.rollout_len, a.seconds);
+    println!("{} {}, {}x{} views, rollouts of up to {} steps, {:.0} s per path", a.actors, if synthetic { "synthetic sources (full-length trajectories)" } else { "actors" }, report.image.0, report.image.1, report.rollout_len, a.seconds);
     println!("{:<32} {:>12} {:>14} {:>14} {:>10}", "path", "traj/s", "MB/s", "KB/traj", "weights");
     for p in &report.phases {
         println!(

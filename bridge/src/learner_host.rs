@@ -145,8 +145,9 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     std::thread::sleep(Duration::from_millis(200));
     stats.write();
     tracing::info!(trajectories = stats.trajectories, weights = stats.weights, "bridge stopped");
-    drop((trajectories, weights, config, hosts, _token));
+    // Close first: it undeclares everything, so no sample arrives for a dropped channel.
     let _ = session.close().wait();
+    drop((trajectories, weights, config, hosts, _token));
     drop((ports, node));
     Ok(())
 }

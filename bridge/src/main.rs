@@ -69,10 +69,26 @@ enum Command {
         /// Override one key of this host's settings, e.g. --set remote.actors=4 (repeatable).
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         sets: Vec<String>,
+        /// Benchmark only: run `navrl-bridge bench-source` processes instead of actors.
+        #[arg(long, hide = true)]
+        synthetic: bool,
     },
     /// Trajectories/s and bytes/s of actors through the bridge over a Zenoh TCP link on this
     /// machine, against the same actors on local iceoryx2.
     Bench(bench::BenchArgs),
+    /// Benchmark only: an actor stand-in that sends full-length trajectories of constant bytes
+    /// as fast as it can (takes the `actor` binary's flags).
+    #[command(hide = true)]
+    BenchSource {
+        #[arg(long, value_name = "FILE")]
+        config: PathBuf,
+        #[arg(long)]
+        run_id: String,
+        #[arg(long)]
+        actor_id: u32,
+        #[arg(long)]
+        domain: Option<String>,
+    },
 }
 
 /// Number of f32 parameters of the run's model (the weights service's length).
@@ -88,11 +104,12 @@ fn main() -> ExitCode {
         Command::Learner { run_id, config, listen, stats } => {
             learner_host::run(&learner_host::LearnerArgs { run_id, config, listen, stats })
         }
-        Command::Actors { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets } => {
+        Command::Actors { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets, synthetic } => {
             let host_tag = host_tag.unwrap_or_else(actor_host::default_host_tag);
-            actor_host::run(&actor_host::ActorsArgs { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets })
+            actor_host::run(&actor_host::ActorsArgs { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets, synthetic })
         }
         Command::Bench(a) => bench::run(&a),
+        Command::BenchSource { config, run_id, actor_id, domain } => bench::source(&config, &run_id, domain.as_deref(), actor_id),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
