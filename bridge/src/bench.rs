@@ -36,6 +36,10 @@ pub struct BenchArgs {
     /// Seconds measured per phase, after the first trajectory arrived.
     #[arg(long, value_name = "S", default_value_t = 10.0)]
     seconds: f64,
+    /// Rounds, each measuring both paths one after the other (the machine's load varies: the
+    /// table shows each path's median round by trajectories/s).
+    #[arg(long, value_name = "R", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=20))]
+    rounds: u32,
     /// TCP port of the link on 127.0.0.1.
     #[arg(long, value_name = "PORT", default_value_t = 17447)]
     port: u16,
@@ -92,7 +96,7 @@ pub fn source(config: &std::path::Path, run_id: &str, domain: Option<&str>, acto
     Ok(())
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Clone, Debug, Serialize)]
 struct Phase {
     path: &'static str,
     trajectories: u64,
@@ -112,8 +116,11 @@ struct Report {
     actors: u32,
     image: (u32, u32),
     rollout_len: u32,
+    /// Each path's median round.
     phases: Vec<Phase>,
-    /// Remote trajectories/s over local trajectories/s.
+    /// Every round of both paths, in the order measured.
+    rounds: Vec<Phase>,
+    /// Remote trajectories/s over local trajectories/s (medians).
     remote_over_local: f64,
 }
 
@@ -233,39 +240,51 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let pid = std::process::id();
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
 
-    let local_id = format!("bench-l{pid}");
     let ids: Vec<u32> = (0..a.actors).collect();
     let synthetic = a.source == Source::Synthetic;
-    let local = measure("local iceoryx2", &cfg, &local_id, a.seconds, || {
-        let args = vec!["--config".into(), config_s.clone(), "--run-id".into(), local_id.clone()];
-        let (program, args) = if synthetic { source_command(args)? } else { (actor_program()?, args) };
-        Ok(Box::new(ActorSet::start(program, args, ids.clone())?))
-    })?;
-    eprintln!("bench: local done: {:.1} trajectories/s", local.trajectories_per_s);
+    let mut rounds = Vec::new();
+    for round in 0..a.rounds {
+        let local_id = format!("bench-l{pid}-{round}");
+        let local = measure("local iceoryx2", &cfg, &local_id, a.seconds, || {
+            let args = vec!["--config".into(), config_s.clone(), "--run-id".into(), local_id.clone()];
+            let (program, args) = if synthetic { source_command(args)? } else { (actor_program()?, args) };
+            Ok(Box::new(ActorSet::start(program, args, ids.clone())?))
+        })?;
+        eprintln!("bench: round {round}: local {:.1} trajectories/s", local.trajectories_per_s);
+        rounds.push(local);
 
-    let remote_id = format!("bench-r{pid}");
-    let endpoint = format!("tcp/127.0.0.1:{}", a.port);
-    let remote = measure("bridge + Zenoh TCP (127.0.0.1)", &cfg, &remote_id, a.seconds, || {
-        let learner = spawn_self(&["learner".into(), "--run-id".into(), remote_id.clone(), "--config".into(), config_s.clone(), "--listen".into(), endpoint.clone()])?;
-        let mut args: Vec<String> = vec![
-            "actors".into(),
-            "--connect".into(),
-            endpoint.clone(),
-            "--run-id".into(),
-            remote_id.clone(),
-            "--actors".into(),
-            a.actors.to_string(),
-            "--host-tag".into(),
-            "bench".into(),
-            "--out".into(),
-            dir.join("actors").display().to_string(),
-        ];
-        if synthetic {
-            args.push("--synthetic".into());
-        }
-        let actors = spawn_self(&args)?;
-        Ok(Box::new(Children(vec![actors, learner])))
-    })?;
+        let remote_id = format!("bench-r{pid}-{round}");
+        let endpoint = format!("tcp/127.0.0.1:{}", a.port);
+        let remote = measure("bridge + Zenoh TCP (127.0.0.1)", &cfg, &remote_id, a.seconds, || {
+            let learner = spawn_self(&["learner".into(), "--run-id".into(), remote_id.clone(), "--config".into(), config_s.clone(), "--listen".into(), endpoint.clone()])?;
+            let mut args: Vec<String> = vec![
+                "actors".into(),
+                "--connect".into(),
+                endpoint.clone(),
+                "--run-id".into(),
+                remote_id.clone(),
+                "--actors".into(),
+                a.actors.to_string(),
+                "--host-tag".into(),
+                "bench".into(),
+                "--out".into(),
+                dir.join("actors").display().to_string(),
+            ];
+            if synthetic {
+                args.push("--synthetic".into());
+            }
+            let actors = spawn_self(&args)?;
+            Ok(Box::new(Children(vec![actors, learner])))
+        })?;
+        eprintln!("bench: round {round}: remote {:.1} trajectories/s", remote.trajectories_per_s);
+        rounds.push(remote);
+    }
+    let median = |path_index: usize| -> Phase {
+        let mut of: Vec<&Phase> = rounds.iter().skip(path_index).step_by(2).collect();
+        of.sort_by(|x, y| x.trajectories_per_s.total_cmp(&y.trajectories_per_s));
+        of[of.len() / 2].clone()
+    };
+    let (local, remote) = (median(0), median(1));
     let _ = std::fs::remove_dir_all(&dir);
 
     let report = Report {
@@ -275,8 +294,9 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         rollout_len: cfg.learner.rollout_len,
         remote_over_local: if local.trajectories_per_s > 0.0 { remote.trajectories_per_s / local.trajectories_per_s } else { 0.0 },
         phases: vec![local, remote],
+        rounds,
     };
-    println!("{} {}, {}x{} views, rollouts of up to {} steps, {:.0} s per path", a.actors, if synthetic { "synthetic sources (full-length trajectories)" } else { "actors" }, report.image.0, report.image.1, report.rollout_len, a.seconds);
+    println!("{} {}, {}x{} views, rollouts of up to {} steps, {:.0} s per path and round, {} round(s)", a.actors, if synthetic { "synthetic sources (full-length trajectories)" } else { "actors" }, report.image.0, report.image.1, report.rollout_len, a.seconds, a.rounds);
     println!("{:<32} {:>12} {:>14} {:>14} {:>10}", "path", "traj/s", "MB/s", "KB/traj", "weights");
     for p in &report.phases {
         println!(

@@ -62,3 +62,17 @@ fn missing_file_is_an_error_naming_it() {
     let e = ConfigLoader::new().file(std::path::Path::new("/nonexistent/cfg.toml")).err().unwrap().to_string();
     assert!(e.starts_with("/nonexistent/cfg.toml: cannot read config file"), "{e}");
 }
+
+#[test]
+fn remote_endpoints_are_checked_and_leave_the_bridge_a_slot() {
+    let mut l = ConfigLoader::new();
+    l.set(r#"remote.listen=["tcp/0.0.0.0:7447"]"#).unwrap();
+    assert_eq!(l.finish().unwrap().remote.listen, ["tcp/0.0.0.0:7447"]);
+    let e = err_of("[remote]\nlisten = [\"udp/0.0.0.0:7447\"]");
+    assert!(e.contains("remote.listen") && e.contains("tcp/HOST:PORT"), "{e}");
+    let e = err_of("[remote]\nconnect = [\"tcp/10.0.0.1\"]");
+    assert!(e.contains("remote.connect"), "{e}");
+    let e = err_of("[distributed]\nactors = 16\nmax_actors = 16\n[remote]\nlisten = [\"tcp/0.0.0.0:7447\"]");
+    assert!(e.contains("distributed.actors") && e.contains("bridge"), "{e}");
+    assert!(tcp_endpoint("tcp/[::1]:7447") && !tcp_endpoint("tcp/host:0") && !tcp_endpoint("tcp/:7447"));
+}
