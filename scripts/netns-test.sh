@@ -7,24 +7,28 @@
 # Where namespaces are not allowed (not root, a container without CAP_SYS_ADMIN), it says so and
 # runs both sides on 127.0.0.1.
 #
-#   scripts/netns-test.sh [--disconnect] [--episodes N] [--keep DIR]
+#   scripts/netns-test.sh [--disconnect | --flap] [--episodes N] [--keep DIR]
 #     --disconnect  kill the actor host mid-run (SIGKILL), check the learner goes on, start it
 #                   again and check that trajectories resume
+#     --flap        take the veth link down for 12 s (longer than Zenoh's 10 s lease, so both
+#                   sides see the host leave), check the learner goes on, bring it back and check
+#                   that the same actor host reconnects and its trajectories resume (namespaces only)
 #     --keep DIR    leave the run folders in DIR (tests/remote.rs reads them)
 # Uses the release binaries (cargo build --release --bins); NAVRL_BIN_DIR overrides.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin=${NAVRL_BIN_DIR:-$root/target/release}
-disconnect=0 episodes="" keep=""
+disconnect=0 flap=0 episodes="" keep=""
 while (($#)); do
   case "$1" in
     --disconnect) disconnect=1; shift ;;
+    --flap) flap=1; shift ;;
     --episodes) episodes=${2:?--episodes needs a number}; shift 2 ;;
     --keep) keep=${2:?--keep needs a folder}; shift 2 ;;
-    *) echo "netns-test: unknown flag '$1' (flags: --disconnect, --episodes N, --keep DIR)" >&2; exit 2 ;;
+    *) echo "netns-test: unknown flag '$1' (flags: --disconnect, --flap, --episodes N, --keep DIR)" >&2; exit 2 ;;
   esac
 done
-[[ -n "$episodes" ]] || episodes=$((disconnect ? 1500 : 500))
+[[ -n "$episodes" ]] || episodes=$((flap ? 2000 : disconnect ? 1500 : 500))
 for b in learner actor navrl-bridge; do
   [[ -x "$bin/$b" ]] || { echo "netns-test: $bin/$b missing; build with: cargo build --release --bins" >&2; exit 2; }
 done
@@ -104,6 +108,7 @@ wait_crossed() {  # wait until more than $1 trajectories crossed, or the learner
 if ((disconnect)); then
   wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the disconnect" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
   kill -KILL "$actor_host"
+  wait "$actor_host" 2>/dev/null || true
   before=$(crossed)
   echo "netns-test: actor host killed after $before trajectories crossed"
   sleep 3
@@ -112,6 +117,23 @@ if ((disconnect)); then
   start_actor_host
   wait_crossed $((before + 5)) || { echo "netns-test: FAIL: trajectories did not resume after the actor host came back" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
   echo "netns-test: trajectories resumed ($(crossed) crossed)"
+fi
+
+if ((flap)); then
+  if ((netns)); then
+    wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the link went down" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
+    ip -n "$ns_a" link set "$veth_a" down
+    echo "netns-test: link down after $(crossed) trajectories crossed"
+    sleep 12
+    kill -0 "$learner" 2>/dev/null || { echo "netns-test: FAIL: the learner stopped while the link was down" >&2; exit 1; }
+    before=$(crossed)
+    echo "$before" >"$work/before-reconnect"
+    ip -n "$ns_a" link set "$veth_a" up
+    wait_crossed $((before + 5)) || { echo "netns-test: FAIL: trajectories did not resume after the link came back" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
+    echo "netns-test: trajectories resumed after the link came back ($(crossed) crossed)"
+  else
+    echo "netns-test: --flap needs network namespaces; skipped the link flap"
+  fi
 fi
 
 status=0
@@ -136,6 +158,7 @@ check "the learner's bridge carried them (its counters hold the remote ids only)
 check "the learner's local actor trained too" "$s" "$a['0']['trajectories'] > 0"
 check "the actor host received weights over the link" "$work/actors/bridge.json" "j['weights'] > 1"
 if ((disconnect)); then check "the actor host was seen joining twice" "$b" "j['hosts_joined'] >= 2"; fi
+if ((flap && netns)); then check "the learner saw the host leave and rejoin" "$b" "j['hosts_left'] >= 1 and j['hosts_joined'] >= 2"; fi
 residue=$(ls /dev/shm 2>/dev/null | grep -c "$run_id" || true)
 if ((residue == 0)); then echo "netns-test: ok: no shared-memory residue"; else echo "netns-test: FAIL: $residue shared-memory files of the run left in /dev/shm" >&2; fail=1; fi
 ((fail == 0)) || exit 1

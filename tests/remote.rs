@@ -63,6 +63,9 @@ fn remote_actors_feed_the_learner_across_two_network_namespaces() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (tmp, text) = run_script(&[]);
     assert!(text.contains("PASS"), "{text}");
+    if text.contains("falling back to 127.0.0.1") {
+        eprintln!("network namespaces are not allowed here: the test ran on loopback");
+    }
     check_crossed(tmp.path());
 }
 
@@ -75,4 +78,19 @@ fn a_disconnected_actor_host_does_not_stop_training_and_resumes_when_back() {
     let before: u64 = std::fs::read_to_string(tmp.path().join("before-reconnect")).unwrap().trim().parse().unwrap();
     assert!(b["trajectories"].as_u64().unwrap() > before, "trajectories after the reconnect: {b}");
     assert!(b["hosts_joined"].as_u64().unwrap() >= 2 && b["hosts_left"].as_u64().unwrap() >= 1, "{b}");
+}
+
+#[test]
+fn a_network_outage_longer_than_the_lease_is_survived_and_the_same_host_reconnects() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (tmp, text) = run_script(&["--flap"]);
+    if text.contains("needs network namespaces") {
+        eprintln!("network namespaces are not allowed here: the link flap was skipped (loopback run only)");
+        return;
+    }
+    assert!(text.contains("trajectories resumed after the link came back"), "{text}");
+    let b = json(&tmp.path().join("learner/bridge.json"));
+    assert!(b["hosts_left"].as_u64().unwrap() >= 1 && b["hosts_joined"].as_u64().unwrap() >= 2, "{b}");
+    let h = json(&tmp.path().join("actors/bridge.json"));
+    assert_eq!(h["actor_restarts"].as_u64().unwrap(), 0, "the actor host rode out the outage without restarts: {h}");
 }

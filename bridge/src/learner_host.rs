@@ -28,6 +28,50 @@ use crate::stats::Stats;
 /// Weights are sent again after this long without a new version, in case a host missed them.
 const RESEND_IDLE: Duration = Duration::from_secs(5);
 
+/// Puts weights from a thread of its own. Puts block while a host's link is congested (Zenoh
+/// closes a link blocked for 5 s); meanwhile trajectories from the other hosts keep flowing,
+/// and only the newest weights waiting are sent once the put returns.
+struct WeightsSender {
+    tx: Option<std::sync::mpsc::Sender<ZBytes>>,
+    thread: Option<std::thread::JoinHandle<Result<(), LinkError>>>,
+}
+
+impl WeightsSender {
+    fn start(publisher: zenoh::pubsub::Publisher<'static>) -> WeightsSender {
+        let (tx, rx) = std::sync::mpsc::channel::<ZBytes>();
+        let thread = std::thread::spawn(move || {
+            while let Ok(mut w) = rx.recv() {
+                while let Ok(newer) = rx.try_recv() {
+                    w = newer;
+                }
+                let key = publisher.key_expr().to_string();
+                publisher.put(w).wait().map_err(|e| LinkError::Io { op: "put", key, reason: e.to_string() })?;
+            }
+            Ok(())
+        });
+        WeightsSender { tx: Some(tx), thread: Some(thread) }
+    }
+
+    /// Queues weights; fails if the sending thread stopped on an error (which it returns).
+    fn send(&mut self, w: ZBytes) -> Result<(), LinkError> {
+        if self.tx.as_ref().is_some_and(|tx| tx.send(w).is_ok()) {
+            return Ok(());
+        }
+        self.tx = None;
+        match self.thread.take().map(|t| t.join()) {
+            Some(Ok(Err(e))) => Err(e),
+            _ => Err(LinkError::Io { op: "put", key: "weights".into(), reason: "the sending thread stopped".into() }),
+        }
+    }
+
+    fn stop(mut self) {
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
 pub struct LearnerArgs {
     pub run_id: String,
     pub config: PathBuf,
@@ -67,7 +111,7 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     // A bounded queue: when the learner's host falls behind, Zenoh's reliable TCP flow control
     // slows the actor hosts' bridges, whose own iceoryx2 inboxes then overwrite the oldest.
     let trajectories = session.declare_subscriber(&kt).with(FifoChannel::new(16)).wait().map_err(declare_err("subscriber", &kt))?;
-    let weights = session.declare_publisher(&kw).congestion_control(CongestionControl::Block).wait().map_err(declare_err("publisher", &kw))?;
+    let mut weights = WeightsSender::start(session.declare_publisher(kw.clone()).congestion_control(CongestionControl::Block).wait().map_err(declare_err("publisher", &kw))?);
     let config = session.declare_queryable(&kc).wait().map_err(declare_err("queryable", &kc))?;
     let hosts = session.liveliness().declare_subscriber(&ka).history(true).wait().map_err(declare_err("liveliness subscriber", &ka))?;
     let _token = session.liveliness().declare_token(&kl).wait().map_err(declare_err("liveliness token", &kl))?;
@@ -102,14 +146,14 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
         if let Some((version, bytes)) = ports.newest_weights()? {
             let len = bytes.len();
             let z = ZBytes::from(bytes);
-            weights.put(z.clone()).wait().map_err(|e| LinkError::Io { op: "put", key: kw.clone(), reason: e.to_string() })?;
+            weights.send(z.clone())?;
             stats.weights(version, len);
             last_weights = Some((version, z));
             last_put = Instant::now();
             resend = false;
         } else if resend || last_put.elapsed() > RESEND_IDLE {
             if let Some((version, z)) = &last_weights {
-                weights.put(z.clone()).wait().map_err(|e| LinkError::Io { op: "put", key: kw.clone(), reason: e.to_string() })?;
+                weights.send(z.clone())?;
                 stats.weights(*version, z.len());
             }
             last_put = Instant::now();
@@ -147,7 +191,8 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     tracing::info!(trajectories = stats.trajectories, weights = stats.weights, "bridge stopped");
     // Close first: it undeclares everything, so no sample arrives for a dropped channel.
     let _ = session.close().wait();
-    drop((trajectories, weights, config, hosts, _token));
+    drop((trajectories, config, hosts, _token));
+    weights.stop();
     drop((ports, node));
     Ok(())
 }
