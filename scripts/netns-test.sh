@@ -15,6 +15,7 @@
 #                   that the same actor host reconnects and its trajectories resume (namespaces only)
 #     --keep DIR    leave the run folders in DIR (tests/remote.rs reads them)
 # Uses the release binaries (cargo build --release --bins); NAVRL_BIN_DIR overrides.
+# NAVRL_NETNS_TEST_LOOPBACK=1 forces the loopback fallback.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin=${NAVRL_BIN_DIR:-$root/target/release}
@@ -54,7 +55,8 @@ cleanup() {
 }
 trap cleanup EXIT INT TERM
 
-if ip netns add "$ns_l" 2>/dev/null; then
+# NAVRL_NETNS_TEST_LOOPBACK=1 forces the loopback fallback (to test it where namespaces work).
+if [[ -z "${NAVRL_NETNS_TEST_LOOPBACK:-}" ]] && ip netns add "$ns_l" 2>/dev/null; then
   netns=1
   ip netns add "$ns_a"
   ip link add "$veth_l" type veth peer name "$veth_a"
@@ -69,7 +71,7 @@ if ip netns add "$ns_l" 2>/dev/null; then
   addr=10.231.0.1 port=7447
   echo "netns-test: learner in namespace $ns_l ($addr), actor host in $ns_a (10.231.0.2)"
 else
-  echo "netns-test: network namespaces are not allowed here (ip netns add failed); falling back to 127.0.0.1 loopback"
+  echo "netns-test: network namespaces are not allowed here (ip netns add failed); falling back to 127.0.0.1 loopback" && [[ -z "${NAVRL_NETNS_TEST_LOOPBACK:-}" ]] || echo "netns-test: (forced by NAVRL_NETNS_TEST_LOOPBACK)"
   in_l=() in_a=()
   addr=127.0.0.1 port=$((20000 + tag % 20000))
 fi
