@@ -99,7 +99,7 @@ pub(crate) fn weights_len(cfg: &Config) -> usize {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    navrl::process::init_tracing();
+    let _tracing = navrl::process::init_tracing("bridge");
     let result = match cli.command {
         Command::Learner { run_id, config, listen, stats } => {
             learner_host::run(&learner_host::LearnerArgs { run_id, config, listen, stats })
