@@ -28,6 +28,9 @@ use crate::link::{self, check_endpoints, key, LinkError, Role};
 use crate::local::ActorHostPorts;
 use crate::stats::Stats;
 
+/// Trajectories forwarded between two looks at weights, signals and actors.
+const DRAIN_BATCH: usize = 32;
+
 pub struct ActorsArgs {
     pub connect: Vec<String>,
     pub run_id: Option<String>,
@@ -189,75 +192,100 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
     let token = session.liveliness().declare_token(&kh).wait().map_err(derr("liveliness token", &kh))?;
 
     let mut stats = Stats::new("actors", &run_id, Some(out.join("bridge.json")));
-    let Some(first) = retry(deadline, &stop, || weights.try_recv().ok().flatten()) else {
-        if stop.load(Ordering::Relaxed) {
-            return Ok(());
-        }
-        return Err(JoinError::NoWeights { run_id, seconds: wait_s }.into());
-    };
-    let msg = first.payload().to_bytes();
-    let mut version = ports.publish_weights(&msg)?;
-    stats.weights(version, msg.len());
+    let mut actors: Option<ActorSet> = None;
+    // Everything from here on runs in a closure so that the domain is removed on every exit.
+    let mut relay = || -> Result<bool> {
+        let Some(first) = retry(deadline, &stop, || weights.try_recv().ok().flatten()) else {
+            if stop.load(Ordering::Relaxed) {
+                return Ok(false);
+            }
+            return Err(JoinError::NoWeights { run_id: run_id.clone(), seconds: wait_s }.into());
+        };
+        let msg = first.payload().to_bytes();
+        let mut version = ports.publish_weights(&msg)?;
+        stats.weights(version, msg.len());
 
-    let args = vec!["--config".into(), config_path.display().to_string(), "--run-id".into(), run_id.clone(), "--domain".into(), domain.clone()];
-    let ids: Vec<u32> = (offset..offset + n).collect();
-    let (program, args) = if a.synthetic { crate::bench::source_command(args)? } else { (actor_program()?, args) };
-    let mut actors = ActorSet::start(program, args, ids.clone())?;
-    tracing::info!(run = run_id, host = a.host_tag, actors = ?ids, dir = %out.display(), "actor host joined the run");
+        let args = vec!["--config".into(), config_path.display().to_string(), "--run-id".into(), run_id.clone(), "--domain".into(), domain.clone()];
+        let ids: Vec<u32> = (offset..offset + n).collect();
+        let (program, args) = if a.synthetic { crate::bench::source_command(args)? } else { (actor_program()?, args) };
+        let set = actors.insert(ActorSet::start(program, args, ids.clone())?);
+        tracing::info!(run = run_id, host = a.host_tag, actors = ?ids, dir = %out.display(), "actor host joined the run");
 
-    let mut last_tick = Instant::now();
-    let mut ended = false;
-    let mut refused_logged = 0;
-    while !stop.load(Ordering::Relaxed) && !ended {
-        if ports.wait(Duration::from_millis(5))? {
-            loop {
-                match ports.next_trajectory() {
-                    Ok(Some((h, msg))) => {
-                        let len = msg.len();
-                        trajectories.put(msg).wait().map_err(|e| LinkError::Io { op: "put", key: kt.clone(), reason: e.to_string() })?;
-                        stats.trajectory(h.actor_id, h.policy_version, len);
-                    }
-                    Ok(None) => break,
-                    Err(crate::local::LocalError::Wire(e)) => {
-                        stats.refused += 1;
-                        if stats.refused.is_power_of_two() && stats.refused > refused_logged {
-                            refused_logged = stats.refused;
-                            tracing::error!(count = stats.refused, "refused a local trajectory: {e}");
+        let mut last_tick = Instant::now();
+        let mut refused_logged = 0;
+        let mut link_logged = 0;
+        while !stop.load(Ordering::Relaxed) {
+            if ports.wait(Duration::from_millis(5))? {
+                // A bounded batch: actors faster than the link must not starve the weights,
+                // the end message and the stop flag (the inbox overwrites the oldest).
+                for _ in 0..DRAIN_BATCH {
+                    match ports.next_trajectory() {
+                        Ok(Some((h, msg))) => {
+                            let len = msg.len();
+                            // A link in trouble is Zenoh's to repair: count, log sparingly, go on.
+                            match trajectories.put(msg).wait() {
+                                Ok(()) => stats.trajectory(h.actor_id, h.policy_version, len),
+                                Err(e) => {
+                                    stats.link_errors += 1;
+                                    if stats.link_errors.is_power_of_two() && stats.link_errors > link_logged {
+                                        link_logged = stats.link_errors;
+                                        tracing::warn!(count = stats.link_errors, "{}", LinkError::Io { op: "put", key: kt.clone(), reason: e.to_string() });
+                                    }
+                                }
+                            }
                         }
+                        Ok(None) => break,
+                        Err(crate::local::LocalError::Wire(e)) => {
+                            stats.refused += 1;
+                            if stats.refused.is_power_of_two() && stats.refused > refused_logged {
+                                refused_logged = stats.refused;
+                                tracing::error!(count = stats.refused, "refused a local trajectory: {e}");
+                            }
+                        }
+                        Err(e) => return Err(e.into()),
                     }
-                    Err(e) => return Err(e.into()),
                 }
             }
-        }
-        if let Ok(Some(w)) = weights.try_recv() {
-            let msg = w.payload().to_bytes();
-            let (h, _) = crate::wire::decode_weights(&msg)?;
-            if h.version != version {
-                version = ports.publish_weights(&msg)?;
-                stats.weights(version, msg.len());
+            if let Ok(Some(w)) = weights.try_recv() {
+                let msg = w.payload().to_bytes();
+                match crate::wire::decode_weights(&msg) {
+                    Ok((h, _)) if h.version != version => {
+                        version = ports.publish_weights(&msg)?;
+                        stats.weights(version, msg.len());
+                    }
+                    Ok(_) => {}
+                    Err(e) => {
+                        stats.refused += 1;
+                        tracing::error!("refused weights from the learner's host: {e}");
+                    }
+                }
+            }
+            if let Ok(Some(_)) = end.try_recv() {
+                tracing::info!("the run ended on the learner's host; stopping");
+                return Ok(true);
+            }
+            while let Ok(Some(s)) = learner.try_recv() {
+                match s.kind() {
+                    SampleKind::Put => tracing::info!("learner's host reachable again"),
+                    SampleKind::Delete => tracing::warn!("learner's host unreachable; actors keep their weights, Zenoh reconnects"),
+                }
+            }
+            if last_tick.elapsed() > Duration::from_millis(500) {
+                ports.update_connections()?;
+                if !stop.load(Ordering::Relaxed) {
+                    set.restart_dead()?;
+                    stats.actor_restarts = set.restarts;
+                }
+                stats.write();
+                last_tick = Instant::now();
             }
         }
-        if let Ok(Some(_)) = end.try_recv() {
-            tracing::info!("the run ended on the learner's host; stopping");
-            ended = true;
-        }
-        while let Ok(Some(s)) = learner.try_recv() {
-            match s.kind() {
-                SampleKind::Put => tracing::info!("learner's host reachable again"),
-                SampleKind::Delete => tracing::warn!("learner's host unreachable; actors keep their weights, Zenoh reconnects"),
-            }
-        }
-        if last_tick.elapsed() > Duration::from_millis(500) {
-            ports.update_connections()?;
-            if !stop.load(Ordering::Relaxed) {
-                actors.restart_dead()?;
-                stats.actor_restarts = actors.restarts;
-            }
-            stats.write();
-            last_tick = Instant::now();
-        }
+        Ok(false)
+    };
+    let outcome = relay();
+    if let Some(mut set) = actors.take() {
+        set.stop(Duration::from_secs(5));
     }
-    actors.stop(Duration::from_secs(5));
     stats.write();
     tracing::info!(trajectories = stats.trajectories, weights = stats.weights, "actor host stopped");
     // Close first: it undeclares everything, so no sample arrives for a dropped channel.
@@ -266,8 +294,10 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
     drop((ports, node));
     protocol::cleanup_stale(&iox)?;
     channels::remove_domain(&domain)?;
-    if !ended && !stop.load(Ordering::Relaxed) {
-        bail!("stopped unexpectedly");
+    match outcome {
+        Ok(true) => Ok(()),
+        Ok(false) if stop.load(Ordering::Relaxed) => Ok(()),
+        Ok(false) => bail!("stopped unexpectedly"),
+        Err(e) => Err(e),
     }
-    Ok(())
 }

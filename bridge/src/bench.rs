@@ -127,15 +127,15 @@ struct Report {
 struct Children(Vec<Child>);
 
 impl Drop for Children {
+    /// Stops the children one after the other, in order (the actor host before the learner
+    /// side, so that it stops its actors and removes its domain while the link is still up).
     fn drop(&mut self) {
         for c in &mut self.0 {
             // SAFETY: a signal to our own child.
             unsafe {
                 libc::kill(c.id() as libc::pid_t, libc::SIGTERM);
             }
-        }
-        let deadline = Instant::now() + Duration::from_secs(5);
-        for c in &mut self.0 {
+            let deadline = Instant::now() + Duration::from_secs(10);
             while matches!(c.try_wait(), Ok(None)) && Instant::now() < deadline {
                 std::thread::sleep(Duration::from_millis(20));
             }

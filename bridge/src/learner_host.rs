@@ -13,7 +13,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use zenoh::bytes::ZBytes;
-use zenoh::handlers::FifoChannel;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 use zenoh::Wait;
@@ -44,8 +43,11 @@ impl WeightsSender {
                 while let Ok(newer) = rx.try_recv() {
                     w = newer;
                 }
-                let key = publisher.key_expr().to_string();
-                publisher.put(w).wait().map_err(|e| LinkError::Io { op: "put", key, reason: e.to_string() })?;
+                // A link in trouble is Zenoh's to repair; the next version (or the resend when a
+                // host rejoins) makes up for this one.
+                if let Err(e) = publisher.put(w).wait() {
+                    tracing::warn!("{}", LinkError::Io { op: "put", key: publisher.key_expr().to_string(), reason: e.to_string() });
+                }
             }
             Ok(())
         });
@@ -110,7 +112,16 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     );
     // A bounded queue: when the learner's host falls behind, Zenoh's reliable TCP flow control
     // slows the actor hosts' bridges, whose own iceoryx2 inboxes then overwrite the oldest.
-    let trajectories = session.declare_subscriber(&kt).with(FifoChannel::new(16)).wait().map_err(declare_err("subscriber", &kt))?;
+    // (A channel of our own rather than Zenoh's FifoChannel: dropping its receiver at shutdown
+    // releases a callback blocked on a full queue quietly, so the session can close.)
+    let (traj_tx, traj_rx) = std::sync::mpsc::sync_channel::<zenoh::sample::Sample>(16);
+    let trajectories = session
+        .declare_subscriber(&kt)
+        .callback(move |s| {
+            let _ = traj_tx.send(s);
+        })
+        .wait()
+        .map_err(declare_err("subscriber", &kt))?;
     let mut weights = WeightsSender::start(session.declare_publisher(kw.clone()).congestion_control(CongestionControl::Block).wait().map_err(declare_err("publisher", &kw))?);
     let config = session.declare_queryable(&kc).wait().map_err(declare_err("queryable", &kc))?;
     let hosts = session.liveliness().declare_subscriber(&ka).history(true).wait().map_err(declare_err("liveliness subscriber", &ka))?;
@@ -159,8 +170,11 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
             last_put = Instant::now();
             resend = false;
         }
-        let mut next = trajectories.recv_timeout(Duration::from_millis(5)).ok().flatten();
+        let mut next = traj_rx.recv_timeout(Duration::from_millis(5)).ok();
+        // A bounded batch, so that weights and signals are looked at even under a flood.
+        let mut batch = 0;
         while let Some(s) = next {
+            batch += 1;
             let msg = s.payload().to_bytes();
             match ports.publish_trajectory(&msg) {
                 Ok(h) => stats.trajectory(h.actor_id, h.policy_version, msg.len()),
@@ -174,13 +188,15 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
                 }
                 Err(e) => return Err(e.into()),
             }
-            next = trajectories.try_recv().ok().flatten();
+            next = if batch < 32 { traj_rx.try_recv().ok() } else { None };
         }
         if last_write.elapsed() > Duration::from_secs(1) {
             stats.write();
             last_write = Instant::now();
         }
     }
+    // No more trajectories: this unblocks Zenoh's receiving side if the queue was full.
+    drop(traj_rx);
     // The learner stops its bridge only when the run is over: tell the actor hosts.
     if let Err(e) = session.put(&ke, "end").congestion_control(CongestionControl::Block).wait() {
         tracing::warn!("cannot tell the actor hosts that the run ended: {e}");

@@ -31,6 +31,8 @@ pub struct Stats {
     pub weights_version: u64,
     /// Messages refused (foreign layout, wrong length).
     pub refused: u64,
+    /// Sends that failed on the link (Zenoh reconnects; the trajectory is lost).
+    pub link_errors: u64,
     /// Actor hosts seen joining and leaving (learner's host only).
     pub hosts_joined: u64,
     pub hosts_left: u64,
@@ -55,6 +57,7 @@ impl Stats {
             weights_bytes: 0,
             weights_version: 0,
             refused: 0,
+            link_errors: 0,
             hosts_joined: 0,
             hosts_left: 0,
             actor_restarts: 0,
