@@ -5,6 +5,7 @@
 #   ./launch.sh sweep [--grid FILE] [--seeds N] [--parallel P] [--out DIR] [--config FILE]... [--set k=v]...
 #   ./launch.sh report DIR
 #   ./launch.sh eval --checkpoint PATH [--map FILE] [--episodes N] [--out DIR]
+#   ./launch.sh bench [transport|compute|scaling|system|remote|protocol|all]... [--out DIR]
 # Actors on other machines, over Zenoh (README: "Actors on other machines (Zenoh)"):
 #   ./launch.sh --role learner --listen tcp/0.0.0.0:7447 [training flags]   (learner + local actors)
 #   ./launch.sh --role actors --connect tcp/HOST:7447 [--actors N] [--run-id ID] [--actor-id-offset K]
@@ -39,7 +40,7 @@ case "$role" in
   *) echo "launch.sh: --role '$role': expected learner or actors" >&2; exit 2 ;;
 esac
 case "${1:-}" in
-  render-map|sweep|report|eval) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
+  render-map|sweep|report|eval|bench) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
   ""|-*) exec "$bin" train "$@" ;;
-  *) echo "launch.sh: unknown command '$1' (commands: render-map, sweep, report, eval; or training flags such as --local, --config FILE)" >&2; exit 2 ;;
+  *) echo "launch.sh: unknown command '$1' (commands: render-map, sweep, report, eval, bench; or training flags such as --local, --config FILE)" >&2; exit 2 ;;
 esac

@@ -168,10 +168,10 @@ pub struct BenchArgs {
     /// Config layers and overrides for the compute, scaling and system benchmarks.
     #[command(flatten)]
     pub config: ConfigArgs,
-    /// What to measure: transport, compute, scaling, system, protocol, or all (transport,
-    /// compute, scaling and system; protocol is the full 5000-episode run and is asked for
-    /// by name).
-    #[arg(value_name = "WHAT", value_parser = ["transport", "compute", "scaling", "system", "protocol", "all"], default_value = "all")]
+    /// What to measure: transport, compute, scaling, system, remote (actors across a Zenoh
+    /// link, via navrl-bridge bench), protocol, or all (everything but protocol, the full
+    /// 5000-episode run, which is asked for by name).
+    #[arg(value_name = "WHAT", value_parser = ["transport", "compute", "scaling", "system", "remote", "protocol", "all"], default_value = "all")]
     pub what: Vec<String>,
     /// Folder for bench.json, the benchmark's runs and traces (default: <run.out_root>/bench).
     #[arg(long, value_name = "DIR")]

@@ -172,6 +172,27 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         rep.section("system", json!({"runs": runs, "speedup_2_actors_over_local": speed, "trace_dir": out.join("trace")}))?;
     }
 
+    if want("remote") {
+        // The bridge's own benchmark: the same actors through local iceoryx2 and through both
+        // bridges over Zenoh TCP on loopback; its table is printed as it runs.
+        let bin = std::env::current_exe().context("locating the learner binary")?.with_file_name("navrl-bridge");
+        let json_path = out.join("remote.json");
+        let mut c = std::process::Command::new(&bin);
+        c.arg("bench").arg("--seconds").arg(args.window.to_string()).arg("--out").arg(&json_path);
+        for f in &args.config.configs {
+            c.arg("--config").arg(f);
+        }
+        for s in &args.config.sets {
+            c.arg("--set").arg(s);
+        }
+        let status = c.status().with_context(|| format!("starting {} (build it with `cargo build --release --bins`)", bin.display()))?;
+        anyhow::ensure!(status.success(), "navrl-bridge bench failed ({status})");
+        let text = std::fs::read(&json_path).with_context(|| format!("reading {}", json_path.display()))?;
+        let v: Value = serde_json::from_slice(&text).with_context(|| format!("parsing {}", json_path.display()))?;
+        rep.row("actors across a Zenoh link: see the table above", json_path.display().to_string(), "", None);
+        rep.section("remote", v)?;
+    }
+
     if want("protocol") {
         let r = system::timed_run(&cfg_args, &out, Some(2), cfg.protocol.train_episodes, false)?;
         rep.row(
