@@ -52,6 +52,8 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
                     }
                 }
             }
+            // Late joiners get the weights (the history) only when the publisher connects them.
+            publisher.update_connections()?;
             if !supervisor.restart_dead()?.is_empty() {
                 bail!("an actor process exited during the benchmark");
             }
