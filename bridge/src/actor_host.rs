@@ -23,7 +23,7 @@ use zenoh::{Session, Wait};
 use navrl::config::{Config, ConfigLoader};
 use navrl::protocol::{self, channels};
 
-use crate::actors::{actor_program, ActorSet};
+use crate::actors::{self, actor_program, ActorSet};
 use crate::link::{self, check_endpoints, key, LinkError, Role};
 use crate::local::ActorHostPorts;
 use crate::stats::Stats;
@@ -208,7 +208,7 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
         let args = vec!["--config".into(), config_path.display().to_string(), "--run-id".into(), run_id.clone(), "--domain".into(), domain.clone()];
         let ids: Vec<u32> = (offset..offset + n).collect();
         let (program, args) = if a.synthetic { crate::bench::source_command(args)? } else { (actor_program()?, args) };
-        let set = actors.insert(ActorSet::start(program, args, ids.clone())?);
+        let set = actors.insert(actors::start(program, args, ids.clone())?);
         tracing::info!(run = run_id, host = a.host_tag, actors = ?ids, dir = %out.display(), "actor host joined the run");
 
         let mut last_tick = Instant::now();

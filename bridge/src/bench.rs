@@ -20,7 +20,7 @@ use navrl::model::{weights, Model};
 use navrl::protocol::{self, channels, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
 use navrl::trajectory::TrajectoryView;
 
-use crate::actors::{actor_program, ActorSet};
+use crate::actors::{self, actor_program};
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
@@ -248,7 +248,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         let local = measure("local iceoryx2", &cfg, &local_id, a.seconds, || {
             let args = vec!["--config".into(), config_s.clone(), "--run-id".into(), local_id.clone()];
             let (program, args) = if synthetic { source_command(args)? } else { (actor_program()?, args) };
-            Ok(Box::new(ActorSet::start(program, args, ids.clone())?))
+            Ok(Box::new(actors::start(program, args, ids.clone())?))
         })?;
         eprintln!("bench: round {round}: local {:.1} trajectories/s", local.trajectories_per_s);
         rounds.push(local);

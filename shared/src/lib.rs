@@ -2,6 +2,7 @@
 //! the navigation environment, the procedural renderer, the network and exploration policies.
 
 pub mod acting;
+pub mod children;
 pub mod config;
 pub mod env;
 pub mod eval;

@@ -16,7 +16,7 @@ use navrl::model::{weights, Model};
 use navrl::protocol::{self, channels, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
 use navrl::trajectory::TrajectoryView;
 
-use crate::distributed::supervisor::{ActorCommand, Supervisor};
+use navrl::children::Children;
 
 /// Steps per second of `actors` actor processes that never wait for weights.
 pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Duration, window: Duration) -> Result<f64> {
@@ -33,11 +33,8 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
         let mut sub = TrajectorySubscriber::new(&node, &channels::trajectory_channel(&cfg, &run_id))?;
         let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(&cfg, &run_id, weights::flat_len(&model.vs)))?;
         publisher.publish(&weights::to_flat(&model.vs), 1, 0)?;
-        let cmd = ActorCommand {
-            program: crate::distributed::actor_program()?,
-            args: vec!["--config".into(), run_dir.join("config.toml").display().to_string(), "--run-id".into(), run_id.clone()],
-        };
-        let mut supervisor = Supervisor::start(cmd, actors)?;
+        let args = vec!["--config".into(), run_dir.join("config.toml").display().to_string(), "--run-id".into(), run_id.clone()];
+        let mut supervisor = Children::actors(crate::distributed::actor_program()?, args, (0..actors).collect())?;
         let started = Instant::now();
         let (mut steps, mut t0) = (0u64, None);
         while started.elapsed() < warmup + window {

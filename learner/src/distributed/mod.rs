@@ -4,7 +4,6 @@
 //! [`Trainer`] as the single-process mode, and broadcasts the weights.
 
 pub mod bridge;
-pub mod supervisor;
 
 use std::path::Path;
 use std::sync::atomic::Ordering;
@@ -19,7 +18,7 @@ use navrl::model::weights;
 use navrl::protocol::{self, channels, ReceiveError, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
 
 use crate::train::{Summary, Trainer};
-use supervisor::{ActorCommand, Supervisor};
+use navrl::children::{sibling_program, Children};
 
 /// How a distributed run ended.
 pub enum Ended {
@@ -36,14 +35,9 @@ pub struct DistributedArgs<'a> {
     pub quiet: bool,
 }
 
+/// The actor binary: `NAVRL_ACTOR_BIN`, else `actor` next to the learner.
 pub fn actor_program() -> Result<std::path::PathBuf> {
-    if let Some(p) = std::env::var_os("NAVRL_ACTOR_BIN") {
-        return Ok(p.into());
-    }
-    let me = std::env::current_exe().context("locating the learner binary")?;
-    let p = me.with_file_name("actor");
-    anyhow::ensure!(p.exists(), "{}: actor binary not found next to the learner (build it with `cargo build --release --bins`, or set NAVRL_ACTOR_BIN)", p.display());
-    Ok(p)
+    Ok(sibling_program("actor", "NAVRL_ACTOR_BIN")?)
 }
 
 pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) -> Result<Ended> {
@@ -74,15 +68,12 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, a.run_id, weights_len))?;
     publisher.publish(&trainer.acer.flat_weights(), trainer.acer.version, trainer.progress.episodes)?;
 
-    let cmd = ActorCommand {
-        program: actor_program()?,
-        args: vec!["--config".into(), a.run_dir.join("config.toml").display().to_string(), "--run-id".into(), a.run_id.to_string()],
-    };
-    let mut supervisor = Supervisor::start(cmd, a.actors)?;
+    let args = vec!["--config".into(), a.run_dir.join("config.toml").display().to_string(), "--run-id".into(), a.run_id.to_string()];
+    let mut supervisor = Children::actors(actor_program()?, args, (0..a.actors).collect())?;
     write_pids(a.run_dir, &supervisor)?;
     tracing::info!(actors = a.actors, "actors started");
     // Actor hosts over Zenoh (remote.listen): they only add trajectories, nothing waits on them.
-    let mut bridge = bridge::Bridge::start(cfg, a.run_dir, a.run_id)?;
+    let mut bridge = bridge::start(cfg, a.run_dir, a.run_id)?;
 
     let total = cfg.protocol.train_episodes;
     let bar = crate::commands::train::progress_bar(total, a.quiet);
@@ -124,7 +115,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             write_pids(a.run_dir, &supervisor)?;
         }
         if let Some(b) = bridge.as_mut().filter(|_| !stop.load(Ordering::Relaxed)) {
-            b.restart_if_dead()?;
+            b.restart_dead()?;
         }
         if last_connections.elapsed() > Duration::from_millis(500) {
             // An idle publisher must connect late joiners (restarted actors) itself.
@@ -156,7 +147,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
 }
 
 /// `actors.json`: the process id of each actor, for operators and tests.
-fn write_pids(run_dir: &Path, s: &Supervisor) -> Result<()> {
+fn write_pids(run_dir: &Path, s: &Children) -> Result<()> {
     let text = serde_json::to_vec(&s.pids())?;
     navrl::fsutil::write_atomic(&run_dir.join("actors.json"), &text)?;
     Ok(())

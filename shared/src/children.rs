@@ -1,0 +1,172 @@
+//! Child processes that live as long as their parent: the learner's actors and bridge, an actor
+//! host's actors. Each child asks the kernel for SIGTERM when its parent dies (Linux
+//! `PR_SET_PDEATHSIG`), so a parent killed outright leaves nothing behind; one that exits while
+//! the parent runs is restarted; all are stopped (SIGTERM, then SIGKILL after a grace period)
+//! at the end or when the set is dropped.
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Why a child could not be found, started or watched.
+#[derive(Debug, thiserror::Error)]
+pub enum ChildError {
+    /// The program is neither named by its environment variable nor next to this binary.
+    #[error("{path}: not found next to this program (build it with `cargo build --release --bins`, or set {env})")]
+    NotFound { path: PathBuf, env: &'static str },
+    /// The operating system refused to start it.
+    #[error("starting {label} {id}: {program}: {source}")]
+    Spawn { label: &'static str, id: String, program: PathBuf, source: std::io::Error },
+    /// Asking whether a child exited failed.
+    #[error("polling {label}: {source}")]
+    Poll { label: &'static str, source: std::io::Error },
+}
+
+/// The program `name` next to the running binary, or the path in the environment variable `env`.
+pub fn sibling_program(name: &str, env: &'static str) -> Result<PathBuf, ChildError> {
+    if let Some(p) = std::env::var_os(env) {
+        return Ok(p.into());
+    }
+    let me = std::env::current_exe().map_err(|source| ChildError::Spawn { label: "lookup", id: name.into(), program: name.into(), source })?;
+    let p = me.with_file_name(name);
+    if p.exists() {
+        Ok(p)
+    } else {
+        Err(ChildError::NotFound { path: p, env })
+    }
+}
+
+/// A set of children of one program: with ids, child k runs `program args… --actor-id ids[k]`;
+/// without, one child runs `program args…`.
+pub struct Children {
+    label: &'static str,
+    program: PathBuf,
+    args: Vec<String>,
+    ids: Option<Vec<u32>>,
+    children: Vec<Option<Child>>,
+    /// Children restarted because they exited.
+    pub restarts: u64,
+}
+
+impl Children {
+    /// Actor processes, one per id.
+    pub fn actors(program: PathBuf, args: Vec<String>, ids: Vec<u32>) -> Result<Children, ChildError> {
+        Self::start("actor", program, args, Some(ids))
+    }
+
+    /// One child labelled `label` in logs and errors.
+    pub fn one(label: &'static str, program: PathBuf, args: Vec<String>) -> Result<Children, ChildError> {
+        Self::start(label, program, args, None)
+    }
+
+    fn start(label: &'static str, program: PathBuf, args: Vec<String>, ids: Option<Vec<u32>>) -> Result<Children, ChildError> {
+        let n = ids.as_ref().map_or(1, |i| i.len());
+        let mut s = Children { label, program, args, ids, children: Vec::new(), restarts: 0 };
+        for k in 0..n {
+            let child = s.spawn(k)?;
+            s.children.push(Some(child));
+        }
+        Ok(s)
+    }
+
+    fn id(&self, k: usize) -> String {
+        self.ids.as_ref().map(|i| i[k].to_string()).unwrap_or_default()
+    }
+
+    fn spawn(&self, k: usize) -> Result<Child, ChildError> {
+        let mut c = Command::new(&self.program);
+        c.args(&self.args).stdin(Stdio::null());
+        if let Some(ids) = &self.ids {
+            c.arg("--actor-id").arg(ids[k].to_string());
+        }
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::unix::process::CommandExt;
+            // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+            unsafe {
+                c.pre_exec(|| {
+                    if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    Ok(())
+                });
+            }
+        }
+        c.spawn().map_err(|source| ChildError::Spawn { label: self.label, id: self.id(k), program: self.program.clone(), source })
+    }
+
+    /// Process ids of the running children, in start order.
+    pub fn pids(&self) -> Vec<Option<u32>> {
+        self.children.iter().map(|c| c.as_ref().map(|c| c.id())).collect()
+    }
+
+    /// Restarts every child that has exited; returns the positions restarted.
+    pub fn restart_dead(&mut self) -> Result<Vec<usize>, ChildError> {
+        let mut restarted = Vec::new();
+        for k in 0..self.children.len() {
+            let exited = match self.children[k].as_mut() {
+                Some(c) => c.try_wait().map_err(|source| ChildError::Poll { label: self.label, source })?,
+                None => None,
+            };
+            if let Some(status) = exited {
+                tracing::warn!(child = self.label, id = self.id(k), %status, "exited; restarting it");
+                self.children[k] = Some(self.spawn(k)?);
+                self.restarts += 1;
+                restarted.push(k);
+            }
+        }
+        Ok(restarted)
+    }
+
+    /// SIGTERM to every child, then SIGKILL to any still running after `grace`.
+    pub fn stop(&mut self, grace: Duration) {
+        for c in self.children.iter().flatten() {
+            // SAFETY: a signal to our own child's pid.
+            unsafe {
+                libc::kill(c.id() as libc::pid_t, libc::SIGTERM);
+            }
+        }
+        let deadline = Instant::now() + grace;
+        for slot in &mut self.children {
+            if let Some(c) = slot.as_mut() {
+                loop {
+                    match c.try_wait() {
+                        Ok(Some(_)) | Err(_) => break,
+                        Ok(None) if Instant::now() >= deadline => {
+                            tracing::warn!(pid = c.id(), "child did not stop in time; killing it");
+                            let _ = c.kill();
+                            let _ = c.wait();
+                            break;
+                        }
+                        Ok(None) => std::thread::sleep(Duration::from_millis(20)),
+                    }
+                }
+            }
+            *slot = None;
+        }
+    }
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        self.stop(Duration::from_secs(3));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_child_that_exits_is_restarted_and_stop_ends_all() {
+        let mut s = Children::one("sleeper", "sh".into(), vec!["-c".into(), "exit 3".into()]).unwrap();
+        std::thread::sleep(Duration::from_millis(200));
+        assert_eq!(s.restart_dead().unwrap(), vec![0]);
+        assert_eq!(s.restarts, 1);
+        let mut t = Children::one("sleeper", "sleep".into(), vec!["30".into()]).unwrap();
+        let started = Instant::now();
+        t.stop(Duration::from_secs(5));
+        assert!(started.elapsed() < Duration::from_secs(4), "SIGTERM ends sleep at once");
+        assert_eq!(t.pids(), vec![None]);
+    }
+}
