@@ -54,6 +54,23 @@ impl ConfigArgs {
         l.finish()
     }
 
+    /// The same layers as flags for a child process (`learner train`, `navrl-bridge bench`): the
+    /// files, the `--set`s, and the map as a last `--set env.map=…`, which is what `--map`
+    /// means and which every program of the project accepts.
+    pub fn to_flags(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        for f in &self.configs {
+            v.extend(["--config".to_string(), f.display().to_string()]);
+        }
+        for s in &self.sets {
+            v.extend(["--set".to_string(), s.clone()]);
+        }
+        if let Some(m) = &self.map {
+            v.extend(["--set".to_string(), format!("env.map={}", toml::Value::String(m.clone()))]);
+        }
+        v
+    }
+
     /// Layers the files, then `--set`, then `--map` over whatever `l` already holds.
     pub fn layer(&self, l: &mut ConfigLoader) -> Result<(), ConfigError> {
         for f in &self.configs {
@@ -185,4 +202,33 @@ pub struct BenchArgs {
     /// Seconds each actor-scaling measurement counts steps for (after 3 s of warm-up).
     #[arg(long, value_name = "S", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     pub window: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_for_a_child_resolve_to_the_same_config() {
+        let dir = env!("CARGO_MANIFEST_DIR");
+        let a = ConfigArgs {
+            configs: vec![format!("{dir}/../tests/fixtures/configs/tiny.toml").into()],
+            sets: vec!["model.fusion=hadamard".into()],
+            map: Some(format!("{dir}/../shared/maps/example/map.toml")),
+        };
+        let mut l = ConfigLoader::new();
+        let flags = a.to_flags();
+        for pair in flags.chunks(2) {
+            match pair[0].as_str() {
+                "--config" => l.file(std::path::Path::new(&pair[1])).map(|_| ()).unwrap(),
+                "--set" => l.set(&pair[1]).map(|_| ()).unwrap(),
+                other => panic!("unexpected flag {other}"),
+            }
+        }
+        let child = l.finish().unwrap();
+        let parent = a.resolve().unwrap();
+        assert_eq!(child, parent);
+        assert_eq!(child.model.fusion.name(), "hadamard");
+        assert!(child.env.map.ends_with("example/map.toml"), "{}", child.env.map);
+    }
 }

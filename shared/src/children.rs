@@ -14,6 +14,9 @@ pub enum ChildError {
     /// The program is neither named by its environment variable nor next to this binary.
     #[error("{path}: not found next to this program (build it with `cargo build --release --bins`, or set {env})")]
     NotFound { path: PathBuf, env: &'static str },
+    /// The path of the running binary, next to which the program is looked for, is unknown.
+    #[error("locating this program's own binary: {source}")]
+    OwnPath { source: std::io::Error },
     /// The operating system refused to start it.
     #[error("starting {label} {id}: {program}: {source}")]
     Spawn { label: &'static str, id: String, program: PathBuf, source: std::io::Error },
@@ -27,7 +30,7 @@ pub fn sibling_program(name: &str, env: &'static str) -> Result<PathBuf, ChildEr
     if let Some(p) = std::env::var_os(env) {
         return Ok(p.into());
     }
-    let me = std::env::current_exe().map_err(|source| ChildError::Spawn { label: "lookup", id: name.into(), program: name.into(), source })?;
+    let me = std::env::current_exe().map_err(|source| ChildError::OwnPath { source })?;
     let p = me.with_file_name(name);
     if p.exists() {
         Ok(p)

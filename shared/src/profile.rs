@@ -79,7 +79,7 @@ pub fn write(path: &std::path::Path, wall_seconds: f64) -> std::io::Result<()> {
 #[macro_export]
 macro_rules! stage {
     ($name:literal, $body:expr) => {{
-        let _stage = tracing::info_span!(target: "stage", $name).entered();
+        let _stage = tracing::info_span!(target: $crate::profile::TARGET, $name).entered();
         $body
     }};
 }

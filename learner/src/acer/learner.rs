@@ -71,7 +71,7 @@ impl Acer {
 
     /// One update on `batch`, whose view ids refer to `store`.
     pub fn update(&mut self, batch: &[&ReplayTrajectory], store: &ViewStore) -> Result<UpdateStats, AcerError> {
-        let batch_span = tracing::info_span!(target: "stage", "batch").entered();
+        let batch_span = tracing::info_span!(target: navrl::profile::TARGET, "batch").entered();
         let mut b = ViewBatchBuilder::new(store.shape(), self.dedup);
         let mut actions = Vec::new();
         let mut mu = Vec::new();

@@ -152,7 +152,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         rep.section("scaling", json!({"steps_per_second_1": one, "steps_per_second_2": two, "ratio": two / one, "window_s": args.window}))?;
     }
 
-    let cfg_args = config_args(&args.config);
+    let cfg_args = args.config.to_flags();
     if want("system") {
         let mut runs = Vec::new();
         for actors in [None, Some(1), Some(2)] {
@@ -179,12 +179,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let json_path = out.join("remote.json");
         let mut c = std::process::Command::new(&bin);
         c.arg("bench").arg("--seconds").arg(args.window.to_string()).arg("--out").arg(&json_path);
-        for f in &args.config.configs {
-            c.arg("--config").arg(f);
-        }
-        for s in &args.config.sets {
-            c.arg("--set").arg(s);
-        }
+        c.args(args.config.to_flags());
         let status = c.status().with_context(|| format!("starting {} (build it with `cargo build --release --bins`)", bin.display()))?;
         anyhow::ensure!(status.success(), "navrl-bridge bench failed ({status})");
         let text = std::fs::read(&json_path).with_context(|| format!("reading {}", json_path.display()))?;
@@ -208,24 +203,6 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     println!("wrote {}", rep.path.display());
     Ok(())
-}
-
-/// The config layers as command-line flags for the child training runs.
-fn config_args(c: &crate::cli::ConfigArgs) -> Vec<String> {
-    let mut v = Vec::new();
-    for f in &c.configs {
-        v.push("--config".into());
-        v.push(f.display().to_string());
-    }
-    for s in &c.sets {
-        v.push("--set".into());
-        v.push(s.clone());
-    }
-    if let Some(m) = &c.map {
-        v.push("--map".into());
-        v.push(m.clone());
-    }
-    v
 }
 
 fn print_profile(r: &system::SystemRun) {

@@ -38,9 +38,6 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
         let started = Instant::now();
         let (mut steps, mut t0) = (0u64, None);
         while started.elapsed() < warmup + window {
-            if started.elapsed() > Duration::from_secs(60) && t0.is_none() {
-                bail!("no trajectories from the actors within 60 s");
-            }
             if sub.wait(Duration::from_millis(100))? == WaitOutcome::Ready {
                 while let Some(t) = sub.receive()? {
                     if started.elapsed() >= warmup {
@@ -55,7 +52,8 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
                 bail!("an actor process exited during the benchmark");
             }
         }
-        let secs = t0.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);
+        let Some(t0) = t0 else { bail!("no trajectories from the actors within {} s", (warmup + window).as_secs()) };
+        let secs = t0.elapsed().as_secs_f64();
         supervisor.stop(Duration::from_secs(5));
         drop((sub, publisher));
         Ok(steps as f64 / secs.max(1e-9))

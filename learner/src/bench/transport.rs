@@ -25,6 +25,11 @@ const STEPS: usize = 20;
 const SHAPE: TrajectoryShape = TrajectoryShape { max_steps: STEPS, height: 256, width: 691 };
 /// Pause between the sender's trials, so every trial finds the receiver waiting.
 const GAP: Duration = Duration::from_millis(15);
+/// Untimed first trials of each path: they warm the pages of the shared memory and the socket.
+const WARMUP: usize = 5;
+/// Sequence numbers from here on mark the sender's warm-up trajectories (timed ones carry a
+/// CLOCK_MONOTONIC reading, far below it).
+const WARMUP_SEQ: u64 = 5_000_000_000_000_000_000;
 
 /// CLOCK_MONOTONIC in nanoseconds: the same clock in every process of the machine.
 pub fn now_ns() -> u64 {
@@ -105,8 +110,7 @@ pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
                 black_box(read_views(&t));
                 let read = now_ns();
                 let m = t.meta();
-                // The first trials warm the pages of the shared memory.
-                if m.seq >= 5 * 1_000_000_000_000_000_000 {
+                if m.seq >= WARMUP_SEQ {
                     continue;
                 }
                 whole.push((read - m.seq) as f64 * 1e-9);
@@ -131,14 +135,14 @@ pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
         let total = (STEPS + 2) * SHAPE.view_len() + STEPS * std::mem::size_of::<StepRecord>();
         let mut buf = vec![0u8; total];
         let (mut uds_whole, mut uds_transport) = (Vec::new(), Vec::new());
-        for i in 0..trials + 5 {
+        for i in 0..trials + WARMUP {
             let mut t0 = [0u8; 8];
             stream.read_exact(&mut t0)?;
             stream.read_exact(&mut buf)?;
             let received = now_ns();
             black_box(read_bytes(&buf[..(STEPS + 2) * SHAPE.view_len()], SHAPE.view_len()));
             let read = now_ns();
-            if i >= 5 {
+            if i >= WARMUP {
                 let t0 = u64::from_ne_bytes(t0);
                 uds_transport.push((received - t0) as f64 * 1e-9);
                 uds_whole.push((read - t0) as f64 * 1e-9);
@@ -153,11 +157,11 @@ pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
         let len = payload_bytes.min(src.len());
         let mut dst = vec![0u8; len];
         let mut memcpy = Vec::new();
-        for i in 0..trials + 5 {
+        for i in 0..trials + WARMUP {
             let t0 = now_ns();
             dst.copy_from_slice(&src[..len]);
             black_box(&dst);
-            if i >= 5 {
+            if i >= WARMUP {
                 memcpy.push((now_ns() - t0) as f64 * 1e-9);
             }
         }
@@ -256,7 +260,7 @@ pub fn peer(what: &str, address: &str, trials: usize) -> Result<()> {
                 anyhow::ensure!(std::time::Instant::now() < deadline, "no receiver");
                 std::thread::sleep(Duration::from_millis(1));
             }
-            for i in 0..trials + 5 {
+            for i in 0..trials + WARMUP {
                 std::thread::sleep(GAP);
                 let t0 = now_ns();
                 let mut t = publisher.loan()?;
@@ -267,7 +271,7 @@ pub fn peer(what: &str, address: &str, trials: usize) -> Result<()> {
                     t.push_state_view(view(s + 1))?;
                 }
                 // Warm-up trials are marked by a seq the receiver skips.
-                let seq = if i < 5 { 5 * 1_000_000_000_000_000_000 + i as u64 } else { t0 };
+                let seq = if i < WARMUP { WARMUP_SEQ + i as u64 } else { t0 };
                 let sent = now_ns();
                 t.send(TrajectoryMeta { actor_id: 0, seq, policy_version: sent, ..Default::default() })?;
             }
@@ -276,7 +280,7 @@ pub fn peer(what: &str, address: &str, trials: usize) -> Result<()> {
         "uds" => {
             let mut s = UnixStream::connect(address).with_context(|| format!("connecting to {address}"))?;
             let records: Vec<u8> = (0..STEPS).flat_map(|_| bytes_of(&record).to_vec()).collect();
-            for _ in 0..trials + 5 {
+            for _ in 0..trials + WARMUP {
                 std::thread::sleep(GAP);
                 let t0 = now_ns();
                 s.write_all(&t0.to_ne_bytes())?;
