@@ -27,6 +27,24 @@ fn learner_cmd(dir: &Path, id: &str, episodes: u32) -> Command {
 }
 
 /// Files of the run's shared-memory domain still on the machine.
+/// Every learner start removes the residue of runs killed outright, whichever run they were;
+/// the test that kills a learner to leave residue holds this for writing from the kill until
+/// it has seen that residue, and every start holds it for reading until its clean-up is done
+/// (its actors run), so that no other test's start cleans the residue before it is seen.
+static STARTS: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+fn starting() -> std::sync::RwLockReadGuard<'static, ()> {
+    STARTS.read().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Starts a learner that trains until stopped and waits until both its actors run.
+fn spawn_learner(dir: &Path, id: &str) -> Child {
+    let _start = starting();
+    let learner = learner_cmd(dir, id, 1_000_000).stderr(Stdio::null()).spawn().unwrap();
+    wait_for("actors to start", Duration::from_secs(60), || actor_pids(dir).len() == 2);
+    learner
+}
+
 fn residue(id: &str) -> Vec<PathBuf> {
     fn walk(dir: &Path, id: &str, out: &mut Vec<PathBuf>) {
         for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
@@ -93,7 +111,10 @@ fn two_actors_feed_the_learner_and_leave_nothing_behind() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let id = run_id("ok");
-    let out = learner_cmd(&dir, &id, 200).output().unwrap();
+    let out = {
+        let _start = starting();
+        learner_cmd(&dir, &id, 200).output().unwrap()
+    };
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
     for a in ["0", "1"] {
@@ -118,8 +139,7 @@ fn sigint_stops_every_process_with_a_checkpoint_and_no_residue() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let id = run_id("int");
-    let mut learner = learner_cmd(&dir, &id, 1_000_000).stderr(Stdio::null()).spawn().unwrap();
-    wait_for("actors to start", Duration::from_secs(60), || actor_pids(&dir).len() == 2);
+    let mut learner = spawn_learner(&dir, &id);
     wait_for("a first evaluation", Duration::from_secs(120), || metric_rows(&dir) >= 1);
     let actors = actor_pids(&dir);
     signal(learner.id(), libc::SIGINT);
@@ -137,8 +157,7 @@ fn a_killed_actor_is_replaced_and_training_goes_on() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let id = run_id("kill");
-    let mut learner = learner_cmd(&dir, &id, 1_000_000).stderr(Stdio::null()).spawn().unwrap();
-    wait_for("actors to start", Duration::from_secs(60), || actor_pids(&dir).len() == 2);
+    let mut learner = spawn_learner(&dir, &id);
     let victim = actor_pids(&dir)[0];
     signal(victim, libc::SIGKILL);
     wait_for("a replacement actor", Duration::from_secs(30), || {
@@ -163,8 +182,7 @@ fn an_actor_with_another_layout_is_refused_clearly() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let id = run_id("lay");
-    let mut learner = learner_cmd(&dir, &id, 1_000_000).stderr(Stdio::null()).spawn().unwrap();
-    wait_for("actors to start", Duration::from_secs(60), || actor_pids(&dir).len() == 2);
+    let mut learner = spawn_learner(&dir, &id);
     // Same run, but views of another width: another payload layout.
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap().replace("image_width = 86", "image_width = 90");
     let other = tmp.path().join("other.toml");
@@ -185,13 +203,14 @@ fn a_killed_learner_takes_its_actors_down_and_the_next_start_cleans_up() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let id = run_id("dead");
-    let mut learner = learner_cmd(&dir, &id, 1_000_000).stderr(Stdio::null()).spawn().unwrap();
-    wait_for("actors to start", Duration::from_secs(60), || actor_pids(&dir).len() == 2);
+    let mut learner = spawn_learner(&dir, &id);
     let actors = actor_pids(&dir);
+    let killing = STARTS.write().unwrap_or_else(|e| e.into_inner());
     signal(learner.id(), libc::SIGKILL);
     let _ = learner.wait();
     wait_for("the actors to stop", Duration::from_secs(10), || actors.iter().all(|&p| !alive(p)));
     assert!(!residue(&id).is_empty(), "a killed run leaves residue (else this test shows nothing)");
+    drop(killing);
     let dir2 = tmp.path().join("next");
     let out = learner_cmd(&dir2, &run_id("next"), 100).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
