@@ -10,4 +10,9 @@ fn main() {
     };
     let lib = lib.canonicalize().unwrap_or(lib);
     println!("cargo:rustc-link-arg=-Wl,-rpath,{}", lib.display());
+    // Nothing calls into libtorch_cuda directly (its kernels register themselves when it
+    // loads), so the linker's --as-needed would drop it and CUDA would look absent.
+    if lib.join("libtorch_cuda.so").is_file() {
+        println!("cargo:rustc-link-arg=-Wl,--no-as-needed,-ltorch_cuda,--as-needed");
+    }
 }

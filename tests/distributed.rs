@@ -129,6 +129,16 @@ fn two_actors_feed_the_learner_and_leave_nothing_behind() {
         assert!(s["actors"][a]["max_version"].as_u64().unwrap() <= updates, "actor {a} is ahead of the learner: {s}");
     }
     assert!(s["policy_lag_mean"].as_f64().unwrap() >= 0.0);
+    assert_eq!(s["transport"]["unknown_views"].as_u64(), Some(0), "{s}");
+    // The map has a handful of distinct views: once the learner announced them, actors send
+    // hashes, not pixels; and each actor timed how long new weights took to reach it.
+    for a in ["0", "1"] {
+        let p: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join(format!("profile-actor-{a}.json"))).unwrap()).unwrap();
+        let m = &p["measures"];
+        let (full, hashed) = (m["views_sent_full"].as_u64().unwrap(), m["views_sent_as_hash"].as_u64().unwrap());
+        assert!(hashed > 10 * full, "actor {a}: {full} views in full, {hashed} as hashes");
+        assert!(m["weights_pickup_ms"]["count"].as_u64().unwrap() > 0 && m["weights_pickup_ms"]["median"].as_f64().unwrap() >= 0.0, "{m}");
+    }
     assert_eq!(metric_rows(&dir), 2);
     assert!(dir.join("checkpoints/latest").is_file() && dir.join("config.toml").is_file());
     assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));

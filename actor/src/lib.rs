@@ -90,11 +90,13 @@ pub fn run(args: &Args) -> Result<()> {
     let mut sink = IpcSink::new(&publisher);
     let quota = cfg.distributed.trajectories_per_version as u64;
     let mut sent_at_version = 0;
+    let mut pickup = Pickups::default();
     while !stop.load(Ordering::Relaxed) {
         // New weights are taken between steps, never mid-step.
         if let Some(w) = weights_sub.latest()? {
             if w.version() != actor.version() {
                 navrl::stage!("weights_load", actor.set_weights(w.as_slice(), w.version()))?;
+                pickup.record(w.age_ns());
                 episodes = w.episodes();
                 sent_at_version = sink.sent;
             }
@@ -108,13 +110,40 @@ pub fn run(args: &Args) -> Result<()> {
         }
         actor.step(episodes, &mut sink)?;
     }
-    tracing::info!(sent = sink.sent, unheard = sink.unheard, "stopping");
+    let (full, hashed) = publisher.view_counts();
+    tracing::info!(sent = sink.sent, unheard = sink.unheard, views_full = full, views_as_hash = hashed, "stopping");
     // The run folder holds the config; the learner's bench and report read this table.
     if let Some(dir) = args.config.parent() {
         let path = dir.join(format!("profile-actor-{}.json", args.actor_id));
-        if let Err(e) = navrl::profile::write(&path, started.elapsed().as_secs_f64()) {
+        let measures = serde_json::json!({
+            "weights_pickup_ms": pickup.summary(),
+            "views_sent_full": full,
+            "views_sent_as_hash": hashed,
+        });
+        if let Err(e) = navrl::profile::write_with(&path, started.elapsed().as_secs_f64(), measures) {
             tracing::warn!("cannot write {}: {e}", path.display());
         }
     }
     Ok(())
+}
+
+/// How long new weights took to reach this actor: from the learner's publication to the
+/// actor acting with them (woken, received, loaded).
+#[derive(Default)]
+struct Pickups {
+    ms: Vec<f64>,
+}
+
+impl Pickups {
+    fn record(&mut self, age_ns: u64) {
+        self.ms.push(age_ns as f64 * 1e-6);
+    }
+
+    fn summary(&self) -> serde_json::Value {
+        let mut v = self.ms.clone();
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| if v.is_empty() { f64::NAN } else { v[((v.len() - 1) as f64 * p).round() as usize] };
+        let mean = if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+        serde_json::json!({"count": v.len(), "mean": mean, "median": q(0.5), "p90": q(0.9), "p99": q(0.99), "max": q(1.0)})
+    }
 }

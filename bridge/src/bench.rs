@@ -84,11 +84,11 @@ pub fn source(config: &std::path::Path, run_id: &str, domain: Option<&str>, acto
     let mut seq = 0;
     while !stop.load(Ordering::Relaxed) {
         let mut t = publisher.loan()?;
-        t.set_goal_view(&view)?;
-        t.push_state_view(&view)?;
+        t.set_goal_view(&view, None)?;
+        t.push_state_view(&view, None)?;
         while !t.is_full() {
             t.push_step(record)?;
-            t.push_state_view(&view)?;
+            t.push_state_view(&view, None)?;
         }
         t.send(TrajectoryMeta { actor_id, policy_version: 7, seq, episode: Default::default() })?;
         seq += 1;

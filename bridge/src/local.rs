@@ -171,7 +171,10 @@ impl ActorHostPorts {
 
     /// Publishes weights from the link to the local actors (history 1: late joiners get them).
     pub fn publish_weights(&self, msg: &[u8]) -> Result<u64, LocalError> {
-        let (h, body) = wire::decode_weights(msg)?;
+        let (mut h, body) = wire::decode_weights(msg)?;
+        // Another host's CLOCK_MONOTONIC means nothing here: the age actors measure starts at
+        // this republication.
+        h.published_at_ns = navrl::protocol::monotonic_ns();
         if h.len as usize != self.len {
             return Err(LocalError::Io { service: self.name.clone(), op: "publish weights", reason: format!("{} parameters, this run's model has {}", h.len, self.len) });
         }

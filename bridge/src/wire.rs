@@ -1,8 +1,11 @@
 //! What crosses the Zenoh link, byte for byte: a trajectory is its 72-byte
-//! [`TrajectoryHeader`] followed by only the *valid* parts of its payload (the `steps` step
-//! records, the goal view, the `steps + 1` state views); the receiving host puts each part back
-//! at its fixed offset in a full-length loan. A weights sample is its 40-byte [`WeightsHeader`]
-//! followed by the f32 parameters.
+//! [`TrajectoryHeader`] followed by only the *valid* parts of its payload (the view slots in
+//! use, the `steps` step records, the goal view, the `steps + 1` state views); the receiving
+//! host puts each part back at its fixed offset in a full-length loan. A weights sample is its
+//! 48-byte [`WeightsHeader`] followed by the f32 parameters.
+//!
+//! Actors on an actor host never leave out pixels: the learner's views-held list is not
+//! relayed, so every view crosses the link in full.
 //!
 //! Headers travel as the exact bytes the sender had in shared memory, so the learner's layout
 //! check, policy versions and lag see remote trajectories as they see local ones. Bytes are the
@@ -12,7 +15,6 @@
 use core::mem::size_of;
 
 use navrl::protocol::{check_layout, check_weights_layout, LayoutError, TrajectoryHeader, TrajectoryShape, WeightsHeader};
-use navrl::trajectory::StepRecord;
 
 /// Why a message from the link was refused.
 #[derive(Debug, thiserror::Error)]
@@ -49,11 +51,8 @@ fn read_header<H: Copy>(bytes: &[u8], what: &'static str) -> Result<H, WireError
 }
 
 /// The byte ranges of the valid parts of a payload with `steps` steps, in wire order.
-fn valid_parts(shape: &TrajectoryShape, steps: usize) -> [core::ops::Range<usize>; 2] {
-    let records = shape.max_steps * size_of::<StepRecord>();
-    let view = shape.view_len();
-    // Goal view and state views are contiguous: goal | state 0 | ... | state max_steps.
-    [0..steps * size_of::<StepRecord>(), records..records + view * (steps + 2)]
+fn valid_parts(shape: &TrajectoryShape, steps: usize) -> [core::ops::Range<usize>; 3] {
+    shape.valid_ranges(steps)
 }
 
 /// Wire length of a trajectory with `steps` steps.
@@ -136,6 +135,7 @@ pub fn decode_weights(msg: &[u8]) -> Result<(WeightsHeader, &[u8]), WireError> {
 mod tests {
     use super::*;
     use navrl::protocol::{LAYOUT_VERSION, TRAJECTORY_MAGIC, WEIGHTS_MAGIC};
+    use navrl::trajectory::StepRecord;
 
     fn shape() -> TrajectoryShape {
         TrajectoryShape { max_steps: 5, height: 3, width: 4 }
@@ -195,7 +195,16 @@ mod tests {
     #[test]
     fn weights_cross_with_header_and_parameters() {
         let flat = [1.0f32, -2.5, 3.25];
-        let h = WeightsHeader { magic: WEIGHTS_MAGIC, layout_version: LAYOUT_VERSION, header_size: 40, _pad: 0, len: 3, version: 9, episodes: 11 };
+        let h = WeightsHeader {
+            magic: WEIGHTS_MAGIC,
+            layout_version: LAYOUT_VERSION,
+            header_size: size_of::<WeightsHeader>() as u32,
+            _pad: 0,
+            len: 3,
+            version: 9,
+            episodes: 11,
+            published_at_ns: 123,
+        };
         let msg = encode_weights(&h, &flat);
         let (got, body) = decode_weights(&msg).unwrap();
         assert_eq!(got, h);

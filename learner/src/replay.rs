@@ -5,7 +5,7 @@ use std::collections::VecDeque;
 
 use rand::Rng;
 
-use navrl::trajectory::{StepRecord, TrajectoryView};
+use navrl::trajectory::{StepRecord, TrajectoryView, ViewRef};
 use navrl::model::InputShape;
 use navrl::viewstore::ViewStore;
 
@@ -18,6 +18,13 @@ pub struct ReplayTrajectory {
     pub bootstrap: bool,
     pub policy_version: u64,
     pub actor_id: u32,
+}
+
+/// A trajectory named a view by its hash that the learner does not keep.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("the trajectory names view {hash:#018x} by hash, but the learner does not keep that view")]
+pub struct UnknownView {
+    pub hash: u64,
 }
 
 pub struct Replay {
@@ -33,8 +40,16 @@ impl Replay {
         Replay { capacity, store: ViewStore::new(shape), items: VecDeque::with_capacity(capacity), dropped: 0, steps: 0 }
     }
 
-    /// Stores a trajectory (dropping the oldest when full); returns its position.
-    pub fn insert(&mut self, t: &impl TrajectoryView) -> usize {
+    /// Stores a trajectory (dropping the oldest when full); returns its position. A trajectory
+    /// that names a view by hash which the store does not keep is refused and changes nothing.
+    pub fn insert(&mut self, t: &impl TrajectoryView) -> Result<usize, UnknownView> {
+        let views = || (0..=t.len()).map(|i| t.state(i)).chain(std::iter::once(t.goal()));
+        if let Some(hash) = views().find_map(|v| match v {
+            ViewRef::Held(h) if !self.store.holds(h) => Some(h),
+            _ => None,
+        }) {
+            return Err(UnknownView { hash });
+        }
         if self.items.len() == self.capacity {
             if let Some(old) = self.items.pop_front() {
                 for &id in old.states.iter().chain(std::iter::once(&old.goal)) {
@@ -44,8 +59,13 @@ impl Replay {
                 self.dropped += 1;
             }
         }
-        let states = (0..=t.len()).map(|i| self.store.intern(t.state_view(i))).collect();
-        let goal = self.store.intern(t.goal_view());
+        let mut intern = |v: ViewRef| match v {
+            ViewRef::Pixels(p) => self.store.intern(p),
+            // Kept views are never freed, so the check above still holds.
+            ViewRef::Held(h) => self.store.acquire(h).expect("checked: a kept view"),
+        };
+        let states = (0..=t.len()).map(|i| intern(t.state(i))).collect();
+        let goal = intern(t.goal());
         self.steps += t.len();
         self.items.push_back(ReplayTrajectory {
             steps: t.steps().to_vec(),
@@ -55,7 +75,7 @@ impl Replay {
             policy_version: t.meta().policy_version,
             actor_id: t.meta().actor_id,
         });
-        self.items.len() - 1
+        Ok(self.items.len() - 1)
     }
 
     pub fn len(&self) -> usize {
@@ -97,6 +117,52 @@ impl Replay {
 mod tests {
     use super::*;
     use navrl::trajectory::{Trajectory, TrajectoryMeta};
+    use navrl::viewstore::view_hash;
+
+    /// A trajectory whose views in `held` (state indices; `usize::MAX` for the goal) come as
+    /// hashes only, as an actor sends views the learner announced.
+    struct PartlyHeld(Trajectory, Vec<usize>);
+
+    impl TrajectoryView for PartlyHeld {
+        fn meta(&self) -> TrajectoryMeta {
+            self.0.meta
+        }
+        fn steps(&self) -> &[StepRecord] {
+            &self.0.steps
+        }
+        fn state(&self, t: usize) -> ViewRef<'_> {
+            let p = self.0.state_view(t);
+            if self.1.contains(&t) { ViewRef::Held(view_hash(p)) } else { ViewRef::Pixels(p) }
+        }
+        fn goal(&self) -> ViewRef<'_> {
+            let p = self.0.goal_view();
+            if self.1.contains(&usize::MAX) { ViewRef::Held(view_hash(p)) } else { ViewRef::Pixels(p) }
+        }
+    }
+
+    #[test]
+    fn views_sent_as_hashes_resolve_to_kept_views_and_unknown_ones_are_refused() {
+        let mut r = Replay::new(2, InputShape::new(1, 2, 1));
+        r.store.set_keep(8);
+        r.insert(&traj(&[1, 2], 9, false)).unwrap();
+        assert_eq!(r.store.keep_new(), 3, "views 1, 2 and goal 9 kept");
+        let ok = PartlyHeld(traj(&[2, 1, 5], 9, false), vec![0, 1, usize::MAX]);
+        r.insert(&ok).unwrap();
+        let newest = r.newest(1)[0].clone();
+        assert_eq!(r.store.get(newest.states[0]), &[2, 2]);
+        assert_eq!(r.store.get(newest.states[1]), &[1, 1]);
+        assert_eq!(r.store.get(newest.states[2]), &[5, 5], "sent in full");
+        assert_eq!(r.store.get(newest.goal), &[9, 9]);
+        let live = r.store.live();
+        let unknown = PartlyHeld(traj(&[1, 5], 9, false), vec![1]);
+        assert_eq!(r.insert(&unknown), Err(UnknownView { hash: view_hash(&[5, 5]) }), "view 5 was never kept");
+        assert_eq!((r.len(), r.store.live()), (2, live), "a refused trajectory changes nothing");
+        // Kept views outlive every trajectory that used them.
+        for i in 0..4u8 {
+            r.insert(&traj(&[20 + i, 30 + i], 40, false)).unwrap();
+        }
+        r.insert(&PartlyHeld(traj(&[1, 2], 9, true), vec![0, 1, usize::MAX])).unwrap();
+    }
 
     fn traj(views: &[u8], goal: u8, terminated: bool) -> Trajectory {
         let steps = (0..views.len() - 1)
@@ -110,14 +176,14 @@ mod tests {
     #[test]
     fn views_are_shared_and_memory_is_bounded_by_capacity() {
         let mut r = Replay::new(2, InputShape::new(1, 2, 1));
-        r.insert(&traj(&[1, 2, 3], 9, true));
-        r.insert(&traj(&[2, 3, 1], 9, false));
+        r.insert(&traj(&[1, 2, 3], 9, true)).unwrap();
+        r.insert(&traj(&[2, 3, 1], 9, false)).unwrap();
         assert_eq!(r.store.live(), 4, "views 1, 2, 3 and goal 9 stored once");
         assert!(!r.newest(2)[0].bootstrap && r.newest(2)[1].bootstrap);
         assert!(!r.window(2, 1)[0].bootstrap && r.window(2, 1).len() == 1, "the older of the two newest");
         assert!(r.window(1, 5)[0].bootstrap && r.window(1, 5).len() == 1, "never past the newest");
         for i in 0..50u8 {
-            r.insert(&traj(&[10 + i, 11 + i], 200, false));
+            r.insert(&traj(&[10 + i, 11 + i], 200, false)).unwrap();
         }
         assert_eq!((r.len(), r.dropped(), r.steps()), (2, 50, 2));
         assert_eq!(r.store.live(), 4, "released views are freed: 2 trajectories of 2 states plus the shared goal, one view shared");

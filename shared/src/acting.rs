@@ -30,12 +30,14 @@ pub struct ActorSettings {
     pub seed: u64,
 }
 
-/// A trajectory being written.
+/// A trajectory being written. Each view comes with its content hash
+/// ([`crate::viewstore::view_hash`]), which a buffer may send instead of pixels the receiver
+/// already holds.
 pub trait TrajectoryBuffer {
     type Error;
-    fn set_goal_view(&mut self, view: &[u8]) -> Result<(), Self::Error>;
+    fn set_goal_view(&mut self, view: &[u8], hash: u64) -> Result<(), Self::Error>;
     /// State views in order: the first before any step, then one after each step.
-    fn push_state_view(&mut self, view: &[u8]) -> Result<(), Self::Error>;
+    fn push_state_view(&mut self, view: &[u8], hash: u64) -> Result<(), Self::Error>;
     fn push_step(&mut self, step: StepRecord) -> Result<(), Self::Error>;
 }
 
@@ -62,11 +64,11 @@ pub struct OwnedBuffer {
 
 impl TrajectoryBuffer for OwnedBuffer {
     type Error = std::convert::Infallible;
-    fn set_goal_view(&mut self, view: &[u8]) -> Result<(), Self::Error> {
+    fn set_goal_view(&mut self, view: &[u8], _hash: u64) -> Result<(), Self::Error> {
         self.goal = view.to_vec();
         Ok(())
     }
-    fn push_state_view(&mut self, view: &[u8]) -> Result<(), Self::Error> {
+    fn push_state_view(&mut self, view: &[u8], _hash: u64) -> Result<(), Self::Error> {
         self.states.extend_from_slice(view);
         Ok(())
     }
@@ -106,6 +108,8 @@ pub struct Actor<B> {
     model: Model,
     /// Network inputs of the map's views, computed once.
     inputs: NodeInputs,
+    /// Content hash of each node's view, computed once.
+    hashes: Vec<u64>,
     version: u64,
     seq: u64,
     rng: ChaCha8Rng,
@@ -123,7 +127,8 @@ impl<B: TrajectoryBuffer> Actor<B> {
         }
         let rng = ChaCha8Rng::seed_from_u64(settings.seed.wrapping_add(0xA5A5 + settings.actor_id as u64));
         let inputs = NodeInputs::new(&world.views, model.net.input_shape().downsample);
-        Actor { settings, slots, policy, model, inputs, version: 0, seq: 0, rng, device }
+        let hashes = (0..world.views.len()).map(|n| crate::viewstore::view_hash(world.views.view(n))).collect();
+        Actor { settings, slots, policy, model, inputs, hashes, version: 0, seq: 0, rng, device }
     }
 
     pub fn version(&self) -> u64 {
@@ -154,8 +159,8 @@ impl<B: TrajectoryBuffer> Actor<B> {
         for slot in &mut self.slots {
             if slot.buffer.is_none() {
                 let mut b = sink.begin()?;
-                b.set_goal_view(slot.obs.goal_view())?;
-                b.push_state_view(slot.obs.state_view())?;
+                b.set_goal_view(slot.obs.goal_view(), self.hashes[slot.obs.goal])?;
+                b.push_state_view(slot.obs.state_view(), self.hashes[slot.obs.node])?;
                 slot.buffer = Some(b);
             }
         }
@@ -170,7 +175,7 @@ impl<B: TrajectoryBuffer> Actor<B> {
             let buffer = slot.buffer.as_mut().expect("every slot got a buffer above");
             crate::stage!("trajectory_write", {
                 buffer.push_step(StepRecord { mu: b.mu, reward: step.reward, action: b.action as u8, terminated: step.terminated as u8, _pad: [0; 2] })?;
-                buffer.push_state_view(step.obs.state_view())?;
+                buffer.push_state_view(step.obs.state_view(), self.hashes[step.obs.node])?;
             });
             let ended = step.terminated || step.truncated;
             if ended || slot.steps >= self.settings.rollout_len {

@@ -55,6 +55,11 @@ pub fn reset() {
 /// Writes the table of [`snapshot`] with each stage's share of `wall_seconds` to `path`
 /// (`profile.json` of a run folder) atomically.
 pub fn write(path: &std::path::Path, wall_seconds: f64) -> std::io::Result<()> {
+    write_with(path, wall_seconds, serde_json::Value::Null)
+}
+
+/// As [`write`], with the process's own measurements beside the stages (`"measures"`).
+pub fn write_with(path: &std::path::Path, wall_seconds: f64, measures: serde_json::Value) -> std::io::Result<()> {
     #[derive(Serialize)]
     struct Stage {
         count: u64,
@@ -66,12 +71,14 @@ pub fn write(path: &std::path::Path, wall_seconds: f64) -> std::io::Result<()> {
     struct Profile {
         wall_seconds: f64,
         stages: BTreeMap<&'static str, Stage>,
+        #[serde(skip_serializing_if = "serde_json::Value::is_null")]
+        measures: serde_json::Value,
     }
     let stages = snapshot()
         .into_iter()
         .map(|(k, v)| (k, Stage { count: v.count, seconds: v.seconds, mean_ms: v.mean_ms(), share_of_wall: v.seconds / wall_seconds.max(1e-9) }))
         .collect();
-    let text = serde_json::to_vec_pretty(&Profile { wall_seconds, stages }).map_err(std::io::Error::other)?;
+    let text = serde_json::to_vec_pretty(&Profile { wall_seconds, stages, measures }).map_err(std::io::Error::other)?;
     crate::fsutil::write_atomic(path, &text)
 }
 

@@ -47,14 +47,32 @@ pub struct Trajectory {
     pub pixels_per_view: usize,
 }
 
+/// One view of a trajectory: its pixels, or, for a view the learner announced it holds, only
+/// its content hash (xxh3-64 of the pixels).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ViewRef<'a> {
+    Pixels(&'a [u8]),
+    Held(u64),
+}
+
+impl<'a> ViewRef<'a> {
+    /// The pixels, when they were sent.
+    pub fn pixels(self) -> Option<&'a [u8]> {
+        match self {
+            ViewRef::Pixels(p) => Some(p),
+            ViewRef::Held(_) => None,
+        }
+    }
+}
+
 /// Read access to a trajectory wherever its bytes live: an owned [`Trajectory`] in the
 /// single-process mode, a shared-memory sample in the distributed one.
 pub trait TrajectoryView {
     fn meta(&self) -> TrajectoryMeta;
     fn steps(&self) -> &[StepRecord];
     /// State view `t`, `0 ..= steps().len()`.
-    fn state_view(&self, t: usize) -> &[u8];
-    fn goal_view(&self) -> &[u8];
+    fn state(&self, t: usize) -> ViewRef<'_>;
+    fn goal(&self) -> ViewRef<'_>;
 
     fn len(&self) -> usize {
         self.steps().len()
@@ -68,6 +86,18 @@ pub trait TrajectoryView {
     }
 }
 
+impl Trajectory {
+    /// State view `t`, `0 ..= steps.len()`.
+    pub fn state_view(&self, t: usize) -> &[u8] {
+        let n = self.pixels_per_view;
+        &self.pixels[t * n..(t + 1) * n]
+    }
+    pub fn goal_view(&self) -> &[u8] {
+        let n = self.pixels_per_view;
+        &self.pixels[(self.steps.len() + 1) * n..(self.steps.len() + 2) * n]
+    }
+}
+
 impl TrajectoryView for Trajectory {
     fn meta(&self) -> TrajectoryMeta {
         self.meta
@@ -75,12 +105,10 @@ impl TrajectoryView for Trajectory {
     fn steps(&self) -> &[StepRecord] {
         &self.steps
     }
-    fn state_view(&self, t: usize) -> &[u8] {
-        let n = self.pixels_per_view;
-        &self.pixels[t * n..(t + 1) * n]
+    fn state(&self, t: usize) -> ViewRef<'_> {
+        ViewRef::Pixels(self.state_view(t))
     }
-    fn goal_view(&self) -> &[u8] {
-        let n = self.pixels_per_view;
-        &self.pixels[(self.steps.len() + 1) * n..(self.steps.len() + 2) * n]
+    fn goal(&self) -> ViewRef<'_> {
+        ViewRef::Pixels(self.goal_view())
     }
 }

@@ -3,8 +3,18 @@
 //! `u32` view id, and the pixels live here once, reference-counted so memory stays bounded
 //! by what the live trajectories use. Each view's network input ([`crate::model::input`]) is
 //! computed once, when the view is first stored.
+//!
+//! Views can be *kept*: given a reference that is never released, so that their hashes can
+//! be announced to actors, which then send such a view as its hash only
+//! ([`acquire`](ViewStore::acquire) finds it again). Only the first `keep` distinct views are
+//! kept, so memory stays bounded even when views never repeat.
 
 use std::collections::HashMap;
+
+/// The content hash of a view, as the store and the transport's view slots use it.
+pub fn view_hash(pixels: &[u8]) -> u64 {
+    xxhash_rust::xxh3::xxh3_64(pixels)
+}
 
 use crate::model::input::{preprocess, InputShape};
 
@@ -17,13 +27,77 @@ pub struct ViewStore {
     /// The network input of each slot, `shape.input_len()` values per slot.
     inputs: Vec<f32>,
     refs: Vec<u32>,
+    /// Content hash of each slot.
+    hashes: Vec<u64>,
     free: Vec<u32>,
     by_hash: HashMap<u64, Vec<u32>>,
+    /// Most views to keep; the hashes of those kept, in the order they were kept.
+    keep: usize,
+    kept: Vec<u64>,
+    kept_ids: HashMap<u64, u32>,
+    /// Slots stored since the last [`keep_new`](Self::keep_new), while there is room to keep.
+    fresh: Vec<u32>,
 }
 
 impl ViewStore {
     pub fn new(shape: InputShape) -> Self {
-        ViewStore { shape, pixels_per_view: shape.pixels(), data: Vec::new(), inputs: Vec::new(), refs: Vec::new(), free: Vec::new(), by_hash: HashMap::new() }
+        ViewStore {
+            shape,
+            pixels_per_view: shape.pixels(),
+            data: Vec::new(),
+            inputs: Vec::new(),
+            refs: Vec::new(),
+            hashes: Vec::new(),
+            free: Vec::new(),
+            by_hash: HashMap::new(),
+            keep: 0,
+            kept: Vec::new(),
+            kept_ids: HashMap::new(),
+            fresh: Vec::new(),
+        }
+    }
+
+    /// Keep up to `n` distinct views from now on (see the module doc).
+    pub fn set_keep(&mut self, n: usize) {
+        self.keep = n;
+    }
+
+    /// Keeps the views stored since the last call, while fewer than `keep` are kept. Returns
+    /// how many were added: when non-zero, [`kept`](Self::kept) is worth announcing again.
+    pub fn keep_new(&mut self) -> usize {
+        let before = self.kept.len();
+        for id in std::mem::take(&mut self.fresh) {
+            let h = self.hashes[id as usize];
+            // Skip a slot freed (and maybe reused) meanwhile, a hash already kept, and a hash
+            // two different views share: each announced hash must name exactly one view.
+            if self.kept.len() >= self.keep || self.refs[id as usize] == 0 || self.kept_ids.contains_key(&h) {
+                continue;
+            }
+            if self.by_hash.get(&h).is_none_or(|ids| ids.len() != 1) {
+                continue;
+            }
+            self.refs[id as usize] += 1;
+            self.kept.push(h);
+            self.kept_ids.insert(h, id);
+        }
+        self.kept.len() - before
+    }
+
+    /// Hashes of the kept views, in the order they were kept.
+    pub fn kept(&self) -> &[u64] {
+        &self.kept
+    }
+
+    /// Whether the view with content hash `hash` is kept.
+    pub fn holds(&self, hash: u64) -> bool {
+        self.kept_ids.contains_key(&hash)
+    }
+
+    /// Adds one reference to the kept view with content hash `hash`.
+    pub fn acquire(&mut self, hash: u64) -> Option<u32> {
+        let &id = self.kept_ids.get(&hash)?;
+        self.refs[id as usize] += 1;
+        Some(id)
     }
 
     pub fn shape(&self) -> InputShape {
@@ -37,7 +111,7 @@ impl ViewStore {
     /// Returns the id of these pixels, storing them if new, and adds one reference.
     pub fn intern(&mut self, pixels: &[u8]) -> u32 {
         assert_eq!(pixels.len(), self.pixels_per_view, "view size differs from the store's");
-        let h = xxhash_rust::xxh3::xxh3_64(pixels);
+        let h = view_hash(pixels);
         if let Some(ids) = self.by_hash.get(&h) {
             // Compare bytes too: a hash collision must not merge two different views.
             if let Some(&id) = ids.iter().find(|&&id| self.get(id) == pixels) {
@@ -55,9 +129,14 @@ impl ViewStore {
                 self.data.extend_from_slice(pixels);
                 self.inputs.resize(self.inputs.len() + self.shape.input_len(), 0.0);
                 self.refs.push(0);
+                self.hashes.push(0);
                 (self.refs.len() - 1) as u32
             }
         };
+        self.hashes[id as usize] = h;
+        if self.kept.len() < self.keep {
+            self.fresh.push(id);
+        }
         let m = self.shape.input_len();
         preprocess(self.shape, pixels, &mut self.inputs[id as usize * m..(id as usize + 1) * m]);
         self.refs[id as usize] = 1;
@@ -71,7 +150,7 @@ impl ViewStore {
         assert!(*r > 0, "release of view {id} without a reference");
         *r -= 1;
         if *r == 0 {
-            let h = xxhash_rust::xxh3::xxh3_64(self.get(id));
+            let h = self.hashes[id as usize];
             if let Some(ids) = self.by_hash.get_mut(&h) {
                 ids.retain(|&x| x != id);
                 if ids.is_empty() {
@@ -131,5 +210,38 @@ mod tests {
         close(s.input(c), &[7.0 / 255.0, 8.0 / 255.0, 9.0 / 255.0]); // the reused slot's input is recomputed
         assert_eq!(s.bytes(), 6 + 6 * 4, "no growth when a slot is free");
         assert_ne!(s.intern(&[1, 2, 3]), b);
+    }
+
+    #[test]
+    fn kept_views_outlive_their_trajectories_and_are_found_by_hash() {
+        let mut s = ViewStore::new(InputShape::new(1, 3, 1));
+        s.set_keep(2);
+        let a = s.intern(&[1, 2, 3]);
+        let b = s.intern(&[4, 5, 6]);
+        let c = s.intern(&[7, 8, 9]);
+        assert_eq!(s.keep_new(), 2, "room for two");
+        assert_eq!(s.kept(), &[view_hash(&[1, 2, 3]), view_hash(&[4, 5, 6])]);
+        assert_eq!(s.keep_new(), 0, "nothing new");
+        for id in [a, b, c] {
+            s.release(id);
+        }
+        assert_eq!(s.live(), 2, "the kept two stay, the third is freed");
+        assert_eq!(s.acquire(view_hash(&[4, 5, 6])), Some(b));
+        assert!(s.holds(view_hash(&[1, 2, 3])) && !s.holds(view_hash(&[7, 8, 9])));
+        assert_eq!(s.acquire(view_hash(&[7, 8, 9])), None, "freed");
+        assert_eq!(s.acquire(12345), None, "never stored");
+        let d = s.intern(&[7, 8, 9]);
+        assert_eq!(s.acquire(view_hash(&[7, 8, 9])), None, "stored but not kept: not announced, not acquired");
+        assert_eq!(s.keep_new(), 0, "the store keeps no more than asked");
+        s.release(d);
+        assert_eq!(s.live(), 2);
+    }
+
+    #[test]
+    fn a_store_that_keeps_nothing_tracks_nothing() {
+        let mut s = ViewStore::new(InputShape::new(1, 3, 1));
+        s.intern(&[1, 2, 3]);
+        assert_eq!((s.keep_new(), s.kept().len()), (0, 0));
+        assert!(s.fresh.is_empty());
     }
 }

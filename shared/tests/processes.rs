@@ -17,11 +17,11 @@ const N: u64 = 6;
 
 fn fill_and_send(publisher: &TrajectoryPublisher, k: u64) {
     let mut t = publisher.loan().unwrap();
-    t.set_goal_view(&view(k, GOAL)).unwrap();
-    t.push_state_view(&view(k, 0)).unwrap();
+    t.set_goal_view(&view(k, GOAL), None).unwrap();
+    t.push_state_view(&view(k, 0), None).unwrap();
     for i in 0..3 {
         t.push_step(step(k, i, false)).unwrap();
-        t.push_state_view(&view(k, i + 1)).unwrap();
+        t.push_state_view(&view(k, i + 1), None).unwrap();
     }
     assert_eq!(t.send(meta(1, k)).unwrap(), 1, "the learner is connected");
 }
@@ -55,9 +55,9 @@ fn two_processes_actor_to_learner() {
                 assert_eq!(t.meta(), meta(1, k));
                 assert_eq!(t.len(), 3);
                 for i in 0..=3 {
-                    assert_eq!(t.state_view(i), &view(k, i)[..]);
+                    assert_eq!(t.state(i).pixels().unwrap(), &view(k, i)[..]);
                 }
-                assert_eq!(t.goal_view(), &view(k, GOAL)[..]);
+                assert_eq!(t.goal().pixels().unwrap(), &view(k, GOAL)[..]);
                 assert_eq!(t.steps()[2], step(k, 2, false));
                 assert!(t.bootstraps());
                 received.push(k);

@@ -7,16 +7,17 @@ use std::time::{Duration, Instant};
 use common::{meta, step, view, Domain, GOAL, SHAPE};
 use iceoryx2::prelude::ZeroCopySend;
 use navrl::protocol::*;
-use navrl::trajectory::TrajectoryView;
+use navrl::trajectory::{TrajectoryView, ViewRef};
+use navrl::viewstore::view_hash;
 
 /// Sends trajectory `k` with `steps` steps (the last terminal when `terminal`) and `seq`.
 fn send(publisher: &TrajectoryPublisher, k: u64, steps: usize, terminal: bool, seq: u64) -> usize {
     let mut t = publisher.loan().unwrap();
-    t.set_goal_view(&view(k, GOAL)).unwrap();
-    t.push_state_view(&view(k, 0)).unwrap();
+    t.set_goal_view(&view(k, GOAL), None).unwrap();
+    t.push_state_view(&view(k, 0), None).unwrap();
     for i in 0..steps {
         t.push_step(step(k, i, terminal && i + 1 == steps)).unwrap();
-        t.push_state_view(&view(k, i + 1)).unwrap();
+        t.push_state_view(&view(k, i + 1), None).unwrap();
     }
     t.send(meta(1, seq)).unwrap()
 }
@@ -27,9 +28,9 @@ fn check(t: &ReceivedTrajectory, k: u64, steps: usize, terminal: bool, seq: u64)
     let expected: Vec<_> = (0..steps).map(|i| step(k, i, terminal && i + 1 == steps)).collect();
     assert_eq!(t.steps(), &expected[..]);
     for i in 0..=steps {
-        assert_eq!(t.state_view(i), &view(k, i)[..], "state view {i} of trajectory {k}");
+        assert_eq!(t.state(i).pixels().unwrap(), &view(k, i)[..], "state view {i} of trajectory {k}");
     }
-    assert_eq!(t.goal_view(), &view(k, GOAL)[..]);
+    assert_eq!(t.goal().pixels().unwrap(), &view(k, GOAL)[..]);
     assert_eq!(t.bootstraps(), !terminal);
 }
 
@@ -53,19 +54,19 @@ fn round_trip_two_loans_filled_step_by_step() {
         let mut a = publisher.loan().unwrap();
         let mut b = publisher.loan().unwrap();
         assert!(matches!(publisher.loan(), Err(SendError::Loan { .. })), "only `envs` loans at once");
-        a.push_state_view(&view(1, 0)).unwrap();
-        b.push_state_view(&view(2, 0)).unwrap();
+        a.push_state_view(&view(1, 0), None).unwrap();
+        b.push_state_view(&view(2, 0), None).unwrap();
         for i in 0..4 {
             if i < 3 {
                 a.push_step(step(1, i, false)).unwrap();
-                a.push_state_view(&view(1, i + 1)).unwrap();
+                a.push_state_view(&view(1, i + 1), None).unwrap();
             }
             b.push_step(step(2, i, i == 3)).unwrap();
             b.push_state_view_with(|slot| slot.copy_from_slice(&view(2, i + 1))).unwrap();
         }
         assert!(b.is_full() && !a.is_full() && a.len() == 3);
-        b.set_goal_view(&view(2, GOAL)).unwrap();
-        a.set_goal_view(&view(1, GOAL)).unwrap();
+        b.set_goal_view(&view(2, GOAL), None).unwrap();
+        a.set_goal_view(&view(1, GOAL), None).unwrap();
         assert_eq!(a.send(meta(1, 0)).unwrap(), 1);
         assert_eq!(b.send(meta(1, 1)).unwrap(), 1);
 
@@ -90,12 +91,12 @@ fn misuse_is_an_error_not_a_panic() {
         let publisher = TrajectoryPublisher::new(&node, &d.channel(4), 1, 1).unwrap();
         let mut t = publisher.loan().unwrap();
         assert!(matches!(t.push_step(step(0, 0, false)), Err(SendError::OutOfOrder { .. })));
-        assert!(matches!(t.push_state_view(&[0; 3]), Err(SendError::Length { found: 3, expected: 42, .. })));
-        t.push_state_view(&view(0, 0)).unwrap();
-        assert!(matches!(t.push_state_view(&view(0, 1)), Err(SendError::OutOfOrder { .. })));
+        assert!(matches!(t.push_state_view(&[0; 3], None), Err(SendError::Length { found: 3, expected: 42, .. })));
+        t.push_state_view(&view(0, 0), None).unwrap();
+        assert!(matches!(t.push_state_view(&view(0, 1), None), Err(SendError::OutOfOrder { .. })));
         for i in 0..SHAPE.max_steps {
             t.push_step(step(0, i, false)).unwrap();
-            t.push_state_view(&view(0, i + 1)).unwrap();
+            t.push_state_view(&view(0, i + 1), None).unwrap();
         }
         let e = t.push_step(step(0, 9, false)).unwrap_err();
         assert!(e.to_string().contains("trajectories"), "{e}");
@@ -136,8 +137,9 @@ fn foreign_headers_are_refused_with_a_clear_error() {
         bad(|h| h.steps = 1000);
         bad(|h| h.width = 8);
         bad(|h| h.header_size = 64);
+        bad(|_| {}); // a good header, but the payload's view slots are all zero
         let mut errors = Vec::new();
-        while errors.len() < 6 {
+        while errors.len() < 7 {
             match sub.receive() {
                 Err(ReceiveError::Layout { service, source }) => {
                     assert_eq!(service, format!("navrl/{}/trajectories", d.run_id));
@@ -152,8 +154,9 @@ fn foreign_headers_are_refused_with_a_clear_error() {
         assert_eq!(errors[3], LayoutError::Steps { steps: 1000, max_steps: 4 });
         assert_eq!(errors[4], LayoutError::Shape { found: (4, 6, 8), expected: (4, 6, 7) });
         assert_eq!(errors[5], LayoutError::HeaderSize { found: 64, expected: 72 });
+        assert_eq!(errors[6], LayoutError::EmptyView { slot: 0, flags: 0 });
         let msg = ReceiveError::Layout { service: "s".into(), source: errors[0].clone() }.to_string();
-        assert_eq!(msg, "refused a sample on \"s\": layout version 99, this binary speaks 1");
+        assert_eq!(msg, format!("refused a sample on \"s\": layout version 99, this binary speaks {LAYOUT_VERSION}"));
 
         // The refused samples were released; good ones still flow.
         send(&good, 8, 1, true, 1);
@@ -224,7 +227,10 @@ fn weights_latest_and_late_joiner() {
         for v in 1..=3 {
             publisher.publish(&weights(v), v, 10 * v).unwrap();
         }
+        std::thread::sleep(Duration::from_millis(20));
         let w = early.latest().unwrap().expect("weights");
+        let age = Duration::from_nanos(w.age_ns());
+        assert!(age >= Duration::from_millis(20) && age < Duration::from_secs(10), "the age counts from the publication: {age:?}");
         assert_eq!((w.version(), w.episodes()), (3, 30), "older versions are skipped");
         assert_eq!(w.as_slice(), &weights(3)[..]);
 
@@ -296,9 +302,86 @@ fn header_type_names_track_the_layout_version() {
     let suffix = format!("/v{LAYOUT_VERSION}");
     assert!(unsafe { <TrajectoryHeader as Z>::type_name() }.ends_with(&suffix));
     assert!(unsafe { <WeightsHeader as Z>::type_name() }.ends_with(&suffix));
-    assert_eq!(trajectory_payload_len(20, 256, 691), Some(20 * 20 + 22 * 256 * 691));
+    assert!(unsafe { <HeldViewsHeader as Z>::type_name() }.ends_with(&suffix));
+    assert_eq!(trajectory_payload_len(20, 256, 691), Some(22 * 16 + 20 * 20 + 22 * 256 * 691));
     assert_eq!(trajectory_payload_len(0, 1, 1), None);
     assert_eq!(trajectory_payload_len(usize::MAX, 2, 2), None);
+}
+
+/// Sends trajectory `k` with its views' hashes, as an actor does.
+fn send_hashed(publisher: &TrajectoryPublisher, k: u64, steps: usize, seq: u64) {
+    let mut t = publisher.loan().unwrap();
+    t.set_goal_view(&view(k, GOAL), Some(view_hash(&view(k, GOAL)))).unwrap();
+    t.push_state_view(&view(k, 0), Some(view_hash(&view(k, 0)))).unwrap();
+    for i in 0..steps {
+        t.push_step(step(k, i, false)).unwrap();
+        t.push_state_view(&view(k, i + 1), Some(view_hash(&view(k, i + 1)))).unwrap();
+    }
+    t.send(meta(1, seq)).unwrap();
+}
+
+#[test]
+fn views_the_learner_holds_travel_as_hashes_only() {
+    let d = Domain::new();
+    let ch = TrajectoryChannel { held_views: 8, ..d.channel(8) };
+    {
+        let learner = create_node("learner", &d.config).unwrap();
+        let actor = create_node("actor-1", &d.config).unwrap();
+        let mut sub = TrajectorySubscriber::new(&learner, &ch).unwrap();
+        let mut held = HeldViewsPublisher::new(&learner, &ch).unwrap();
+        let publisher = TrajectoryPublisher::new(&actor, &ch, 1, 1).unwrap();
+
+        // Nothing announced yet: every view goes in full, hash and pixels.
+        send_hashed(&publisher, 3, 2, 0);
+        check(&sub.receive().unwrap().unwrap(), 3, 2, false, 0);
+        assert_eq!(publisher.view_counts(), (4, 0));
+
+        held.publish(&[view_hash(&view(3, 0)), view_hash(&view(3, GOAL))]).unwrap();
+        send_hashed(&publisher, 3, 2, 1);
+        assert_eq!(publisher.held_views(), 2, "the loan took in the list");
+        let t = sub.receive().unwrap().unwrap();
+        assert_eq!(t.goal(), ViewRef::Held(view_hash(&view(3, GOAL))));
+        assert_eq!(t.state(0), ViewRef::Held(view_hash(&view(3, 0))));
+        for i in 1..=2 {
+            assert_eq!(t.state(i), ViewRef::Pixels(&view(3, i)[..]), "state {i} is not held: sent in full");
+        }
+        assert_eq!(publisher.view_counts(), (4 + 2, 2));
+        drop(t);
+
+        // A late joiner gets the newest list from the service's history.
+        let late_node = create_node("actor-2", &d.config).unwrap();
+        let late = TrajectoryPublisher::new(&late_node, &ch, 1, 1).unwrap();
+        held.update_connections().unwrap();
+        drop(late.loan().unwrap());
+        assert_eq!(late.held_views(), 2);
+
+        // A view given without a hash (a renderer writing in place) always goes in full.
+        let mut t = publisher.loan().unwrap();
+        t.set_goal_view(&view(3, GOAL), None).unwrap();
+        t.push_state_view_with(|s| s.copy_from_slice(&view(3, 0))).unwrap();
+        t.push_step(step(3, 0, false)).unwrap();
+        t.push_state_view(&view(3, 1), None).unwrap();
+        t.send(meta(1, 2)).unwrap();
+        check(&sub.receive().unwrap().unwrap(), 3, 1, false, 2);
+        assert!(matches!(held.publish(&[0; 9]), Err(SendError::Length { found: 9, expected: 8, .. })), "no more than held_views");
+    }
+    d.finish();
+}
+
+#[test]
+fn without_held_views_every_view_goes_in_full() {
+    let d = Domain::new();
+    let ch = d.channel(8);
+    {
+        let node = create_node("learner", &d.config).unwrap();
+        let mut sub = TrajectorySubscriber::new(&node, &ch).unwrap();
+        let publisher = TrajectoryPublisher::new(&node, &ch, 1, 1).unwrap();
+        assert!(HeldViewsPublisher::new(&node, &ch).is_err(), "held_views 0: no list to publish");
+        send_hashed(&publisher, 5, 3, 0);
+        check(&sub.receive().unwrap().unwrap(), 5, 3, false, 0);
+        assert_eq!((publisher.held_views(), publisher.view_counts()), (0, (5, 0)));
+    }
+    d.finish();
 }
 
 extern "C" fn on_sigusr1(_: libc::c_int) {}

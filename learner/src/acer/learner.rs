@@ -211,8 +211,8 @@ mod tests {
         let cfg = tiny_config();
         let mut acer = Acer::new(&cfg, Device::Cpu);
         let mut replay = Replay::new(8, acer.model.net.input_shape());
-        replay.insert(&trajectory(3));
-        replay.insert(&trajectory(7));
+        replay.insert(&trajectory(3)).unwrap();
+        replay.insert(&trajectory(7)).unwrap();
         let before = weights::to_flat(&acer.model.vs);
         let avg = acer.avg.as_ref().expect("trust region is on by default");
         assert_eq!(weights::to_flat(&avg.vs), before, "the average starts as a copy");

@@ -45,7 +45,7 @@ fn filled_replay(cfg: &Config, world: &Arc<World>, acer: &Acer, trajectories: us
     while replay.len() < trajectories {
         let Ok(_) = actor.step(0, &mut sink);
         for t in sink.done.drain(..) {
-            replay.insert(&t);
+            replay.insert(&t).expect("local trajectories carry every view's pixels");
         }
     }
     replay

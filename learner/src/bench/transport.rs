@@ -2,6 +2,12 @@
 //! iceoryx2 service (loan, write in place, send, receive, read) against the same bytes over a
 //! Unix domain socket and one in-process memcpy; and a 64-byte round trip over both.
 //!
+//! The iceoryx2 path is measured twice: with every view's pixels written and read (the path
+//! for environments whose views never repeat, `distributed.held_views = 0`), and with the
+//! views the learner announced it holds sent as hashes (Town 02 after its first few
+//! trajectories). "Read" is what the learner's replay insert does with each view: find it in
+//! a view store by its pixels (hash, then compare bytes) or by its hash.
+//!
 //! The bench process receives; a child (`learner bench-peer …`, this same binary) sends. The
 //! two share CLOCK_MONOTONIC, so the sender's clock readings travel with the data (in the
 //! trajectory's `seq` and `policy_version` fields, which the bench has no other use for).
@@ -16,8 +22,10 @@ use std::time::Duration;
 use anyhow::{bail, Context, Result};
 use iceoryx2::prelude::*;
 
-use navrl::protocol::{self, TrajectoryChannel, TrajectoryPublisher, TrajectoryShape, TrajectorySubscriber, WaitOutcome};
-use navrl::trajectory::{StepRecord, TrajectoryMeta, TrajectoryView};
+use navrl::model::InputShape;
+use navrl::protocol::{self, HeldViewsPublisher, TrajectoryChannel, TrajectoryPublisher, TrajectoryShape, TrajectorySubscriber, WaitOutcome};
+use navrl::trajectory::{StepRecord, TrajectoryMeta, TrajectoryView, ViewRef};
+use navrl::viewstore::{view_hash, ViewStore};
 
 use super::{stats, Stats};
 
@@ -31,13 +39,7 @@ const WARMUP: usize = 5;
 /// CLOCK_MONOTONIC reading, far below it).
 const WARMUP_SEQ: u64 = 5_000_000_000_000_000_000;
 
-/// CLOCK_MONOTONIC in nanoseconds: the same clock in every process of the machine.
-pub fn now_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: a valid timespec to write into; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+use navrl::protocol::monotonic_ns as now_ns;
 
 /// The views the sender writes: 21 states and a goal, as an actor's renderer output.
 fn source_views() -> Vec<u8> {
@@ -45,30 +47,62 @@ fn source_views() -> Vec<u8> {
     (0..(STEPS + 2) * n).map(|i| (i * 7 % 251) as u8).collect()
 }
 
-/// What the learner does with every byte it receives: hash each view to find it in the view
-/// store.
-fn read_views(t: &impl TrajectoryView) -> u64 {
-    let mut h = xxhash_rust::xxh3::xxh3_64(t.goal_view());
-    for i in 0..=t.len() {
-        h ^= xxhash_rust::xxh3::xxh3_64(t.state_view(i));
+/// What the learner's replay insert does with every view it receives: find it in the view
+/// store (by pixels or by hash), taking a reference, which the bench then drops again.
+fn read_views(t: &impl TrajectoryView, store: &mut ViewStore) -> u64 {
+    let mut sum = 0u64;
+    for v in (0..=t.len()).map(|i| t.state(i)).chain(std::iter::once(t.goal())) {
+        let id = match v {
+            ViewRef::Pixels(p) => store.intern(p),
+            ViewRef::Held(h) => store.acquire(h).unwrap_or(u32::MAX),
+        };
+        if id == u32::MAX {
+            return u64::MAX;
+        }
+        store.release(id);
+        sum += id as u64;
     }
-    h
+    sum
 }
+
+/// The receiver's view store, holding (and keeping) every source view, as the learner's does
+/// after the first trajectories.
+fn warm_store() -> ViewStore {
+    let mut store = ViewStore::new(InputShape::new(SHAPE.height as u32, SHAPE.width as u32, 4));
+    store.set_keep(HELD);
+    let src = source_views();
+    for v in src.chunks(SHAPE.view_len()) {
+        store.intern(v);
+    }
+    store.keep_new();
+    store
+}
+
+/// Room in the views-held list.
+const HELD: usize = 64;
 
 fn read_bytes(bytes: &[u8], view: usize) -> u64 {
     bytes.chunks(view).fold(0, |h, c| h ^ xxhash_rust::xxh3::xxh3_64(c))
 }
 
+/// One iceoryx2 path's costs, seconds.
+pub struct IoxPath {
+    /// Whole cost: loan + write in place + send + receive + read.
+    pub whole: Stats,
+    /// From send to the receiver holding the sample.
+    pub transport: Stats,
+    /// Loan and write every view (or its hash) in place.
+    pub fill: Stats,
+    /// The receiver finding every view in its view store.
+    pub read: Stats,
+}
+
 pub struct TransportResult {
     pub payload_bytes: usize,
-    /// Whole cost with iceoryx2: loan + write in place + send + receive + read, seconds.
-    pub iox_whole: Stats,
-    /// iceoryx2 from send to the receiver holding the sample.
-    pub iox_transport: Stats,
-    /// iceoryx2: loan and write every view in place.
-    pub iox_fill: Stats,
-    /// Receiver reading (hashing) every view of the sample.
-    pub iox_read: Stats,
+    /// Every view's pixels written and read.
+    pub iox: IoxPath,
+    /// Views the learner holds sent as hashes.
+    pub held: IoxPath,
     /// The same bytes over a Unix socket: first write to last byte in the receiver's buffer.
     pub uds_transport: Stats,
     /// Unix socket whole cost: write + transfer + read.
@@ -79,7 +113,7 @@ pub struct TransportResult {
 }
 
 fn channel(run_id: &str) -> TrajectoryChannel {
-    TrajectoryChannel { run_id: run_id.into(), max_actors: 1, inbox: 4, learner_holds: 1, shape: SHAPE }
+    TrajectoryChannel { run_id: run_id.into(), max_actors: 1, inbox: 4, learner_holds: 1, held_views: HELD, shape: SHAPE }
 }
 
 fn spawn_peer(args: &[&str]) -> Result<Child> {
@@ -97,33 +131,13 @@ pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
     let result = (|| -> Result<TransportResult> {
         let node = protocol::create_node("bench-receiver", &iox)?;
         let mut sub = TrajectorySubscriber::new(&node, &channel(&run_id))?;
-        let mut peer = spawn_peer(&["trajectories", &run_id, &trials.to_string()])?;
-        let (mut whole, mut transport, mut fill, mut read_t) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let mut last = std::time::Instant::now();
-        while whole.len() < trials {
-            match sub.wait(Duration::from_secs(10))? {
-                WaitOutcome::Ready => {}
-                _ => bail!("the bench peer sent no trajectory within 10 s"),
-            }
-            while let Some(t) = sub.receive()? {
-                let received = now_ns();
-                black_box(read_views(&t));
-                let read = now_ns();
-                let m = t.meta();
-                if m.seq >= WARMUP_SEQ {
-                    continue;
-                }
-                whole.push((read - m.seq) as f64 * 1e-9);
-                transport.push((received - m.policy_version) as f64 * 1e-9);
-                fill.push((m.policy_version - m.seq) as f64 * 1e-9);
-                read_t.push((read - received) as f64 * 1e-9);
-                last = std::time::Instant::now();
-            }
-            if last.elapsed() > Duration::from_secs(10) {
-                bail!("bench peer stalled");
-            }
-        }
-        let _ = peer.wait();
+        let mut held_pub = HeldViewsPublisher::new(&node, &channel(&run_id))?;
+        let mut store = warm_store();
+        let plain = iox_path(&mut sub, &mut store, &run_id, "trajectories", trials)?;
+        // Announce every source view; the peer sends them as hashes from then on.
+        held_pub.publish(store.kept())?;
+        let held = iox_path(&mut sub, &mut store, &run_id, "trajectories-held", trials)?;
+        drop(held_pub);
         let payload_bytes = SHAPE.payload_len().unwrap_or(0);
 
         // The same bytes over a Unix socket, written straight from the source views.
@@ -169,10 +183,8 @@ pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
         let (iox_rtt, uds_rtt) = round_trips(&node, &run_id, dir, trials * 20)?;
         Ok(TransportResult {
             payload_bytes,
-            iox_whole: stats(&whole),
-            iox_transport: stats(&transport),
-            iox_fill: stats(&fill),
-            iox_read: stats(&read_t),
+            iox: plain,
+            held,
             uds_transport: stats(&uds_transport),
             uds_whole: stats(&uds_whole),
             memcpy: stats(&memcpy),
@@ -183,6 +195,39 @@ pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
     let _ = protocol::cleanup_stale(&iox);
     let _ = navrl::protocol::channels::remove_domain(&run_id);
     result
+}
+
+/// Receives `trials` timed trajectories from a peer sending `what` and splits their costs.
+fn iox_path(sub: &mut TrajectorySubscriber, store: &mut ViewStore, run_id: &str, what: &str, trials: usize) -> Result<IoxPath> {
+    let mut peer = spawn_peer(&[what, run_id, &trials.to_string()])?;
+    let (mut whole, mut transport, mut fill, mut read_t) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut last = std::time::Instant::now();
+    while whole.len() < trials {
+        match sub.wait(Duration::from_secs(10))? {
+            WaitOutcome::Ready => {}
+            _ => bail!("the bench peer ({what}) sent no trajectory within 10 s"),
+        }
+        while let Some(t) = sub.receive()? {
+            let received = now_ns();
+            let found = black_box(read_views(&t, store));
+            let read = now_ns();
+            anyhow::ensure!(found != u64::MAX, "the peer ({what}) named a view the receiver does not hold");
+            let m = t.meta();
+            if m.seq >= WARMUP_SEQ {
+                continue;
+            }
+            whole.push((read - m.seq) as f64 * 1e-9);
+            transport.push((received - m.policy_version) as f64 * 1e-9);
+            fill.push((m.policy_version - m.seq) as f64 * 1e-9);
+            read_t.push((read - received) as f64 * 1e-9);
+            last = std::time::Instant::now();
+        }
+        if last.elapsed() > Duration::from_secs(10) {
+            bail!("bench peer ({what}) stalled");
+        }
+    }
+    let _ = peer.wait();
+    Ok(IoxPath { whole: stats(&whole), transport: stats(&transport), fill: stats(&fill), read: stats(&read_t) })
 }
 
 type Ping = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8; 64], ()>;
@@ -251,7 +296,7 @@ pub fn peer(what: &str, address: &str, trials: usize) -> Result<()> {
     let view = |i: usize| &src[i * n..(i + 1) * n];
     let record = StepRecord { mu: [0.2, 0.3, 0.5], reward: -0.01, action: 1, terminated: 0, _pad: [0; 2] };
     match what {
-        "trajectories" => {
+        "trajectories" | "trajectories-held" => {
             let iox = domain(address)?;
             let node = protocol::create_node("bench-sender", &iox)?;
             let publisher = TrajectoryPublisher::new(&node, &channel(address), 0, 1)?;
@@ -260,15 +305,29 @@ pub fn peer(what: &str, address: &str, trials: usize) -> Result<()> {
                 anyhow::ensure!(std::time::Instant::now() < deadline, "no receiver");
                 std::thread::sleep(Duration::from_millis(1));
             }
+            // The actor knows each view's hash (computed once per map node); the plain path
+            // sends none, so every view goes in full.
+            let hashes: Vec<Option<u64>> = (0..STEPS + 2).map(|i| (what == "trajectories-held").then(|| view_hash(view(i)))).collect();
+            if what == "trajectories-held" {
+                // A loan takes in the newest views-held list.
+                loop {
+                    drop(publisher.loan()?);
+                    if publisher.held_views() >= STEPS + 2 {
+                        break;
+                    }
+                    anyhow::ensure!(std::time::Instant::now() < deadline, "the views-held list did not arrive");
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+            }
             for i in 0..trials + WARMUP {
                 std::thread::sleep(GAP);
                 let t0 = now_ns();
                 let mut t = publisher.loan()?;
-                t.set_goal_view(view(STEPS + 1))?;
-                t.push_state_view(view(0))?;
+                t.set_goal_view(view(STEPS + 1), hashes[STEPS + 1])?;
+                t.push_state_view(view(0), hashes[0])?;
                 for s in 0..STEPS {
                     t.push_step(record)?;
-                    t.push_state_view(view(s + 1))?;
+                    t.push_state_view(view(s + 1), hashes[s + 1])?;
                 }
                 // Warm-up trials are marked by a seq the receiver skips.
                 let seq = if i < WARMUP { WARMUP_SEQ + i as u64 } else { t0 };

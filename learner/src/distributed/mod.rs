@@ -15,7 +15,7 @@ use anyhow::{Context, Result};
 use navrl::config::Config;
 use navrl::env::World;
 use navrl::model::weights;
-use navrl::protocol::{self, channels, ReceiveError, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
+use navrl::protocol::{self, channels, HeldViewsPublisher, ReceiveError, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
 
 use crate::train::{Summary, Trainer};
 use navrl::children::{sibling_program, Children};
@@ -64,6 +64,13 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let node = protocol::create_node("navrl-learner", &iox)?;
     let tch_ = channels::trajectory_channel(cfg, a.run_id);
     let mut subscriber = TrajectorySubscriber::new(&node, &tch_)?;
+    // Views kept for the whole run and announced, so that actors send them as hashes only.
+    let mut held = if tch_.held_views > 0 {
+        trainer.views_mut().set_keep(tch_.held_views);
+        Some(HeldViewsPublisher::new(&node, &tch_)?)
+    } else {
+        None
+    };
     let weights_len = weights::flat_len(&trainer.acer.model.vs);
     let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, a.run_id, weights_len))?;
     publisher.publish(&trainer.acer.flat_weights(), trainer.acer.version, trainer.progress.episodes)?;
@@ -96,6 +103,11 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
                 }
             }
             trainer.transport.dropped = subscriber.dropped();
+            if let Some(h) = held.as_mut() {
+                if trainer.views_mut().keep_new() > 0 {
+                    h.publish(trainer.replay().store.kept())?;
+                }
+            }
         }
         // A batch short of a dead actor's share trains after a pause instead of waiting forever.
         let stalled = trainer.pending() > 0 && last_arrival.elapsed() > Duration::from_millis(500);
@@ -120,6 +132,9 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         if last_connections.elapsed() > Duration::from_millis(500) {
             // An idle publisher must connect late joiners (restarted actors) itself.
             publisher.update_connections()?;
+            if let Some(h) = &held {
+                h.update_connections()?;
+            }
             last_connections = Instant::now();
         }
         bar.set_position(trainer.progress.episodes.min(total));
@@ -132,7 +147,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         b.stop(Duration::from_secs(5));
     }
     supervisor.stop(Duration::from_secs(5));
-    drop((subscriber, publisher, node));
+    drop((subscriber, publisher, held, node));
     protocol::cleanup_stale(&iox)?;
     channels::remove_domain(a.run_id)?;
     if layout_errors > 0 {

@@ -75,6 +75,8 @@ pub struct TransportStats {
     /// Trajectories lost to a full learner inbox.
     pub dropped: u64,
     pub actor_restarts: u64,
+    /// Trajectories refused because they named a view by hash that the learner does not keep.
+    pub unknown_views: u64,
 }
 
 /// What arrived from one actor.
@@ -208,10 +210,22 @@ impl Trainer {
         &self.replay
     }
 
+    /// The view store, for the distributed mode's views-held list.
+    pub fn views_mut(&mut self) -> &mut navrl::viewstore::ViewStore {
+        &mut self.replay.store
+    }
+
     /// Takes one trajectory from an actor.
     pub fn ingest(&mut self, t: &impl TrajectoryView) {
         let meta = t.meta();
         tracing::debug!(actor = meta.actor_id, seq = meta.seq, version = meta.policy_version, steps = t.len(), "received trajectory");
+        if let Err(e) = navrl::stage!("replay_insert", self.replay.insert(t)) {
+            // Cannot happen with this binary's actors (they name only views the learner
+            // announced, which it never lets go of); counted and logged should it ever.
+            self.transport.unknown_views += 1;
+            tracing::error!(actor = meta.actor_id, seq = meta.seq, "refused a trajectory: {e}");
+            return;
+        }
         let lag = self.acer.version.saturating_sub(meta.policy_version);
         self.lag_sum += lag as f64;
         self.lag_n += 1.0;
@@ -229,7 +243,6 @@ impl Trainer {
             self.train_returns.push(meta.episode.episode_return);
             self.train_successes.push(meta.episode.success != 0);
         }
-        navrl::stage!("replay_insert", self.replay.insert(t));
         self.pending += 1;
     }
 

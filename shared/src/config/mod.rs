@@ -191,6 +191,9 @@ pub struct DistributedConfig {
     pub idle_priority_actors: bool,
     /// Seconds an actor waits for the first weights.
     pub connect_timeout_s: u32,
+    /// Most distinct views the learner keeps for the whole run and announces to the actors,
+    /// which then send those views as a hash only (0: every view in full).
+    pub held_views: u32,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

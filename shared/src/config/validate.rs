@@ -86,6 +86,7 @@ pub(super) fn validate(c: &Config) -> Check {
     ensure(d.inbox >= 1, "distributed.inbox", "must be at least 1")?;
     ensure(d.publish_every >= 1, "distributed.publish_every", "must be at least 1")?;
     ensure(d.connect_timeout_s >= 1, "distributed.connect_timeout_s", "must be at least 1")?;
+    ensure(d.held_views <= 65_536, "distributed.held_views", format!("must be 0..=65536, got {}", d.held_views))?;
 
     let r = &c.remote;
     for (key, list) in [("remote.listen", &r.listen), ("remote.connect", &r.connect)] {

@@ -1,5 +1,6 @@
 //! The actor's ports: a trajectory publisher whose loans are filled in place, one environment
-//! step at a time, and a weights subscriber that yields only the newest weights.
+//! step at a time (leaving out the pixels of views the learner announced it holds), and a
+//! weights subscriber that yields only the newest weights.
 //!
 //! An iceoryx2 0.10 loan (`SampleMutUninit`) holds a reference-counted handle to the
 //! publisher's shared state, not a borrow of the `Publisher`, so a [`LoanedTrajectory`] is an
@@ -7,6 +8,8 @@
 //! allows `envs` loans at once.
 
 use core::mem::MaybeUninit;
+use std::cell::{Cell, RefCell};
+use std::collections::HashSet;
 use std::rc::Rc;
 use std::time::Duration;
 
@@ -19,10 +22,14 @@ use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
 
 use super::error::{OpenError, ReceiveError, SendError};
-use super::messages::{check_weights_layout, TrajectoryHeader, TrajectoryShape, WeightsHeader};
+use super::messages::{
+    check_held_views_layout, monotonic_ns, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot, WeightsHeader, VIEW_HASHED,
+    VIEW_PIXELS,
+};
+use super::messages::check_weights_layout;
 use super::services::{
-    trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel, TrajectoryService,
-    WeightsChannel,
+    held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel,
+    TrajectoryService, WeightsChannel,
 };
 use crate::trajectory::{StepRecord, TrajectoryMeta};
 
@@ -35,6 +42,17 @@ pub struct TrajectoryPublisher {
     shape: TrajectoryShape,
     payload_len: usize,
     actor_id: u32,
+    /// The learner's views-held list (`None`: `held_views` is 0, every view goes in full).
+    held_sub: Option<Subscriber<ipc::Service, [u64], HeldViewsHeader>>,
+    held: RefCell<Rc<HashSet<u64>>>,
+    counts: Rc<ViewCounts>,
+}
+
+/// Views written by this publisher's trajectories: in full, or as a hash only.
+#[derive(Debug, Default)]
+pub struct ViewCounts {
+    pub full: Cell<u64>,
+    pub hashed: Cell<u64>,
 }
 
 impl TrajectoryPublisher {
@@ -58,6 +76,17 @@ impl TrajectoryPublisher {
             .notifier_builder()
             .create()
             .map_err(|source| OpenError::Notifier { service: ready.name().to_string(), source })?;
+        let held_sub = if channel.held_views > 0 {
+            let held = held_views_service(node, channel)?;
+            let sub = held
+                .subscriber_builder()
+                .buffer_size(1)
+                .create()
+                .map_err(|source| OpenError::Subscriber { service: held.name().to_string(), source })?;
+            Some(sub)
+        } else {
+            None
+        };
         Ok(TrajectoryPublisher {
             service,
             publisher,
@@ -66,11 +95,45 @@ impl TrajectoryPublisher {
             shape: channel.shape,
             payload_len,
             actor_id,
+            held_sub,
+            held: RefCell::new(Rc::new(HashSet::new())),
+            counts: Rc::new(ViewCounts::default()),
         })
+    }
+
+    /// Takes the learner's newest views-held list, if one arrived. A list that cannot be read
+    /// is skipped with a warning: the previous one stays valid, since the learner never lets
+    /// go of a view it announced.
+    fn refresh_held(&self) {
+        let Some(sub) = &self.held_sub else { return };
+        loop {
+            match sub.receive() {
+                Ok(Some(list)) => match check_held_views_layout(list.user_header(), list.payload().len()) {
+                    Ok(()) => *self.held.borrow_mut() = Rc::new(list.payload().iter().copied().collect()),
+                    Err(e) => tracing::warn!("ignoring a views-held list on \"{}/views-held\": {e}", self.name),
+                },
+                Ok(None) => break,
+                Err(e) => {
+                    tracing::warn!("cannot receive the views-held list of \"{}\": {e}", self.name);
+                    break;
+                }
+            }
+        }
+    }
+
+    /// Views the learner announced it holds, as this publisher last saw them.
+    pub fn held_views(&self) -> usize {
+        self.held.borrow().len()
+    }
+
+    /// Views written so far: in full and as a hash only.
+    pub fn view_counts(&self) -> (u64, u64) {
+        (self.counts.full.get(), self.counts.hashed.get())
     }
 
     /// Loans an empty trajectory to be filled in place. Fails when `envs` loans are held.
     pub fn loan(&self) -> Result<LoanedTrajectory, SendError> {
+        self.refresh_held();
         let sample = self
             .publisher
             .loan_slice_uninit(self.payload_len)
@@ -84,6 +147,8 @@ impl TrajectoryPublisher {
             steps: 0,
             states: 0,
             goal: false,
+            held: self.held.borrow().clone(),
+            counts: self.counts.clone(),
         })
     }
 
@@ -105,6 +170,9 @@ pub struct LoanedTrajectory {
     steps: usize,
     states: usize,
     goal: bool,
+    /// The views-held list when the loan was taken.
+    held: Rc<HashSet<u64>>,
+    counts: Rc<ViewCounts>,
 }
 
 impl LoanedTrajectory {
@@ -137,23 +205,52 @@ impl LoanedTrajectory {
         }
     }
 
-    /// Copies the goal view into its slot.
-    pub fn set_goal_view(&mut self, view: &[u8]) -> Result<(), SendError> {
+    fn write_slot(&mut self, i: usize, slot: ViewSlot) {
+        let at = self.shape.slot_offset(i);
+        let bytes = &mut self.bytes()[at..at + size_of::<ViewSlot>()];
+        // SAFETY: `bytes` is exactly one slot long; the write is unaligned-safe.
+        unsafe { bytes.as_mut_ptr().cast::<ViewSlot>().write_unaligned(slot) };
+    }
+
+    /// Writes view slot `i` and, unless the learner holds the view, its pixels at `at`.
+    fn put_view(&mut self, i: usize, at: usize, view: &[u8], hash: Option<u64>) {
+        let held = hash.is_some_and(|h| self.held.contains(&h));
+        let flags = if hash.is_some() { VIEW_HASHED } else { 0 } | if held { 0 } else { VIEW_PIXELS };
+        self.write_slot(i, ViewSlot { hash: hash.unwrap_or(0), flags, _pad: 0 });
+        if held {
+            self.counts.hashed.set(self.counts.hashed.get() + 1);
+        } else {
+            self.bytes()[at..at + view.len()].copy_from_slice(view);
+            self.counts.full.set(self.counts.full.get() + 1);
+        }
+    }
+
+    /// Sets the goal view. `hash` is its content hash (xxh3-64 of the pixels, as
+    /// [`crate::viewstore::view_hash`]), when the caller knows it: a view the learner holds
+    /// is then sent as the hash only.
+    pub fn set_goal_view(&mut self, view: &[u8], hash: Option<u64>) -> Result<(), SendError> {
         self.check_view("goal view", view.len())?;
         let at = self.shape.goal_offset();
-        self.bytes()[at..at + view.len()].copy_from_slice(view);
+        self.put_view(0, at, view, hash);
         self.goal = true;
         Ok(())
     }
 
-    /// Copies the next state view (state 0 first, then one after each step) into its slot.
-    pub fn push_state_view(&mut self, view: &[u8]) -> Result<(), SendError> {
+    /// Adds the next state view (state 0 first, then one after each step); `hash` as for
+    /// [`set_goal_view`](Self::set_goal_view).
+    pub fn push_state_view(&mut self, view: &[u8], hash: Option<u64>) -> Result<(), SendError> {
         self.check_view("state view", view.len())?;
-        self.push_state_view_with(|slot| slot.copy_from_slice(view))
+        if self.states != self.steps || self.states > self.shape.max_steps {
+            return Err(self.out_of_order("state view"));
+        }
+        let at = self.shape.state_offset(self.states);
+        self.put_view(1 + self.states, at, view, hash);
+        self.states += 1;
+        Ok(())
     }
 
     /// Lets `render` write the next state view directly into its slot (`h*w` bytes), so a
-    /// renderer can draw into shared memory without any copy.
+    /// renderer can draw into shared memory without any copy. Always sent in full.
     pub fn push_state_view_with(&mut self, render: impl FnOnce(&mut [u8])) -> Result<(), SendError> {
         if self.states != self.steps || self.states > self.shape.max_steps {
             return Err(self.out_of_order("state view"));
@@ -161,6 +258,8 @@ impl LoanedTrajectory {
         let at = self.shape.state_offset(self.states);
         let n = self.shape.view_len();
         render(&mut self.bytes()[at..at + n]);
+        self.write_slot(1 + self.states, ViewSlot { hash: 0, flags: VIEW_PIXELS, _pad: 0 });
+        self.counts.full.set(self.counts.full.get() + 1);
         self.states += 1;
         Ok(())
     }
@@ -170,7 +269,7 @@ impl LoanedTrajectory {
         if self.states != self.steps + 1 || self.steps >= self.shape.max_steps {
             return Err(self.out_of_order("step"));
         }
-        let at = self.steps * size_of::<StepRecord>();
+        let at = self.shape.records_offset() + self.steps * size_of::<StepRecord>();
         let slot = &mut self.bytes()[at..at + size_of::<StepRecord>()];
         // SAFETY: `slot` is exactly one record long; the write is unaligned-safe.
         unsafe { slot.as_mut_ptr().cast::<StepRecord>().write_unaligned(step) };
@@ -282,6 +381,11 @@ impl WeightsSample {
     }
     pub fn episodes(&self) -> u64 {
         self.sample.user_header().episodes
+    }
+    /// Nanoseconds since the learner published these weights (same host's CLOCK_MONOTONIC;
+    /// across hosts the bridge republishes them, so it is the time since that republication).
+    pub fn age_ns(&self) -> u64 {
+        monotonic_ns().saturating_sub(self.sample.user_header().published_at_ns)
     }
     pub fn as_slice(&self) -> &[f32] {
         self.sample.payload()

@@ -13,6 +13,7 @@ pub fn trajectory_channel(cfg: &Config, run_id: &str) -> TrajectoryChannel {
         max_actors: cfg.distributed.max_actors as usize,
         inbox: cfg.distributed.inbox as usize,
         learner_holds: LEARNER_HOLDS,
+        held_views: cfg.distributed.held_views as usize,
         shape: TrajectoryShape {
             max_steps: cfg.learner.rollout_len as usize,
             height: cfg.env.image_height as usize,

@@ -125,7 +125,10 @@ pub enum LayoutError {
     /// The payload is not as long as the header says it must be.
     #[error("payload of {found} elements, the header implies {expected}")]
     PayloadLen { found: usize, expected: usize },
-    /// The payload is not aligned for `StepRecord`.
+    /// The payload is not aligned for its view slots and step records.
     #[error("payload address is not aligned to {align} bytes")]
     Misaligned { align: usize },
+    /// A view slot says neither pixels nor a hash were sent for that view.
+    #[error("view slot {slot} carries neither pixels nor a hash (flags {flags:#x})")]
+    EmptyView { slot: usize, flags: u32 },
 }

@@ -1,6 +1,6 @@
 //! The learner's ports: a trajectory subscriber that blocks on the "ready" event until data
-//! arrives, handing out trajectories that are read in place from shared memory, and the
-//! weights publisher.
+//! arrives, handing out trajectories that are read in place from shared memory, the weights
+//! publisher, and the publisher of the views-held list.
 
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
@@ -14,11 +14,14 @@ use iceoryx2::prelude::{ipc, BackpressureStrategy, PortFactory};
 use iceoryx2::sample::Sample;
 
 use super::error::{LayoutError, OpenError, ReceiveError, SendError};
-use super::messages::{check_layout, TrajectoryHeader, TrajectoryShape, WeightsHeader, PAYLOAD_ALIGN};
-use super::services::{
-    trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel, WeightsChannel,
+use super::messages::{
+    check_layout, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot, WeightsHeader, PAYLOAD_ALIGN, VIEW_HASHED, VIEW_PIXELS,
 };
-use crate::trajectory::{StepRecord, TrajectoryMeta, TrajectoryView};
+use super::services::{
+    held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel,
+    WeightsChannel,
+};
+use crate::trajectory::{StepRecord, TrajectoryMeta, TrajectoryView, ViewRef};
 
 /// Why [`TrajectorySubscriber::wait`] returned.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -125,8 +128,27 @@ impl TrajectorySubscriber {
         if payload.as_ptr().align_offset(PAYLOAD_ALIGN) != 0 {
             return Err(LayoutError::Misaligned { align: PAYLOAD_ALIGN });
         }
+        // The goal and the `steps + 1` valid states: each needs its pixels or its hash.
+        for (slot, v) in view_slots(payload, steps_plus_goal(h.steps as usize)).iter().enumerate() {
+            if v.flags & (VIEW_PIXELS | VIEW_HASHED) == 0 {
+                return Err(LayoutError::EmptyView { slot, flags: v.flags });
+            }
+        }
         Ok(h.steps as usize)
     }
+}
+
+/// View slots in use for `steps` steps: the goal and `steps + 1` states.
+fn steps_plus_goal(steps: usize) -> usize {
+    steps + 2
+}
+
+/// The first `n` view slots of a validated payload.
+fn view_slots(payload: &[u8], n: usize) -> &[ViewSlot] {
+    assert!(n * size_of::<ViewSlot>() <= payload.len() && payload.as_ptr().align_offset(PAYLOAD_ALIGN) == 0);
+    // SAFETY: checked just above: in bounds and aligned; ViewSlot is plain data without
+    // implicit padding, valid for any bytes. The sample outlives the returned borrow.
+    unsafe { core::slice::from_raw_parts(payload.as_ptr().cast::<ViewSlot>(), n) }
 }
 
 /// A trajectory in shared memory, validated on receipt; reading it copies nothing. Drop it
@@ -148,21 +170,72 @@ impl TrajectoryView for ReceivedTrajectory {
         self.sample.user_header().meta()
     }
     fn steps(&self) -> &[StepRecord] {
-        let payload = self.sample.payload();
+        let records = &self.sample.payload()[self.shape.records_offset()..];
         // SAFETY: `validate` checked that the payload has the full layout length (so `steps`
-        // records fit), that `steps <= max_steps` and that it is aligned for StepRecord, which
+        // records fit), that `steps <= max_steps` and that the payload is aligned to 8; the
+        // records start at a multiple of 16 bytes, so they are aligned for StepRecord, which
         // has no padding and is valid for any bytes. The sample keeps the chunk alive and
         // iceoryx2 does not let the publisher reuse it before the sample is dropped.
-        unsafe { core::slice::from_raw_parts(payload.as_ptr().cast::<StepRecord>(), self.steps) }
+        unsafe { core::slice::from_raw_parts(records.as_ptr().cast::<StepRecord>(), self.steps) }
     }
-    fn state_view(&self, t: usize) -> &[u8] {
-        let n = self.shape.view_len();
-        let valid = &self.sample.payload()[self.shape.state_offset(0)..self.shape.state_offset(self.steps + 1)];
-        &valid[t * n..(t + 1) * n]
+    fn state(&self, t: usize) -> ViewRef<'_> {
+        assert!(t <= self.steps, "state {t} of a trajectory with {} steps", self.steps);
+        self.view(1 + t, self.shape.state_offset(t))
     }
-    fn goal_view(&self) -> &[u8] {
-        let at = self.shape.goal_offset();
-        &self.sample.payload()[at..at + self.shape.view_len()]
+    fn goal(&self) -> ViewRef<'_> {
+        self.view(0, self.shape.goal_offset())
+    }
+}
+
+impl ReceivedTrajectory {
+    fn view(&self, slot: usize, at: usize) -> ViewRef<'_> {
+        let payload = self.sample.payload();
+        let v = view_slots(payload, steps_plus_goal(self.steps))[slot];
+        if v.flags & VIEW_PIXELS != 0 {
+            ViewRef::Pixels(&payload[at..at + self.shape.view_len()])
+        } else {
+            ViewRef::Held(v.hash)
+        }
+    }
+}
+
+/// The learner's announcement of the views it keeps (see `services::held_views_service`).
+pub struct HeldViewsPublisher {
+    publisher: Publisher<ipc::Service, [u64], HeldViewsHeader>,
+    name: String,
+    max: usize,
+}
+
+impl HeldViewsPublisher {
+    pub fn new(node: &IpcNode, channel: &TrajectoryChannel) -> Result<Self, OpenError> {
+        let service = held_views_service(node, channel)?;
+        let name = service.name().to_string();
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(channel.held_views)
+            .max_loaned_samples(1)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|source| OpenError::Publisher { service: name.clone(), source })?;
+        Ok(HeldViewsPublisher { publisher, name, max: channel.held_views })
+    }
+
+    /// Announces `hashes` (every view kept so far). Returns how many actors received it.
+    pub fn publish(&mut self, hashes: &[u64]) -> Result<usize, SendError> {
+        if hashes.len() > self.max {
+            return Err(SendError::Length { service: self.name.clone(), what: "views-held list", found: hashes.len(), expected: self.max });
+        }
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(hashes.len())
+            .map_err(|source| SendError::Loan { service: self.name.clone(), source })?;
+        *sample.user_header_mut() = HeldViewsHeader::new(hashes.len());
+        sample.write_from_slice(hashes).send().map_err(|source| SendError::Send { service: self.name.clone(), source })
+    }
+
+    /// Connects actors that joined since the last publish and hands them the newest list.
+    pub fn update_connections(&self) -> Result<(), SendError> {
+        self.publisher.update_connections().map_err(|source| SendError::Connections { service: self.name.clone(), source })
     }
 }
 

@@ -5,12 +5,17 @@
 //! given [`TrajectoryShape`] the payload always has the same length and fixed offsets:
 //!
 //! ```text
-//! [StepRecord; max_steps] | goal view (h*w) | state view 0 | ... | state view max_steps
+//! [ViewSlot; max_steps + 2] | [StepRecord; max_steps] | goal view (h*w) | state view 0 | ... | state view max_steps
 //! ```
 //!
 //! Fixed offsets let an actor fill a loan in place, one environment step at a time, without
 //! knowing in advance where the episode ends. Only `steps` records and `steps + 1` state views
 //! are valid; the rest is whatever the chunk held before and is never read.
+//!
+//! View slot 0 describes the goal view, slot `1 + t` state view `t`: the view's content hash
+//! and whether its pixels were written. An actor leaves out the pixels of a view the learner
+//! has announced it holds (the "views-held" list, [`HeldViewsHeader`]), so a map with few
+//! distinct views costs a few bytes per step instead of a whole image.
 //!
 //! A weights sample is an `[f32]` payload (the flat parameters) with a [`WeightsHeader`].
 
@@ -24,11 +29,29 @@ use crate::trajectory::{EpisodeEnd, StepRecord, TrajectoryMeta};
 
 /// Bump whenever a header, `StepRecord` or the payload layout changes. It is checked in every
 /// header and, via the header type names below, by iceoryx2 when a service is opened.
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 2;
 /// "NVTR": first field of every trajectory header.
 pub const TRAJECTORY_MAGIC: u32 = u32::from_le_bytes(*b"NVTR");
 /// "NVWT": first field of every weights header.
 pub const WEIGHTS_MAGIC: u32 = u32::from_le_bytes(*b"NVWT");
+/// "NVHV": first field of every views-held header.
+pub const HELD_VIEWS_MAGIC: u32 = u32::from_le_bytes(*b"NVHV");
+
+/// `ViewSlot::flags`: the view's pixels follow in its pixel slot.
+pub const VIEW_PIXELS: u32 = 1;
+/// `ViewSlot::flags`: `hash` is the view's content hash (xxh3-64 of its pixels).
+pub const VIEW_HASHED: u32 = 2;
+
+/// What the payload says about one view: pixels written, hash known, or both. A slot with
+/// `VIEW_HASHED` but not `VIEW_PIXELS` refers to a view the learner announced it holds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(C)]
+pub struct ViewSlot {
+    pub hash: u64,
+    pub flags: u32,
+    pub _pad: u32,
+}
+const _: () = assert!(size_of::<ViewSlot>() == 16);
 
 // Step records are read back as `&[StepRecord]` straight from shared memory. That is sound only
 // because the struct has no padding (every byte is written when a record is stored) and every
@@ -43,7 +66,7 @@ unsafe impl ZeroCopySend for EpisodeEnd {}
 /// refuses to connect binaries of different versions (`OpenError::IncompatibleTypes`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::TrajectoryHeader/v1")]
+#[type_name("navrl::TrajectoryHeader/v2")]
 pub struct TrajectoryHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -67,7 +90,7 @@ pub struct TrajectoryHeader {
 /// User header of a weights sample; the type name carries the layout version.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::WeightsHeader/v1")]
+#[type_name("navrl::WeightsHeader/v2")]
 pub struct WeightsHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -79,9 +102,31 @@ pub struct WeightsHeader {
     pub version: u64,
     /// The learner's training-episode count, so actors can drive ε schedules.
     pub episodes: u64,
+    /// CLOCK_MONOTONIC (the same clock in every process of a host) when the learner sent it,
+    /// nanoseconds: actors measure how long weights take to reach them.
+    pub published_at_ns: u64,
 }
 
-const _: () = assert!(size_of::<TrajectoryHeader>() == 72 && size_of::<WeightsHeader>() == 40);
+/// User header of the views-held list: the payload is `len` content hashes (`[u64]`), every
+/// view the learner keeps for the rest of the run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("navrl::HeldViewsHeader/v2")]
+pub struct HeldViewsHeader {
+    pub magic: u32,
+    pub layout_version: u32,
+    pub len: u64,
+}
+
+const _: () = assert!(size_of::<TrajectoryHeader>() == 72 && size_of::<WeightsHeader>() == 48 && size_of::<HeldViewsHeader>() == 16);
+
+/// CLOCK_MONOTONIC in nanoseconds: the same clock in every process of the machine.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: a valid timespec to write into; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
 
 /// Dimensions that fix a trajectory payload's layout. Both sides must use the same values;
 /// they are also stored as a service attribute and checked when the service is opened.
@@ -97,11 +142,28 @@ impl TrajectoryShape {
     pub fn view_len(&self) -> usize {
         self.height * self.width
     }
+    /// Offset of view slot `i` (0: goal, `1 + t`: state `t`).
+    pub(crate) fn slot_offset(&self, i: usize) -> usize {
+        i * size_of::<ViewSlot>()
+    }
+    pub(crate) fn records_offset(&self) -> usize {
+        (self.max_steps + 2) * size_of::<ViewSlot>()
+    }
     pub(crate) fn goal_offset(&self) -> usize {
-        self.max_steps * size_of::<StepRecord>()
+        self.records_offset() + self.max_steps * size_of::<StepRecord>()
     }
     pub(crate) fn state_offset(&self, t: usize) -> usize {
         self.goal_offset() + (1 + t) * self.view_len()
+    }
+    /// The byte ranges of a payload with `steps` steps that hold data, in payload order: the
+    /// `steps + 2` view slots, the `steps` step records, the goal and `steps + 1` state views.
+    pub fn valid_ranges(&self, steps: usize) -> [core::ops::Range<usize>; 3] {
+        let records = self.records_offset();
+        [
+            0..self.slot_offset(steps + 2),
+            records..records + steps * size_of::<StepRecord>(),
+            self.goal_offset()..self.state_offset(steps + 1),
+        ]
     }
     /// The payload length, `None` when it would overflow or a dimension is zero.
     pub fn payload_len(&self) -> Option<usize> {
@@ -114,21 +176,24 @@ impl TrajectoryShape {
     }
 }
 
-/// Payload bytes of a trajectory sample: `max_steps` records, one goal view and
-/// `max_steps + 1` state views. `None` when a dimension is zero or the length overflows.
+/// Payload bytes of a trajectory sample: `max_steps + 2` view slots, `max_steps` records, one
+/// goal view and `max_steps + 1` state views. `None` when a dimension is zero or the length
+/// overflows.
 pub fn trajectory_payload_len(max_steps: usize, height: usize, width: usize) -> Option<usize> {
     if max_steps == 0 || height == 0 || width == 0 {
         return None;
     }
     let view = height.checked_mul(width)?;
+    let slots = max_steps.checked_add(2)?.checked_mul(size_of::<ViewSlot>())?;
     let records = max_steps.checked_mul(size_of::<StepRecord>())?;
-    records.checked_add(view.checked_mul(max_steps.checked_add(2)?)?)
+    slots.checked_add(records)?.checked_add(view.checked_mul(max_steps.checked_add(2)?)?)
 }
 
-/// Alignment step records need to be read in place. iceoryx2 places the payload right after
-/// the user header, at a multiple of the header's alignment (8): the header's size and
-/// alignment guarantee it. The receiver still checks each sample.
-pub(crate) const PAYLOAD_ALIGN: usize = align_of::<StepRecord>();
+/// Alignment view slots (and, after them, step records) need to be read in place. iceoryx2
+/// places the payload right after the user header, at a multiple of the header's alignment
+/// (8): the header's size and alignment guarantee it. The receiver still checks each sample.
+pub(crate) const PAYLOAD_ALIGN: usize = align_of::<ViewSlot>();
+const _: () = assert!(size_of::<ViewSlot>().is_multiple_of(align_of::<StepRecord>()));
 const _: () = assert!(
     align_of::<TrajectoryHeader>().is_multiple_of(PAYLOAD_ALIGN) && size_of::<TrajectoryHeader>().is_multiple_of(PAYLOAD_ALIGN)
 );
@@ -169,7 +234,14 @@ impl WeightsHeader {
             len: len as u64,
             version,
             episodes,
+            published_at_ns: monotonic_ns(),
         }
+    }
+}
+
+impl HeldViewsHeader {
+    pub(crate) fn new(len: usize) -> Self {
+        HeldViewsHeader { magic: HELD_VIEWS_MAGIC, layout_version: LAYOUT_VERSION, len: len as u64 }
     }
 }
 
@@ -190,6 +262,16 @@ pub fn check_layout(h: &TrajectoryHeader) -> Result<(), LayoutError> {
     expect(h.header_size, size_of::<TrajectoryHeader>() as u32, |found, expected| LayoutError::HeaderSize { found, expected })?;
     if h.steps == 0 || h.steps > h.max_steps {
         return Err(LayoutError::Steps { steps: h.steps, max_steps: h.max_steps });
+    }
+    Ok(())
+}
+
+/// Checks a views-held header: magic, version, and that `len` matches the payload.
+pub fn check_held_views_layout(h: &HeldViewsHeader, payload_len: usize) -> Result<(), LayoutError> {
+    expect(h.magic, HELD_VIEWS_MAGIC, |found, expected| LayoutError::Magic { found, expected })?;
+    expect(h.layout_version, LAYOUT_VERSION, |found, expected| LayoutError::Version { found, expected })?;
+    if h.len != payload_len as u64 {
+        return Err(LayoutError::PayloadLen { found: payload_len, expected: usize::try_from(h.len).unwrap_or(usize::MAX) });
     }
     Ok(())
 }

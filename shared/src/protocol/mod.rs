@@ -1,12 +1,14 @@
 //! Shared-memory transport between actor processes and the learner, on iceoryx2 0.10.
 //!
-//! Three services per run (see `services.rs`): actors publish trajectories and notify a "ready"
+//! The services of a run (see `services.rs`): actors publish trajectories and notify a "ready"
 //! event; the learner blocks on that event, reads each trajectory in place and broadcasts
-//! weights back. Both sides open every service through the same function and channel value.
+//! weights back, plus the list of views it keeps (actors send those as a hash only). Both
+//! sides open every service through the same function and channel value.
 //!
 //! Layout: a trajectory is one fixed-length `[u8]` sample per (max_steps, height, width):
-//! `max_steps` step records, the goal view, then `max_steps + 1` state views, with a
-//! [`TrajectoryHeader`] saying how many are valid (see `messages.rs`). Actors fill a loan in
+//! view slots (hash, pixels sent or not), `max_steps` step records, the goal view, then
+//! `max_steps + 1` state views, with a [`TrajectoryHeader`] saying how many are valid (see
+//! `messages.rs`). Actors fill a loan in
 //! place step by step; the learner reads it without copying. Weights are an `[f32]` sample.
 //!
 //! Overflow: every service uses safe overflow and publishers never block. When the learner's
@@ -23,16 +25,16 @@ mod learner_side;
 mod messages;
 mod services;
 
-pub use actor_side::{LoanedTrajectory, TrajectoryPublisher, WeightsSample, WeightsSubscriber};
+pub use actor_side::{LoanedTrajectory, TrajectoryPublisher, ViewCounts, WeightsSample, WeightsSubscriber};
 pub use error::{LayoutError, OpenError, ReceiveError, SendError};
-pub use learner_side::{ReceivedTrajectory, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
+pub use learner_side::{HeldViewsPublisher, ReceivedTrajectory, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
 pub use messages::{
-    check_layout, check_weights_layout, trajectory_payload_len, TrajectoryHeader, TrajectoryShape, WeightsHeader,
-    LAYOUT_VERSION, TRAJECTORY_MAGIC, WEIGHTS_MAGIC,
+    check_held_views_layout, check_layout, check_weights_layout, monotonic_ns, trajectory_payload_len, HeldViewsHeader, TrajectoryHeader,
+    TrajectoryShape, ViewSlot, WeightsHeader, HELD_VIEWS_MAGIC, LAYOUT_VERSION, TRAJECTORY_MAGIC, VIEW_HASHED, VIEW_PIXELS, WEIGHTS_MAGIC,
 };
 pub use services::{
-    cleanup_stale, create_node, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, ReadyService,
-    TrajectoryChannel, TrajectoryService, WeightsChannel, WeightsService,
+    cleanup_stale, create_node, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service,
+    HeldViewsService, IpcNode, ReadyService, TrajectoryChannel, TrajectoryService, WeightsChannel, WeightsService,
 };
 
 pub mod channels;

@@ -5,7 +5,8 @@
 //!
 //! Names carry the run id: `navrl/{run_id}/trajectories`, `navrl/{run_id}/trajectories-ready`
 //! (event, wakes the learner), `navrl/{run_id}/weights` and `navrl/{run_id}/weights-ready`
-//! (event, wakes actors waiting for newer weights).
+//! (event, wakes actors waiting for newer weights), and `navrl/{run_id}/views-held` (the content
+//! hashes of the views the learner keeps, which actors then send as a hash only).
 
 use iceoryx2::config::Config;
 use iceoryx2::node::{Node, NodeBuilder, NodeState, NodeView};
@@ -17,7 +18,7 @@ use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, P
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use super::error::OpenError;
-use super::messages::{TrajectoryHeader, TrajectoryShape, WeightsHeader, LAYOUT_VERSION};
+use super::messages::{HeldViewsHeader, TrajectoryHeader, TrajectoryShape, WeightsHeader, LAYOUT_VERSION};
 
 /// The node type all ports of this module live on (inter-process, single-threaded ports).
 pub type IpcNode = Node<ipc::Service>;
@@ -25,6 +26,8 @@ pub type IpcNode = Node<ipc::Service>;
 pub type TrajectoryService = publish_subscribe::PortFactory<ipc::Service, [u8], TrajectoryHeader>;
 /// Event service next to the trajectories: actors notify after each send.
 pub type ReadyService = event::PortFactory<ipc::Service>;
+/// The views-held list: the learner publishes, every actor subscribes.
+pub type HeldViewsService = publish_subscribe::PortFactory<ipc::Service, [u64], HeldViewsHeader>;
 /// Weights: the learner publishes, every actor subscribes.
 pub type WeightsService = publish_subscribe::PortFactory<ipc::Service, [f32], WeightsHeader>;
 
@@ -39,6 +42,9 @@ pub struct TrajectoryChannel {
     pub inbox: usize,
     /// Received trajectories the learner may hold at once before dropping them.
     pub learner_holds: usize,
+    /// Most views the learner announces as held (the views-held list); 0: none, every view
+    /// is sent in full.
+    pub held_views: usize,
     pub shape: TrajectoryShape,
 }
 
@@ -147,6 +153,29 @@ pub fn trajectory_service(node: &IpcNode, ch: &TrajectoryChannel) -> Result<Traj
         .subscriber_max_buffer_size(ch.inbox)
         .subscriber_max_borrowed_samples(ch.learner_holds)
         .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create_with_attributes(&layout_attribute(name.as_str(), &ours)?)
+        .map_err(|e| map_pubsub(&name, &ours, e))
+}
+
+/// Creates or opens `navrl/{run_id}/views-held`: history 1 so late joiners get the newest list,
+/// buffer 1 with safe overflow so an actor only ever sees the newest (each list contains the
+/// previous one: the learner never lets go of a view it announced).
+pub fn held_views_service(node: &IpcNode, ch: &TrajectoryChannel) -> Result<HeldViewsService, OpenError> {
+    let name = service_name(&ch.run_id, "views-held")?;
+    if ch.held_views == 0 {
+        return Err(OpenError::InvalidSetting { name: name.to_string(), reason: "held_views is 0: no views-held list".into() });
+    }
+    let ours = format!("v{LAYOUT_VERSION} hdr={} max={}", size_of::<HeldViewsHeader>(), ch.held_views);
+    node.service_builder(&name)
+        .publish_subscribe::<[u64]>()
+        .user_header::<HeldViewsHeader>()
+        .max_publishers(1)
+        .max_subscribers(ch.max_actors + 2)
+        .max_nodes(ch.max_actors + 2)
+        .subscriber_max_buffer_size(1)
+        .subscriber_max_borrowed_samples(1)
+        .history_size(1)
         .enable_safe_overflow(true)
         .open_or_create_with_attributes(&layout_attribute(name.as_str(), &ours)?)
         .map_err(|e| map_pubsub(&name, &ours, e))

@@ -7,11 +7,11 @@ use crate::trajectory::{StepRecord, TrajectoryMeta};
 
 impl TrajectoryBuffer for LoanedTrajectory {
     type Error = SendError;
-    fn set_goal_view(&mut self, view: &[u8]) -> Result<(), SendError> {
-        LoanedTrajectory::set_goal_view(self, view)
+    fn set_goal_view(&mut self, view: &[u8], hash: u64) -> Result<(), SendError> {
+        LoanedTrajectory::set_goal_view(self, view, Some(hash))
     }
-    fn push_state_view(&mut self, view: &[u8]) -> Result<(), SendError> {
-        LoanedTrajectory::push_state_view(self, view)
+    fn push_state_view(&mut self, view: &[u8], hash: u64) -> Result<(), SendError> {
+        LoanedTrajectory::push_state_view(self, view, Some(hash))
     }
     fn push_step(&mut self, step: StepRecord) -> Result<(), SendError> {
         LoanedTrajectory::push_step(self, step)

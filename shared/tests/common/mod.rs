@@ -38,7 +38,7 @@ impl Domain {
     }
 
     pub fn channel(&self, inbox: usize) -> TrajectoryChannel {
-        TrajectoryChannel { run_id: self.run_id.clone(), max_actors: 4, inbox, learner_holds: 3, shape: SHAPE }
+        TrajectoryChannel { run_id: self.run_id.clone(), max_actors: 4, inbox, learner_holds: 3, held_views: 0, shape: SHAPE }
     }
 
     /// Files and directories whose name contains the run id.
