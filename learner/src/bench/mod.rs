@@ -173,6 +173,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             rep.row(format!("  {}: replay memory / learner peak RSS", r.mode), format!("{:.0} MB / {:.0} MB", r.replay_memory_mb, r.peak_rss_mb), "", None);
             runs.push(r);
         }
+        for r in &runs[1..] {
+            pickup_rows(&mut rep, r);
+        }
         let speed = runs[0].wall_seconds / runs[2].wall_seconds;
         rep.row("  speed-up of 2 actors over the local mode", format!("{speed:.2}x"), "> 1x", Some(speed > 1.0));
         print_profile(&runs[2]);
@@ -205,11 +208,31 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         );
         rep.row("  test success / mean lag", format!("{:.0}% / {:.2}", r.test_success_rate * 100.0, r.policy_lag_mean), "", None);
         rep.row("  replay memory / learner peak RSS", format!("{:.0} MB / {:.0} MB", r.replay_memory_mb, r.peak_rss_mb), "a few GB", Some(r.peak_rss_mb < 4096.0));
+        pickup_rows(&mut rep, &r);
         print_profile(&r);
         rep.section("protocol", json!(r))?;
     }
     println!("wrote {}", rep.path.display());
     Ok(())
+}
+
+/// Weights pick-up against one update, and how the views travelled, for a distributed run.
+fn pickup_rows(rep: &mut Report, r: &system::SystemRun) {
+    let ratio = r.weights_pickup_ms_median / r.update_ms;
+    rep.row(
+        format!("  {}: weights pick-up median / p90 (worst actor), one update", r.mode),
+        format!("{:.2} / {:.2} ms, {:.1} ms", r.weights_pickup_ms_median, r.weights_pickup_ms_p90, r.update_ms),
+        "",
+        None,
+    );
+    rep.row(format!("  {}: pick-up median / one update", r.mode), format!("{ratio:.2}"), "< 1", Some(ratio < 1.0));
+    let total = (r.views_sent_full + r.views_sent_as_hash).max(1);
+    rep.row(
+        format!("  {}: views sent as hashes", r.mode),
+        format!("{:.1}% of {}", 100.0 * r.views_sent_as_hash as f64 / total as f64, total),
+        "",
+        None,
+    );
 }
 
 fn print_profile(r: &system::SystemRun) {

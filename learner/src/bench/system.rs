@@ -75,6 +75,16 @@ pub struct SystemRun {
     pub replay_memory_mb: f64,
     pub peak_rss_mb: f64,
     pub run_dir: PathBuf,
+    /// The learner's mean time per update (batch, forward, loss, backward, optimiser, average
+    /// network), ms.
+    pub update_ms: f64,
+    /// From a weights publication to an actor acting with them, ms: the worst actor's median
+    /// and 90th percentile (NaN in local mode).
+    pub weights_pickup_ms_median: f64,
+    pub weights_pickup_ms_p90: f64,
+    /// Views the actors sent in full and as hashes, summed over actors.
+    pub views_sent_full: u64,
+    pub views_sent_as_hash: u64,
     /// Stage -> (seconds, share of wall), per process (`learner`, `actor-0`, …).
     pub profile: BTreeMap<String, BTreeMap<String, (f64, f64)>>,
 }
@@ -123,12 +133,24 @@ pub fn timed_run(cfg_args: &[String], dir: &Path, actors: Option<u32>, episodes:
     let s = read_json(&run_dir.join("summary.json"))?;
     let mut profile = BTreeMap::new();
     profile.insert("learner".to_string(), read_profile(&run_dir.join("profile.json"))?);
+    let (mut pickup_median, mut pickup_p90, mut full, mut hashed) = (f64::NAN, f64::NAN, 0, 0);
     for e in std::fs::read_dir(&run_dir)?.flatten() {
         let name = e.file_name().to_string_lossy().to_string();
         if let Some(id) = name.strip_prefix("profile-actor-").and_then(|n| n.strip_suffix(".json")) {
             profile.insert(format!("actor-{id}"), read_profile(&e.path())?);
+            let m = read_json(&e.path())?["measures"].clone();
+            let worst = |a: f64, b: Option<f64>| b.map_or(a, |b| if a.is_nan() { b } else { a.max(b) });
+            pickup_median = worst(pickup_median, m["weights_pickup_ms"]["median"].as_f64());
+            pickup_p90 = worst(pickup_p90, m["weights_pickup_ms"]["p90"].as_f64());
+            full += m["views_sent_full"].as_u64().unwrap_or(0);
+            hashed += m["views_sent_as_hash"].as_u64().unwrap_or(0);
         }
     }
+    let updates = s["learner_updates"].as_u64().unwrap_or(0);
+    let update_seconds: f64 = ["batch", "forward", "avg_forward", "retrace", "loss", "backward", "optimizer", "avg_update"]
+        .iter()
+        .filter_map(|k| profile["learner"].get(*k).map(|v| v.0))
+        .sum();
     Ok(SystemRun {
         mode,
         wall_seconds: s["wall_seconds"].as_f64().unwrap_or(f64::NAN),
@@ -139,6 +161,11 @@ pub fn timed_run(cfg_args: &[String], dir: &Path, actors: Option<u32>, episodes:
         replay_memory_mb: s["replay_memory_mb"].as_f64().unwrap_or(f64::NAN),
         peak_rss_mb: s["peak_rss_mb"].as_f64().unwrap_or(f64::NAN),
         run_dir,
+        update_ms: update_seconds * 1e3 / updates.max(1) as f64,
+        weights_pickup_ms_median: pickup_median,
+        weights_pickup_ms_p90: pickup_p90,
+        views_sent_full: full,
+        views_sent_as_hash: hashed,
         profile,
     })
 }
