@@ -133,10 +133,11 @@ pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
         let mut sub = TrajectorySubscriber::new(&node, &channel(&run_id))?;
         let mut held_pub = HeldViewsPublisher::new(&node, &channel(&run_id))?;
         let mut store = warm_store();
-        let plain = iox_path(&mut sub, &mut store, &run_id, "trajectories", trials)?;
-        // Announce every source view; the peer sends them as hashes from then on.
+        let plain = iox_path(&mut sub, &mut store, &run_id, "trajectories", trials, &mut || Ok(()))?;
+        // Announce every source view; the peer sends them as hashes from then on. Its
+        // subscriber joins later: an idle publisher hands late joiners the list itself.
         held_pub.publish(store.kept())?;
-        let held = iox_path(&mut sub, &mut store, &run_id, "trajectories-held", trials)?;
+        let held = iox_path(&mut sub, &mut store, &run_id, "trajectories-held", trials, &mut || Ok(held_pub.update_connections()?))?;
         drop(held_pub);
         let payload_bytes = SHAPE.payload_len().unwrap_or(0);
 
@@ -198,14 +199,25 @@ pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
 }
 
 /// Receives `trials` timed trajectories from a peer sending `what` and splits their costs.
-fn iox_path(sub: &mut TrajectorySubscriber, store: &mut ViewStore, run_id: &str, what: &str, trials: usize) -> Result<IoxPath> {
+/// `idle` runs while the receiver waits.
+fn iox_path(
+    sub: &mut TrajectorySubscriber,
+    store: &mut ViewStore,
+    run_id: &str,
+    what: &str,
+    trials: usize,
+    idle: &mut dyn FnMut() -> Result<()>,
+) -> Result<IoxPath> {
     let mut peer = spawn_peer(&[what, run_id, &trials.to_string()])?;
     let (mut whole, mut transport, mut fill, mut read_t) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut last = std::time::Instant::now();
     while whole.len() < trials {
-        match sub.wait(Duration::from_secs(10))? {
-            WaitOutcome::Ready => {}
-            _ => bail!("the bench peer ({what}) sent no trajectory within 10 s"),
+        let waiting = std::time::Instant::now();
+        while sub.wait(Duration::from_millis(20))? != WaitOutcome::Ready {
+            idle()?;
+            if waiting.elapsed() > Duration::from_secs(10) {
+                bail!("the bench peer ({what}) sent no trajectory within 10 s");
+            }
         }
         while let Some(t) = sub.receive()? {
             let received = now_ns();
