@@ -36,6 +36,9 @@ pub fn stats(xs: &[f64]) -> Stats {
     Stats { median: q(0.5), p10: q(0.1), p90: q(0.9), min: v[0], n: v.len() }
 }
 
+/// Rounds of the scaling measurement (each: 1 actor, then 2).
+const SCALING_ROUNDS: usize = 3;
+
 /// One line of the printed table.
 struct Row {
     metric: String,
@@ -151,12 +154,26 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if want("scaling") {
         let warm = Duration::from_secs(3);
         let window = Duration::from_secs(args.window);
-        let one = system::actor_steps_per_second(&cfg, &out, 1, warm, window)?;
-        let two = system::actor_steps_per_second(&cfg, &out, 2, warm, window)?;
-        rep.row("environment steps/s, 1 actor process (learner draining)", format!("{one:.0}"), "", None);
-        rep.row("environment steps/s, 2 actor processes", format!("{two:.0}"), "", None);
-        rep.row("  ratio 2 / 1 actors", format!("{:.2}x", two / one), ">= 1.8x", Some(two / one >= 1.8));
-        rep.section("scaling", json!({"steps_per_second_1": one, "steps_per_second_2": two, "ratio": two / one, "window_s": args.window}))?;
+        // Alternating rounds, so that a slow phase of a shared machine hits both counts.
+        let (mut ones, mut twos, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..SCALING_ROUNDS {
+            let one = system::actor_steps_per_second(&cfg, &out, 1, warm, window)?;
+            let two = system::actor_steps_per_second(&cfg, &out, 2, warm, window)?;
+            ones.push(one);
+            twos.push(two);
+            ratios.push(two / one);
+        }
+        let (one, two, ratio) = (stats(&ones), stats(&twos), stats(&ratios));
+        let spread = |s: &Stats| format!("{:.0} [{:.0}–{:.0}]", s.median, s.p10, s.p90);
+        rep.row("environment steps/s, 1 actor process (learner draining)", spread(&one), "", None);
+        rep.row("environment steps/s, 2 actor processes", spread(&two), "", None);
+        rep.row(
+            format!("  ratio 2 / 1 actors, median of {SCALING_ROUNDS} rounds"),
+            format!("{:.2}x [{:.2}–{:.2}]", ratio.median, ratio.p10, ratio.p90),
+            ">= 1.8x",
+            Some(ratio.median >= 1.8),
+        );
+        rep.section("scaling", json!({"steps_per_second_1": ones, "steps_per_second_2": twos, "ratios": ratios, "ratio_median": ratio.median, "window_s": args.window}))?;
     }
 
     let cfg_args = args.config.to_flags();

@@ -33,6 +33,20 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
         let mut sub = TrajectorySubscriber::new(&node, &channels::trajectory_channel(&cfg, &run_id))?;
         let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(&cfg, &run_id, weights::flat_len(&model.vs)))?;
         publisher.publish(&weights::to_flat(&model.vs), 1, 0)?;
+        // The learner's steady state: every view of the map announced as held, so actors send
+        // hashes (with `held_views = 0`, pixels, as for views that never repeat).
+        let tch_ = channels::trajectory_channel(&cfg, &run_id);
+        let mut held = if tch_.held_views > 0 {
+            let world = navrl::env::World::from_config(&cfg)?;
+            let mut hashes: Vec<u64> = (0..world.views.len()).map(|n| navrl::viewstore::view_hash(world.views.view(n))).collect();
+            hashes.dedup();
+            hashes.truncate(tch_.held_views);
+            let mut h = protocol::HeldViewsPublisher::new(&node, &tch_)?;
+            h.publish(&hashes)?;
+            Some(h)
+        } else {
+            None
+        };
         let args = vec!["--config".into(), run_dir.join("config.toml").display().to_string(), "--run-id".into(), run_id.clone()];
         let mut supervisor = Children::actors(crate::distributed::actor_program()?, args, (0..actors).collect())?;
         let started = Instant::now();
@@ -48,6 +62,9 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
             }
             // Late joiners get the weights (the history) only when the publisher connects them.
             publisher.update_connections()?;
+            if let Some(h) = &held {
+                h.update_connections()?;
+            }
             if !supervisor.restart_dead()?.is_empty() {
                 bail!("an actor process exited during the benchmark");
             }
@@ -55,7 +72,7 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
         let Some(t0) = t0 else { bail!("no trajectories from the actors within {} s", (warmup + window).as_secs()) };
         let secs = t0.elapsed().as_secs_f64();
         supervisor.stop(Duration::from_secs(5));
-        drop((sub, publisher));
+        drop((sub, publisher, held.take()));
         Ok(steps as f64 / secs.max(1e-9))
     })();
     let _ = protocol::cleanup_stale(&iox);
