@@ -1,4 +1,4 @@
-//! The three services of a run and the node that opens them. Each service has exactly one
+//! The services of a run and the node that opens them. Each service has exactly one
 //! function that both the actor and the learner call with the same channel value, so every
 //! setting is explicit and identical on both sides: iceoryx2 refuses to open a service whose
 //! settings differ from its creator's, and defaults could differ through a config file.
