@@ -18,7 +18,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{ipc, BackpressureStrategy, PortFactory};
 
 use navrl::protocol::{
-    trajectory_ready_service, trajectory_service, weights_service, IpcNode, OpenError, TrajectoryChannel,
+    broadcast_publisher, trajectory_ready_service, trajectory_service, weights_service, IpcNode, OpenError, TrajectoryChannel,
     TrajectoryHeader, TrajectoryShape, WeightsChannel, WeightsHeader,
 };
 
@@ -138,14 +138,7 @@ impl ActorHostPorts {
             .listener_builder()
             .create()
             .map_err(|e| LocalError::Port { service: ready_service.name().to_string(), port: "listener", reason: format!("{e:?}") })?;
-        let ws = weights_service(node, wch)?;
-        let weights = ws
-            .publisher_builder()
-            .initial_max_slice_len(wch.len)
-            .max_loaned_samples(1)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(|e| LocalError::Port { service: ws.name().to_string(), port: "weights publisher", reason: format!("{e:?}") })?;
+        let weights = broadcast_publisher(&weights_service(node, wch)?, wch.len)?;
         Ok(ActorHostPorts { trajectories, ready, weights, shape: tch.shape, len: wch.len, name })
     }
 

@@ -49,20 +49,18 @@ fn source_views() -> Vec<u8> {
 
 /// What the learner's replay insert does with every view it receives: find it in the view
 /// store (by pixels or by hash), taking a reference, which the bench then drops again.
-fn read_views(t: &impl TrajectoryView, store: &mut ViewStore) -> u64 {
+/// `None` when a view named by hash is not in the store.
+fn read_views(t: &impl TrajectoryView, store: &mut ViewStore) -> Option<u64> {
     let mut sum = 0u64;
     for v in (0..=t.len()).map(|i| t.state(i)).chain(std::iter::once(t.goal())) {
         let id = match v {
             ViewRef::Pixels(p) => store.intern(p),
-            ViewRef::Held(h) => store.acquire(h).unwrap_or(u32::MAX),
+            ViewRef::Held(h) => store.acquire(h)?,
         };
-        if id == u32::MAX {
-            return u64::MAX;
-        }
         store.release(id);
         sum += id as u64;
     }
-    sum
+    Some(sum)
 }
 
 /// The receiver's view store, holding (and keeping) every source view, as the learner's does
@@ -223,7 +221,7 @@ fn iox_path(
             let received = now_ns();
             let found = black_box(read_views(&t, store));
             let read = now_ns();
-            anyhow::ensure!(found != u64::MAX, "the peer ({what}) named a view the receiver does not hold");
+            anyhow::ensure!(found.is_some(), "the peer ({what}) named a view the receiver does not hold");
             let m = t.meta();
             if m.seq >= WARMUP_SEQ {
                 continue;

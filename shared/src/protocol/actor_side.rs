@@ -23,10 +23,9 @@ use iceoryx2::sample_mut_uninit::SampleMutUninit;
 
 use super::error::{OpenError, ReceiveError, SendError};
 use super::messages::{
-    check_held_views_layout, monotonic_ns, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot, WeightsHeader, VIEW_HASHED,
-    VIEW_PIXELS,
+    check_held_views_layout, check_weights_layout, monotonic_ns, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot,
+    WeightsHeader, VIEW_HASHED, VIEW_PIXELS,
 };
-use super::messages::check_weights_layout;
 use super::services::{
     held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel,
     TrajectoryService, WeightsChannel,

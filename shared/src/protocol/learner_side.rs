@@ -10,7 +10,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::{ipc, BackpressureStrategy, PortFactory};
+use iceoryx2::prelude::{ipc, PortFactory};
 use iceoryx2::sample::Sample;
 
 use super::error::{LayoutError, OpenError, ReceiveError, SendError};
@@ -18,7 +18,7 @@ use super::messages::{
     check_layout, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot, WeightsHeader, PAYLOAD_ALIGN, VIEW_HASHED, VIEW_PIXELS,
 };
 use super::services::{
-    held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel,
+    broadcast_publisher, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel,
     WeightsChannel,
 };
 use crate::trajectory::{StepRecord, TrajectoryMeta, TrajectoryView, ViewRef};
@@ -210,13 +210,7 @@ impl HeldViewsPublisher {
     pub fn new(node: &IpcNode, channel: &TrajectoryChannel) -> Result<Self, OpenError> {
         let service = held_views_service(node, channel)?;
         let name = service.name().to_string();
-        let publisher = service
-            .publisher_builder()
-            .initial_max_slice_len(channel.held_views)
-            .max_loaned_samples(1)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(|source| OpenError::Publisher { service: name.clone(), source })?;
+        let publisher = broadcast_publisher(&service, channel.held_views)?;
         Ok(HeldViewsPublisher { publisher, name, max: channel.held_views })
     }
 
@@ -251,13 +245,7 @@ impl WeightsPublisher {
     pub fn new(node: &IpcNode, channel: &WeightsChannel) -> Result<Self, OpenError> {
         let service = weights_service(node, channel)?;
         let name = service.name().to_string();
-        let publisher = service
-            .publisher_builder()
-            .initial_max_slice_len(channel.len)
-            .max_loaned_samples(1)
-            .backpressure_strategy(BackpressureStrategy::DiscardData)
-            .create()
-            .map_err(|source| OpenError::Publisher { service: name.clone(), source })?;
+        let publisher = broadcast_publisher(&service, channel.len)?;
         let ready = weights_ready_service(node, channel)?;
         let notifier = ready
             .notifier_builder()

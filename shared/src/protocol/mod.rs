@@ -33,7 +33,7 @@ pub use messages::{
     TrajectoryShape, ViewSlot, WeightsHeader, HELD_VIEWS_MAGIC, LAYOUT_VERSION, TRAJECTORY_MAGIC, VIEW_HASHED, VIEW_PIXELS, WEIGHTS_MAGIC,
 };
 pub use services::{
-    cleanup_stale, create_node, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service,
+    broadcast_publisher, cleanup_stale, create_node, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service,
     HeldViewsService, IpcNode, ReadyService, TrajectoryChannel, TrajectoryService, WeightsChannel, WeightsService,
 };
 

@@ -10,8 +10,10 @@
 
 use iceoryx2::config::Config;
 use iceoryx2::node::{Node, NodeBuilder, NodeState, NodeView};
+use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::{
-    ipc, AttributeVerifier, CallbackProgression, NodeName, ServiceName, SignalHandlingMode,
+    ipc, AttributeVerifier, BackpressureStrategy, CallbackProgression, NodeName, PortFactory, ServiceName, SignalHandlingMode,
+    ZeroCopySend,
 };
 use iceoryx2::service::attribute::{AttributeKey, AttributeValue};
 use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
@@ -158,27 +160,62 @@ pub fn trajectory_service(node: &IpcNode, ch: &TrajectoryChannel) -> Result<Traj
         .map_err(|e| map_pubsub(&name, &ours, e))
 }
 
-/// Creates or opens `navrl/{run_id}/views-held`: history 1 so late joiners get the newest list,
-/// buffer 1 with safe overflow so an actor only ever sees the newest (each list contains the
-/// previous one: the learner never lets go of a view it announced).
+/// Creates or opens `navrl/{run_id}/views-held`, a [broadcast](broadcast_service) (each list
+/// contains the previous one: the learner never lets go of a view it announced).
 pub fn held_views_service(node: &IpcNode, ch: &TrajectoryChannel) -> Result<HeldViewsService, OpenError> {
     let name = service_name(&ch.run_id, "views-held")?;
     if ch.held_views == 0 {
         return Err(OpenError::InvalidSetting { name: name.to_string(), reason: "held_views is 0: no views-held list".into() });
     }
     let ours = format!("v{LAYOUT_VERSION} hdr={} max={}", size_of::<HeldViewsHeader>(), ch.held_views);
-    node.service_builder(&name)
-        .publish_subscribe::<[u64]>()
-        .user_header::<HeldViewsHeader>()
+    broadcast_service(node, &name, &ours, ch.max_actors, 1)
+}
+
+/// A service one learner publishes and every actor reads the newest sample of: history 1 so
+/// late joiners get the newest, buffer 1 with safe overflow so a slow reader only ever sees
+/// the newest, `borrowed` samples a reader may hold at once.
+fn broadcast_service<T, H>(
+    node: &IpcNode,
+    name: &ServiceName,
+    ours: &str,
+    max_actors: usize,
+    borrowed: usize,
+) -> Result<publish_subscribe::PortFactory<ipc::Service, [T], H>, OpenError>
+where
+    T: core::fmt::Debug + ZeroCopySend + 'static,
+    H: core::fmt::Debug + ZeroCopySend + 'static,
+{
+    node.service_builder(name)
+        .publish_subscribe::<[T]>()
+        .user_header::<H>()
         .max_publishers(1)
-        .max_subscribers(ch.max_actors + 2)
-        .max_nodes(ch.max_actors + 2)
+        .max_subscribers(max_actors + 2)
+        .max_nodes(max_actors + 2)
         .subscriber_max_buffer_size(1)
-        .subscriber_max_borrowed_samples(1)
+        .subscriber_max_borrowed_samples(borrowed)
         .history_size(1)
         .enable_safe_overflow(true)
-        .open_or_create_with_attributes(&layout_attribute(name.as_str(), &ours)?)
-        .map_err(|e| map_pubsub(&name, &ours, e))
+        .open_or_create_with_attributes(&layout_attribute(name.as_str(), ours)?)
+        .map_err(|e| map_pubsub(name, ours, e))
+}
+
+/// The one publisher of a [broadcast](broadcast_service) service: one loan at a time, never
+/// blocking on a slow reader, slices up to `max_len` elements.
+pub fn broadcast_publisher<T, H>(
+    service: &publish_subscribe::PortFactory<ipc::Service, [T], H>,
+    max_len: usize,
+) -> Result<Publisher<ipc::Service, [T], H>, OpenError>
+where
+    T: core::fmt::Debug + ZeroCopySend + 'static,
+    H: core::fmt::Debug + ZeroCopySend + 'static,
+{
+    service
+        .publisher_builder()
+        .initial_max_slice_len(max_len)
+        .max_loaned_samples(1)
+        .backpressure_strategy(BackpressureStrategy::DiscardData)
+        .create()
+        .map_err(|source| OpenError::Publisher { service: service.name().to_string(), source })
 }
 
 /// Creates or opens `navrl/{run_id}/trajectories-ready`, the event the learner blocks on.
@@ -208,8 +245,7 @@ pub fn weights_ready_service(node: &IpcNode, ch: &WeightsChannel) -> Result<Read
         .map_err(|source| OpenError::Event { service: name.to_string(), source })
 }
 
-/// Creates or opens `navrl/{run_id}/weights`: history 1 so late joiners get the newest
-/// weights, buffer 1 with safe overflow so a slow actor only ever sees the newest, two
+/// Creates or opens `navrl/{run_id}/weights`, a [broadcast](broadcast_service) with two
 /// borrowed samples so an actor may keep one while asking for the next.
 pub fn weights_service(node: &IpcNode, ch: &WeightsChannel) -> Result<WeightsService, OpenError> {
     let name = service_name(&ch.run_id, "weights")?;
@@ -217,16 +253,5 @@ pub fn weights_service(node: &IpcNode, ch: &WeightsChannel) -> Result<WeightsSer
         return Err(OpenError::InvalidSetting { name: name.to_string(), reason: "no weights (len 0)".into() });
     }
     let ours = format!("v{LAYOUT_VERSION} hdr={} len={}", size_of::<WeightsHeader>(), ch.len);
-    node.service_builder(&name)
-        .publish_subscribe::<[f32]>()
-        .user_header::<WeightsHeader>()
-        .max_publishers(1)
-        .max_subscribers(ch.max_actors + 2)
-        .max_nodes(ch.max_actors + 2)
-        .subscriber_max_buffer_size(1)
-        .subscriber_max_borrowed_samples(2)
-        .history_size(1)
-        .enable_safe_overflow(true)
-        .open_or_create_with_attributes(&layout_attribute(name.as_str(), &ours)?)
-        .map_err(|e| map_pubsub(&name, &ours, e))
+    broadcast_service(node, &name, &ours, ch.max_actors, 2)
 }
