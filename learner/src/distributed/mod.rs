@@ -4,6 +4,7 @@
 //! [`Trainer`] as the single-process mode, and broadcasts the weights.
 
 pub mod bridge;
+pub mod round;
 
 use std::path::Path;
 use std::sync::atomic::Ordering;
@@ -15,9 +16,11 @@ use anyhow::{Context, Result};
 use navrl::config::Config;
 use navrl::env::World;
 use navrl::model::weights;
+use navrl::trajectory::TrajectoryView;
 use navrl::protocol::{self, channels, HeldViewsPublisher, ReceiveError, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
 
 use crate::train::{Summary, Trainer};
+use round::Round;
 use navrl::children::{sibling_program, Children};
 
 /// How a distributed run ended.
@@ -88,12 +91,18 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut updates_since_publish = 0u32;
     let mut layout_errors = 0u64;
     let mut last_arrival = Instant::now();
+    let mut round = Round::new(0..a.actors, cfg.distributed.trajectories_per_version);
+    round.published(trainer.acer.version);
     while !trainer.done() && !stop.load(Ordering::Relaxed) {
         if subscriber.wait(Duration::from_millis(200))? == WaitOutcome::Ready {
             last_arrival = Instant::now();
             loop {
                 match navrl::stage!("receive", subscriber.receive()) {
-                    Ok(Some(t)) => trainer.ingest(&t),
+                    Ok(Some(t)) => {
+                        let m = t.meta();
+                        round.arrived(m.actor_id, m.policy_version);
+                        trainer.ingest(&t);
+                    }
                     Ok(None) => break,
                     Err(e @ ReceiveError::Layout { .. }) => {
                         layout_errors += 1;
@@ -111,12 +120,20 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         }
         // A batch short of a dead actor's share trains after a pause instead of waiting forever.
         let stalled = trainer.pending() > 0 && last_arrival.elapsed() > Duration::from_millis(500);
-        while trainer.ready() || (stalled && trainer.pending() > 0) {
-            let before = trainer.acer.version;
-            trainer.train_iteration()?;
-            updates_since_publish += (trainer.acer.version - before) as u32;
+        if (trainer.ready() && round.complete()) || stalled {
+            // Every full batch held (steps that overshoot a share leave a backlog), then one
+            // publication: the actors wait for it.
+            loop {
+                let before = trainer.acer.version;
+                trainer.train_iteration()?;
+                updates_since_publish += (trainer.acer.version - before) as u32;
+                if !(trainer.ready() || (stalled && trainer.pending() > 0)) {
+                    break;
+                }
+            }
             if updates_since_publish >= cfg.distributed.publish_every {
                 navrl::stage!("publish_weights", publisher.publish(&trainer.acer.flat_weights(), trainer.acer.version, trainer.progress.episodes))?;
+                round.published(trainer.acer.version);
                 updates_since_publish = 0;
             }
         }

@@ -76,3 +76,12 @@ fn remote_endpoints_are_checked_and_leave_the_bridge_a_slot() {
     assert!(e.contains("distributed.actors") && e.contains("bridge"), "{e}");
     assert!(tcp_endpoint("tcp/[::1]:7447") && !tcp_endpoint("tcp/host:0") && !tcp_endpoint("tcp/:7447"));
 }
+
+#[test]
+fn publishing_less_often_needs_actors_that_do_not_wait() {
+    let e = err_of("[distributed]\npublish_every = 5\n");
+    assert!(e.contains("distributed.publish_every") && e.contains("trajectories_per_version is 2"), "{e}");
+    let mut l = ConfigLoader::new();
+    l.text("[distributed]\npublish_every = 5\ntrajectories_per_version = 0\n", "ok.toml").unwrap();
+    assert_eq!(l.finish().unwrap().distributed.publish_every, 5);
+}

@@ -85,6 +85,13 @@ pub(super) fn validate(c: &Config) -> Check {
     ensure((1..=d.max_actors).contains(&d.actors), "distributed.actors", format!("must be 1..={} (distributed.max_actors), got {}", d.max_actors, d.actors))?;
     ensure(d.inbox >= 1, "distributed.inbox", "must be at least 1")?;
     ensure(d.publish_every >= 1, "distributed.publish_every", "must be at least 1")?;
+    // Actors that wait for every new version would wait forever on a learner that trained
+    // without publishing.
+    ensure(
+        d.publish_every == 1 || d.trajectories_per_version == 0,
+        "distributed.publish_every",
+        format!("must be 1 while distributed.trajectories_per_version is {} (actors wait for each new version); got {}", d.trajectories_per_version, d.publish_every),
+    )?;
     ensure(d.connect_timeout_s >= 1, "distributed.connect_timeout_s", "must be at least 1")?;
     ensure(d.held_views <= 65_536, "distributed.held_views", format!("must be 0..=65536, got {}", d.held_views))?;
 

@@ -1,0 +1,89 @@
+//! When the learner's next on-policy batch is complete. Each actor sends
+//! `distributed.trajectories_per_version` trajectories per weights version and then waits; the
+//! learner waits until every one of its own actors has sent that share for the version it
+//! published last, not merely until it holds a batch's worth of trajectories.
+//!
+//! Why: an actor stepping several environment copies finishes several trajectories in one
+//! step, so one fast actor can fill the batch alone. Training on it at once would leave the
+//! other actors to finish their share on weights that are by then one iteration old, and their
+//! trajectories would arrive `1 + replay_ratio` updates stale (the policy lag measured 1.5-2.1
+//! at 8 copies per actor before this rule). The extra trajectories of a step that overshoots a
+//! share are kept for the next batch, so every trajectory still gets exactly one on-policy
+//! update, as in the single-process mode.
+
+use std::collections::BTreeMap;
+
+/// Trajectories per local actor acted with the newest published version.
+#[derive(Debug)]
+pub struct Round {
+    quota: u64,
+    version: u64,
+    actors: Vec<u32>,
+    sent: BTreeMap<u32, u64>,
+}
+
+impl Round {
+    /// A round over the learner's own actors; `quota` 0 means actors never wait, and neither
+    /// does the learner.
+    pub fn new(actors: impl IntoIterator<Item = u32>, quota: u32) -> Round {
+        Round { quota: quota as u64, version: 0, actors: actors.into_iter().collect(), sent: BTreeMap::new() }
+    }
+
+    /// The learner published `version`: a new round begins.
+    pub fn published(&mut self, version: u64) {
+        self.version = version;
+        self.sent.clear();
+    }
+
+    /// A trajectory of `actor_id` acted with `version` arrived. Actors of other hosts and
+    /// trajectories of older versions do not count.
+    pub fn arrived(&mut self, actor_id: u32, version: u64) {
+        if version == self.version && self.actors.contains(&actor_id) {
+            *self.sent.entry(actor_id).or_default() += 1;
+        }
+    }
+
+    /// Every own actor has sent its share for the newest version.
+    pub fn complete(&self) -> bool {
+        self.quota == 0 || self.actors.iter().all(|a| self.sent.get(a).copied().unwrap_or(0) >= self.quota)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn complete_only_when_every_actor_sent_its_share_of_the_newest_version() {
+        let mut r = Round::new([0, 1], 2);
+        assert!(!r.complete());
+        // One actor overshooting its share does not complete the round.
+        for _ in 0..4 {
+            r.arrived(0, 0);
+        }
+        assert!(!r.complete());
+        r.arrived(1, 0);
+        assert!(!r.complete());
+        r.arrived(1, 0);
+        assert!(r.complete());
+        // A new version starts over; stale and foreign trajectories do not count.
+        r.published(5);
+        assert!(!r.complete());
+        r.arrived(0, 0);
+        r.arrived(1, 0);
+        r.arrived(100, 5);
+        r.arrived(100, 5);
+        assert!(!r.complete());
+        r.arrived(0, 5);
+        r.arrived(0, 5);
+        r.arrived(1, 5);
+        assert!(!r.complete());
+        r.arrived(1, 5);
+        assert!(r.complete());
+    }
+
+    #[test]
+    fn a_zero_quota_never_waits() {
+        assert!(Round::new([0, 1], 0).complete());
+    }
+}
