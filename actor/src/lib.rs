@@ -87,7 +87,7 @@ pub fn run(args: &Args) -> Result<()> {
     };
     tracing::info!(version = actor.version(), "acting");
     let started = Instant::now();
-    let mut sink = IpcSink::new(&publisher);
+    let mut sink = IpcSink::deferred(&publisher);
     let quota = cfg.distributed.trajectories_per_version as u64;
     let mut sent_at_version = 0;
     let mut pickup = Pickups::default();
@@ -109,6 +109,10 @@ pub fn run(args: &Args) -> Result<()> {
             continue;
         }
         actor.step(episodes, &mut sink)?;
+        // One wake-up per share: the learner trains only once every actor's share is in.
+        if quota == 0 || sink.sent - sent_at_version >= quota {
+            sink.notify()?;
+        }
     }
     let (full, hashed) = publisher.view_counts();
     tracing::info!(sent = sink.sent, unheard = sink.unheard, views_full = full, views_as_hash = hashed, "stopping");

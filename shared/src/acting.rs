@@ -14,7 +14,7 @@ use tch::{Device, Kind};
 
 use crate::env::{EnvSettings, NavEnv, Observation, Outcome, World};
 use crate::map::Action;
-use crate::model::batch::ViewBatchBuilder;
+use crate::model::cache::PartCache;
 use crate::model::NodeInputs;
 use crate::model::{weights, Model};
 use crate::policy::{ExplorationPolicy, Probs};
@@ -108,6 +108,8 @@ pub struct Actor<B> {
     model: Model,
     /// Network inputs of the map's views, computed once.
     inputs: NodeInputs,
+    /// The streams' parts per node under the current weights.
+    parts: PartCache,
     /// Content hash of each node's view, computed once.
     hashes: Vec<u64>,
     version: u64,
@@ -128,7 +130,8 @@ impl<B: TrajectoryBuffer> Actor<B> {
         let rng = ChaCha8Rng::seed_from_u64(settings.seed.wrapping_add(0xA5A5 + settings.actor_id as u64));
         let inputs = NodeInputs::new(&world.views, model.net.input_shape().downsample);
         let hashes = (0..world.views.len()).map(|n| crate::viewstore::view_hash(world.views.view(n))).collect();
-        Actor { settings, slots, policy, model, inputs, hashes, version: 0, seq: 0, rng, device }
+        let parts = PartCache::new(world.views.len());
+        Actor { settings, slots, policy, model, inputs, parts, hashes, version: 0, seq: 0, rng, device }
     }
 
     pub fn version(&self) -> u64 {
@@ -138,17 +141,23 @@ impl<B: TrajectoryBuffer> Actor<B> {
     /// Takes new weights between steps.
     pub fn set_weights(&mut self, flat: &[f32], version: u64) -> Result<(), weights::FlatError> {
         weights::load_flat(&self.model.vs, flat)?;
+        self.parts.clear();
         self.version = version;
         Ok(())
     }
 
+    /// Takes the weights of `src` (the same architecture), tensor to tensor: the single-process
+    /// mode's actor shares the learner's memory, so it needs no flat buffer.
+    pub fn copy_weights(&mut self, src: &tch::nn::VarStore, version: u64) {
+        weights::copy_vars(&self.model.vs, src);
+        self.parts.clear();
+        self.version = version;
+    }
+
     /// π(·|s,g) for each environment's current observation.
-    fn policy_probs(&self) -> Vec<Probs> {
-        let mut b = ViewBatchBuilder::new(self.inputs.shape(), true);
-        for s in &self.slots {
-            b.push(s.obs.node as u64, self.inputs.get(s.obs.node), s.obs.goal as u64, self.inputs.get(s.obs.goal));
-        }
-        let probs = tch::no_grad(|| self.model.net.forward(&b.build(self.device)).probs().to_kind(Kind::Float).to_device(Device::Cpu));
+    fn policy_probs(&mut self) -> Vec<Probs> {
+        let pairs: Vec<(usize, usize)> = self.slots.iter().map(|s| (s.obs.node, s.obs.goal)).collect();
+        let probs = self.parts.probs(&self.model.net, &self.inputs, &pairs, self.device).to_kind(Kind::Float).to_device(Device::Cpu);
         let flat = Vec::<f32>::try_from(probs.flatten(0, -1)).expect("probabilities are f32");
         flat.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()
     }

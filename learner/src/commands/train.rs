@@ -12,7 +12,7 @@ use tch::Device;
 use navrl::acting::{Actor, ActorSettings, LocalSink, OwnedBuffer};
 use navrl::config::{Config, ConfigLoader, DeviceKind};
 use navrl::env::{EnvSettings, World};
-use navrl::model::{weights, Model};
+use navrl::model::Model;
 use navrl::policy::ExplorationPolicy;
 
 use crate::cli::TrainArgs;
@@ -121,7 +121,7 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
         seed: cfg.run.seed ^ trainer.progress.episodes,
     };
     let mut actor: Actor<OwnedBuffer> = Actor::new(world, EnvSettings::from_config(cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), actor_model, device);
-    actor.set_weights(&trainer.acer.flat_weights(), trainer.acer.version)?;
+    actor.copy_weights(&trainer.acer.model.vs, trainer.acer.version);
 
     let total = cfg.protocol.train_episodes;
     let bar = progress_bar(total, quiet);
@@ -135,7 +135,7 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
         }
         if trainer.ready() {
             trainer.train_iteration()?;
-            actor.set_weights(&weights::to_flat(&trainer.acer.model.vs), trainer.acer.version)?;
+            navrl::stage!("weights_load", actor.copy_weights(&trainer.acer.model.vs, trainer.acer.version));
         }
         trainer.periodic()?;
         bar.set_position(trainer.progress.episodes.min(total));

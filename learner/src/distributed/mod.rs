@@ -76,7 +76,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     };
     let weights_len = weights::flat_len(&trainer.acer.model.vs);
     let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, a.run_id, weights_len))?;
-    publisher.publish(&trainer.acer.flat_weights(), trainer.acer.version, trainer.progress.episodes)?;
+    publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes)?;
 
     let args = vec!["--config".into(), a.run_dir.join("config.toml").display().to_string(), "--run-id".into(), a.run_id.to_string()];
     let mut supervisor = Children::actors(actor_program()?, args, (0..a.actors).collect())?;
@@ -132,7 +132,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
                 }
             }
             if updates_since_publish >= cfg.distributed.publish_every {
-                navrl::stage!("publish_weights", publisher.publish(&trainer.acer.flat_weights(), trainer.acer.version, trainer.progress.episodes))?;
+                navrl::stage!("publish_weights", publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes))?;
                 round.published(trainer.acer.version);
                 updates_since_publish = 0;
             }

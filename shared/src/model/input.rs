@@ -79,6 +79,11 @@ impl NodeInputs {
         }
         NodeInputs { shape, data }
     }
+    /// Inputs given directly, one row of `shape.input_len()` values per node.
+    pub fn from_rows(shape: InputShape, rows: &[Vec<f32>]) -> NodeInputs {
+        assert!(rows.iter().all(|r| r.len() == shape.input_len()), "one network input per row");
+        NodeInputs { shape, data: rows.concat() }
+    }
     pub fn shape(&self) -> InputShape {
         self.shape
     }

@@ -5,6 +5,7 @@
 //! so the CNNs run once per distinct view and the embeddings are gathered back per sample.
 
 pub mod batch;
+pub mod cache;
 pub mod encoder;
 pub mod flops;
 pub mod fusion;
@@ -76,15 +77,35 @@ impl Network {
     }
 
     pub fn forward(&self, batch: &ViewBatch) -> Output {
-        let goal_enc = self.goal_encoder.as_ref().unwrap_or(&self.state_encoder);
-        let state_features = self.state_encoder.features(&batch.state_views);
-        let goal_emb = goal_enc.embed(&goal_enc.features(&batch.goal_views)).index_select(0, &batch.goal_idx);
-        let fused = if self.fusion.gates_feature_map() {
-            let gated = self.fusion.gate_features(&state_features.index_select(0, &batch.state_idx), &goal_emb);
-            self.state_encoder.embed(&gated)
+        let state = self.state_part(&batch.state_views).index_select(0, &batch.state_idx);
+        let goal = self.goal_part(&batch.goal_views).index_select(0, &batch.goal_idx);
+        self.head(&state, &goal)
+    }
+
+    /// What the state stream makes of each view, `[U, …]`: its embedding, or its conv feature
+    /// map when the goal gates the feature map. It depends on the view alone, so an actor can
+    /// keep it per view until the weights change.
+    pub fn state_part(&self, views: &Tensor) -> Tensor {
+        let features = self.state_encoder.features(views);
+        if self.fusion.gates_feature_map() {
+            features
         } else {
-            let state_emb = self.state_encoder.embed(&state_features).index_select(0, &batch.state_idx);
-            self.fusion.fuse(&state_emb, &goal_emb)
+            self.state_encoder.embed(&features)
+        }
+    }
+
+    /// The goal stream's embedding of each view, `[U, embedding_size]`.
+    pub fn goal_part(&self, views: &Tensor) -> Tensor {
+        let goal_enc = self.goal_encoder.as_ref().unwrap_or(&self.state_encoder);
+        goal_enc.embed(&goal_enc.features(views))
+    }
+
+    /// Fusion and the actor-critic head, on one state part and one goal part per sample.
+    pub fn head(&self, state: &Tensor, goal: &Tensor) -> Output {
+        let fused = if self.fusion.gates_feature_map() {
+            self.state_encoder.embed(&self.fusion.gate_features(state, goal))
+        } else {
+            self.fusion.fuse(state, goal)
         };
         let q = self.q2.forward(&self.q1.forward(&fused).relu());
         let logits = self.pi2.forward(&self.pi1.forward(&fused).relu());

@@ -131,6 +131,15 @@ fn flat_weights_round_trip_and_ema_moves() {
     weights::load_flat(&b.vs, &fa).unwrap();
     assert_eq!(weights::to_flat(&b.vs), fa);
     assert!(weights::load_flat(&b.vs, &fa[1..]).is_err());
+    assert!(weights::write_flat(&b.vs, &mut vec![0.0; fa.len() + 1]).is_err());
+    // The flat layout is the variables' values in name order, each in its own row-major order.
+    let mut vars: Vec<_> = a.vs.variables().into_iter().collect();
+    vars.sort_by(|x, y| x.0.cmp(&y.0));
+    let by_tensor: Vec<f32> = vars.iter().flat_map(|(_, t)| Vec::<f32>::try_from(t.flatten(0, -1)).unwrap()).collect();
+    assert_eq!(by_tensor, fa);
+    let d = Model::new(&cfg, 24, 32, Device::Cpu);
+    weights::copy_vars(&d.vs, &a.vs);
+    assert_eq!(weights::to_flat(&d.vs), fa);
 
     // avg = 0.9·avg + 0.1·src, checked on every value.
     let c = Model::new(&cfg, 24, 32, Device::Cpu);
@@ -154,4 +163,39 @@ fn outputs_have_one_row_per_sample() {
     assert_eq!(out.q.size(), vec![5, 3]);
     let p = out.probs();
     close(&vals(&p.sum_dim_intlist(-1, false, Kind::Float)), &[1.0; 5]);
+}
+
+/// π from `net.forward` on the plain path, for comparison.
+fn forward_probs(model: &Model, v: &[Vec<f32>], pairs: &[(usize, usize)]) -> Vec<f32> {
+    let mut b = ViewBatchBuilder::new(InputShape::new(24, 32, 2), false);
+    for &(s, g) in pairs {
+        b.push(s as u64, &v[s], g as u64, &v[g]);
+    }
+    tch::no_grad(|| vals(&model.net.forward(&b.build(Device::Cpu)).probs()))
+}
+
+#[test]
+fn cached_parts_give_the_probabilities_of_the_full_forward_until_cleared() {
+    for (fusion, gate_map) in [(Fusion::GatedAttention, false), (Fusion::GatedAttention, true), (Fusion::Concat, false), (Fusion::Film, false)] {
+        let cfg = small_cfg(fusion, gate_map);
+        tch::manual_seed(5);
+        let model = Model::new(&cfg, 24, 32, Device::Cpu);
+        let v = views(5);
+        let inputs = NodeInputs::from_rows(InputShape::new(24, 32, 2), &v);
+        let mut cache = cache::PartCache::new(5);
+        // The second and third calls reuse parts computed by the first, mixed with new nodes.
+        for pairs in [vec![(0, 1), (2, 1), (0, 3)], vec![(2, 3), (4, 1), (0, 0)], vec![(0, 1)]] {
+            close(&vals(&cache.probs(&model.net, &inputs, &pairs, Device::Cpu)), &forward_probs(&model, &v, &pairs));
+        }
+        // New weights: stale parts would give the old network's probabilities.
+        tch::manual_seed(6);
+        let other = Model::new(&cfg, 24, 32, Device::Cpu);
+        weights::copy_vars(&model.vs, &other.vs);
+        let pairs = [(0, 1), (2, 3)];
+        let stale = vals(&cache.probs(&model.net, &inputs, &pairs, Device::Cpu));
+        let fresh = forward_probs(&model, &v, &pairs);
+        assert!(stale.iter().zip(&fresh).any(|(a, b)| (a - b).abs() > 1e-4), "{fusion:?}: the test needs weights that change π");
+        cache.clear();
+        close(&vals(&cache.probs(&model.net, &inputs, &pairs, Device::Cpu)), &fresh);
+    }
 }

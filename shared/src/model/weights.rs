@@ -18,15 +18,40 @@ pub fn flat_len(vs: &VarStore) -> usize {
 
 /// Every variable, flattened and concatenated in name order.
 pub fn to_flat(vs: &VarStore) -> Vec<f32> {
-    let mut out = Vec::with_capacity(flat_len(vs));
-    for (_, t) in sorted_vars(vs) {
-        let t = t.detach().to_kind(Kind::Float).to_device(tch::Device::Cpu).contiguous().view([-1]);
-        let n = t.numel();
-        let start = out.len();
-        out.resize(start + n, 0.0);
-        t.copy_data(&mut out[start..], n);
-    }
+    let mut out = vec![0.0; flat_len(vs)];
+    write_flat(vs, &mut out).expect("sized by flat_len");
     out
+}
+
+/// A variable's values as a slice, where it is a contiguous f32 CPU tensor (every variable of
+/// a CPU network): copying through it is one pass instead of a staging tensor and a second copy.
+fn cpu_values(t: &Tensor) -> Option<&mut [f32]> {
+    if t.device() != tch::Device::Cpu || t.kind() != Kind::Float || !t.is_contiguous() {
+        return None;
+    }
+    // SAFETY: a contiguous f32 CPU tensor holds numel() f32 values at data_ptr(); the
+    // variables are only read or written by the thread that called this, between operations.
+    Some(unsafe { std::slice::from_raw_parts_mut(t.data_ptr() as *mut f32, t.numel()) })
+}
+
+/// [`to_flat`] into a caller's buffer of exactly [`flat_len`] values (a loaned shared-memory
+/// sample: the weights are written once, in place).
+pub fn write_flat(vs: &VarStore, out: &mut [f32]) -> Result<(), FlatError> {
+    let want = flat_len(vs);
+    if out.len() != want {
+        return Err(FlatError::Length { got: out.len(), want });
+    }
+    let mut offset = 0;
+    for (_, t) in sorted_vars(vs) {
+        let n = t.numel();
+        let dst = &mut out[offset..offset + n];
+        match cpu_values(&t) {
+            Some(src) => dst.copy_from_slice(src),
+            None => t.detach().to_kind(Kind::Float).to_device(tch::Device::Cpu).contiguous().view([-1]).copy_data(dst, n),
+        }
+        offset += n;
+    }
+    Ok(())
 }
 
 /// Why a flat buffer could not be loaded.
@@ -47,12 +72,28 @@ pub fn load_flat(vs: &VarStore, flat: &[f32]) -> Result<(), FlatError> {
     tch::no_grad(|| {
         for (_, mut t) in sorted_vars(vs) {
             let n = t.numel();
-            let src = Tensor::from_slice(&flat[offset..offset + n]).view(t.size().as_slice()).to_device(t.device());
-            t.copy_(&src);
+            let src = &flat[offset..offset + n];
+            match cpu_values(&t) {
+                Some(dst) => dst.copy_from_slice(src),
+                None => t.copy_(&Tensor::from_slice(src).view(t.size().as_slice()).to_device(t.device())),
+            }
             offset += n;
         }
     });
     Ok(())
+}
+
+/// Copies every variable of `src` into `dst` (same architecture), tensor to tensor.
+pub fn copy_vars(dst: &VarStore, src: &VarStore) {
+    let d = sorted_vars(dst);
+    let s = sorted_vars(src);
+    assert_eq!(d.len(), s.len(), "copy_vars needs two stores of the same network");
+    tch::no_grad(|| {
+        for ((nd, mut td), (ns, ts)) in d.into_iter().zip(s) {
+            debug_assert_eq!(nd, ns);
+            td.copy_(&ts);
+        }
+    });
 }
 
 /// `avg ← α·avg + (1−α)·src`, variable by variable (same architecture).

@@ -151,6 +151,11 @@ impl TrajectoryPublisher {
         })
     }
 
+    /// Wakes the learner for trajectories sent with [`LoanedTrajectory::send_quiet`].
+    pub fn notify(&self) -> Result<(), SendError> {
+        self.notifier.notify().map(|_| ()).map_err(|source| SendError::Notify { service: self.name.to_string(), source })
+    }
+
     /// Whether a learner's subscriber exists; until then sent trajectories reach nobody.
     pub fn learner_connected(&self) -> bool {
         self.service.dynamic_config().number_of_subscribers() > 0
@@ -290,7 +295,17 @@ impl LoanedTrajectory {
 
     /// Fills the header, sends and wakes the learner. Returns how many learners received it
     /// (0: none connected, the trajectory is gone).
-    pub fn send(mut self, meta: TrajectoryMeta) -> Result<usize, SendError> {
+    pub fn send(self, meta: TrajectoryMeta) -> Result<usize, SendError> {
+        let notifier = self.notifier.clone();
+        let name = self.name.clone();
+        let delivered = self.send_quiet(meta)?;
+        notifier.notify().map_err(|source| SendError::Notify { service: name.to_string(), source })?;
+        Ok(delivered)
+    }
+
+    /// [`send`](Self::send) without waking the learner: it finds the trajectory at its next
+    /// wake-up ([`TrajectoryPublisher::notify`], another actor's, or its wait timeout).
+    pub fn send_quiet(mut self, meta: TrajectoryMeta) -> Result<usize, SendError> {
         let service = || self.name.to_string();
         if meta.actor_id != self.actor_id {
             return Err(SendError::WrongActor { service: service(), meta: meta.actor_id, publisher: self.actor_id });
@@ -300,13 +315,10 @@ impl LoanedTrajectory {
         }
         *self.sample.user_header_mut() = TrajectoryHeader::new(&self.shape, self.steps, &meta);
         let name = self.name.clone();
-        let notifier = self.notifier.clone();
         // SAFETY: see `bytes()`: shared-memory bytes are always initialised u8 values; the
         // slots beyond `steps` are stale but never read.
         let sample = unsafe { self.sample.assume_init() };
-        let delivered = sample.send().map_err(|source| SendError::Send { service: name.to_string(), source })?;
-        notifier.notify().map_err(|source| SendError::Notify { service: name.to_string(), source })?;
-        Ok(delivered)
+        sample.send().map_err(|source| SendError::Send { service: name.to_string(), source })
     }
 }
 

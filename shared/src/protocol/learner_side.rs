@@ -270,6 +270,31 @@ impl WeightsPublisher {
         Ok(delivered)
     }
 
+    /// Writes the variables of `vs` straight into a loaned sample (one pass over the weights,
+    /// no staging buffer) and sends it, like [`publish`](Self::publish).
+    pub fn publish_vars(&mut self, vs: &tch::nn::VarStore, version: u64, episodes: u64) -> Result<usize, SendError> {
+        let found = crate::model::weights::flat_len(vs);
+        if found != self.len {
+            return Err(SendError::Length { service: self.name.clone(), what: "weights", found, expected: self.len });
+        }
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(self.len)
+            .map_err(|source| SendError::Loan { service: self.name.clone(), source })?;
+        *sample.user_header_mut() = WeightsHeader::new(self.len, version, episodes);
+        let payload = sample.payload_mut();
+        // SAFETY: shared memory from the OS is always initialised (zero-filled on first touch,
+        // or an earlier sample), and every bit pattern is a valid f32; write_flat overwrites
+        // all of it.
+        let out = unsafe { core::slice::from_raw_parts_mut(payload.as_mut_ptr().cast::<f32>(), payload.len()) };
+        crate::model::weights::write_flat(vs, out).expect("length checked above");
+        // SAFETY: every value was written just above.
+        let sample = unsafe { sample.assume_init() };
+        let delivered = sample.send().map_err(|source| SendError::Send { service: self.name.clone(), source })?;
+        self.notifier.notify().map_err(|source| SendError::Notify { service: self.name.clone(), source })?;
+        Ok(delivered)
+    }
+
     /// Connects actors that joined since the last publish and hands them the newest weights
     /// (the history). Call it while idle, e.g. on every wait timeout.
     pub fn update_connections(&self) -> Result<(), SendError> {
