@@ -214,6 +214,60 @@ fn opening_with_another_layout_or_type_names_the_service() {
 }
 
 #[test]
+fn a_quiet_send_is_delivered_but_wakes_the_learner_only_on_notify() {
+    let d = Domain::new();
+    let ch = d.channel(8);
+    {
+        let learner = create_node("learner", &d.config).unwrap();
+        let actor = create_node("actor-1", &d.config).unwrap();
+        let mut sub = TrajectorySubscriber::new(&learner, &ch).unwrap();
+        let publisher = TrajectoryPublisher::new(&actor, &ch, 1, 2).unwrap();
+        for seq in 0..2 {
+            let mut t = publisher.loan().unwrap();
+            t.set_goal_view(&view(seq, GOAL), None).unwrap();
+            t.push_state_view(&view(seq, 0), None).unwrap();
+            t.push_step(step(seq, 0, true)).unwrap();
+            t.push_state_view(&view(seq, 1), None).unwrap();
+            assert_eq!(t.send_quiet(meta(1, seq)).unwrap(), 1);
+        }
+        assert_eq!(sub.take_wakeups().unwrap(), 0, "no wake-up per trajectory");
+        publisher.notify().unwrap();
+        assert!(sub.take_wakeups().unwrap() >= 1, "one wake-up for both");
+        assert_eq!(sub.wait(Duration::from_secs(5)).unwrap(), WaitOutcome::Ready, "both are waiting");
+        check(&sub.receive().unwrap().unwrap(), 0, 1, true, 0);
+        check(&sub.receive().unwrap().unwrap(), 1, 1, true, 1);
+        assert!(sub.receive().unwrap().is_none());
+    }
+    d.finish();
+}
+
+#[test]
+fn weights_written_from_a_var_store_in_place() {
+    let d = Domain::new();
+    let mut cfg = navrl::config::Config::default_config().model;
+    (cfg.conv_channels, cfg.conv_kernels, cfg.conv_strides) = (vec![4], vec![4], vec![2]);
+    (cfg.embedding_size, cfg.hidden_size, cfg.downsample) = (8, 8, 1);
+    let model = navrl::model::Model::new(&cfg, 12, 16, tch::Device::Cpu);
+    let flat = navrl::model::weights::to_flat(&model.vs);
+    let ch = WeightsChannel { run_id: d.run_id.clone(), max_actors: 4, len: flat.len() };
+    {
+        let learner = create_node("learner", &d.config).unwrap();
+        let actor = create_node("actor-1", &d.config).unwrap();
+        let mut publisher = WeightsPublisher::new(&learner, &ch).unwrap();
+        let mut sub = WeightsSubscriber::new(&actor, &ch).unwrap();
+        publisher.publish_vars(&model.vs, 7, 70).unwrap();
+        let w = sub.latest().unwrap().expect("weights");
+        assert_eq!((w.version(), w.episodes()), (7, 70));
+        assert_eq!(w.as_slice(), &flat[..]);
+        drop(w);
+        let bigger = navrl::model::Model::new(&navrl::config::ModelConfig { hidden_size: 9, ..cfg.clone() }, 12, 16, tch::Device::Cpu);
+        let e = publisher.publish_vars(&bigger.vs, 8, 80).unwrap_err();
+        assert!(matches!(e, SendError::Length { expected, .. } if expected == flat.len()), "{e}");
+    }
+    d.finish();
+}
+
+#[test]
 fn weights_latest_and_late_joiner() {
     let d = Domain::new();
     let ch = WeightsChannel { run_id: d.run_id.clone(), max_actors: 4, len: 1000 };

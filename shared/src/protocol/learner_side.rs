@@ -90,6 +90,12 @@ impl TrajectorySubscriber {
         }
     }
 
+    /// Consumes the wake-ups that arrived since the last wait and says how many there were
+    /// (how often actors woke this learner; [`wait`](Self::wait) consumes them too).
+    pub fn take_wakeups(&mut self) -> Result<u64, ReceiveError> {
+        self.listener.try_wait(|_| {}).map_err(|source| ReceiveError::Wait { service: self.name.clone(), source })
+    }
+
     /// The oldest waiting trajectory, if any. A sample with a foreign layout is dropped and
     /// reported as `ReceiveError::Layout`; the next call goes on with the following one.
     pub fn receive(&mut self) -> Result<Option<ReceivedTrajectory>, ReceiveError> {
