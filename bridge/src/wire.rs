@@ -124,7 +124,7 @@ pub fn encode_weights(header: &WeightsHeader, flat: &[f32]) -> Vec<u8> {
 pub fn decode_weights(msg: &[u8]) -> Result<(WeightsHeader, &[u8]), WireError> {
     let h: WeightsHeader = read_header(msg, "weights")?;
     let body = &msg[size_of::<WeightsHeader>()..];
-    if body.len() % size_of::<f32>() != 0 {
+    if !body.len().is_multiple_of(size_of::<f32>()) {
         return Err(WireError::Length { what: "weights", found: msg.len(), expected: size_of::<WeightsHeader>() + h.len as usize * 4 });
     }
     check_weights_layout(&h, body.len() / size_of::<f32>()).map_err(|source| WireError::Layout { what: "weights", source })?;

@@ -10,8 +10,8 @@ use navrl::protocol::*;
 use navrl::trajectory::{TrajectoryView, ViewRef};
 use navrl::viewstore::view_hash;
 
-/// Sends trajectory `k` with `steps` steps (the last terminal when `terminal`) and `seq`.
-fn send(publisher: &TrajectoryPublisher, k: u64, steps: usize, terminal: bool, seq: u64) -> usize {
+/// Trajectory `k` with `steps` steps (the last terminal when `terminal`), ready to send.
+fn filled(publisher: &TrajectoryPublisher, k: u64, steps: usize, terminal: bool) -> LoanedTrajectory {
     let mut t = publisher.loan().unwrap();
     t.set_goal_view(&view(k, GOAL), None).unwrap();
     t.push_state_view(&view(k, 0), None).unwrap();
@@ -19,7 +19,12 @@ fn send(publisher: &TrajectoryPublisher, k: u64, steps: usize, terminal: bool, s
         t.push_step(step(k, i, terminal && i + 1 == steps)).unwrap();
         t.push_state_view(&view(k, i + 1), None).unwrap();
     }
-    t.send(meta(1, seq)).unwrap()
+    t
+}
+
+/// Sends trajectory `k` (see [`filled`]) as sequence number `seq`.
+fn send(publisher: &TrajectoryPublisher, k: u64, steps: usize, terminal: bool, seq: u64) -> usize {
+    filled(publisher, k, steps, terminal).send(meta(1, seq)).unwrap()
 }
 
 fn check(t: &ReceivedTrajectory, k: u64, steps: usize, terminal: bool, seq: u64) {
@@ -223,12 +228,7 @@ fn a_quiet_send_is_delivered_but_wakes_the_learner_only_on_notify() {
         let mut sub = TrajectorySubscriber::new(&learner, &ch).unwrap();
         let publisher = TrajectoryPublisher::new(&actor, &ch, 1, 2).unwrap();
         for seq in 0..2 {
-            let mut t = publisher.loan().unwrap();
-            t.set_goal_view(&view(seq, GOAL), None).unwrap();
-            t.push_state_view(&view(seq, 0), None).unwrap();
-            t.push_step(step(seq, 0, true)).unwrap();
-            t.push_state_view(&view(seq, 1), None).unwrap();
-            assert_eq!(t.send_quiet(meta(1, seq)).unwrap(), 1);
+            assert_eq!(filled(&publisher, seq, 1, true).send_quiet(meta(1, seq)).unwrap(), 1);
         }
         assert_eq!(sub.take_wakeups().unwrap(), 0, "no wake-up per trajectory");
         publisher.notify().unwrap();

@@ -23,15 +23,24 @@ pub fn to_flat(vs: &VarStore) -> Vec<f32> {
     out
 }
 
-/// A variable's values as a slice, where it is a contiguous f32 CPU tensor (every variable of
-/// a CPU network): copying through it is one pass instead of a staging tensor and a second copy.
-fn cpu_values(t: &Tensor) -> Option<&mut [f32]> {
-    if t.device() != tch::Device::Cpu || t.kind() != Kind::Float || !t.is_contiguous() {
-        return None;
-    }
-    // SAFETY: a contiguous f32 CPU tensor holds numel() f32 values at data_ptr(); the
-    // variables are only read or written by the thread that called this, between operations.
-    Some(unsafe { std::slice::from_raw_parts_mut(t.data_ptr() as *mut f32, t.numel()) })
+/// Whether a variable can be copied through a plain slice: a contiguous f32 CPU tensor (every
+/// variable of a CPU network). That is one pass instead of a staging tensor and a second copy.
+fn plain(t: &Tensor) -> bool {
+    t.device() == tch::Device::Cpu && t.kind() == Kind::Float && t.is_contiguous()
+}
+
+/// A plain variable's values.
+fn cpu_values(t: &Tensor) -> Option<&[f32]> {
+    // SAFETY: a contiguous f32 CPU tensor holds numel() f32 values at data_ptr(), and they live
+    // as long as the borrowed tensor.
+    plain(t).then(|| unsafe { std::slice::from_raw_parts(t.data_ptr() as *const f32, t.numel()) })
+}
+
+/// A plain variable's values, to overwrite.
+fn cpu_values_mut(t: &mut Tensor) -> Option<&mut [f32]> {
+    // SAFETY: as in `cpu_values`; the exclusive borrow of the handle stands for the storage,
+    // which no other thread uses while the variables are loaded.
+    plain(t).then(|| unsafe { std::slice::from_raw_parts_mut(t.data_ptr() as *mut f32, t.numel()) })
 }
 
 /// [`to_flat`] into a caller's buffer of exactly [`flat_len`] values (a loaned shared-memory
@@ -73,7 +82,7 @@ pub fn load_flat(vs: &VarStore, flat: &[f32]) -> Result<(), FlatError> {
         for (_, mut t) in sorted_vars(vs) {
             let n = t.numel();
             let src = &flat[offset..offset + n];
-            match cpu_values(&t) {
+            match cpu_values_mut(&mut t) {
                 Some(dst) => dst.copy_from_slice(src),
                 None => t.copy_(&Tensor::from_slice(src).view(t.size().as_slice()).to_device(t.device())),
             }
@@ -83,29 +92,29 @@ pub fn load_flat(vs: &VarStore, flat: &[f32]) -> Result<(), FlatError> {
     Ok(())
 }
 
-/// Copies every variable of `src` into `dst` (same architecture), tensor to tensor.
-pub fn copy_vars(dst: &VarStore, src: &VarStore) {
+/// Applies `f(dst_var, src_var)` to each pair of same-named variables of two stores of the same
+/// network, without gradient tracking.
+fn each_pair(dst: &VarStore, src: &VarStore, what: &str, mut f: impl FnMut(&mut Tensor, &Tensor)) {
     let d = sorted_vars(dst);
     let s = sorted_vars(src);
-    assert_eq!(d.len(), s.len(), "copy_vars needs two stores of the same network");
+    assert_eq!(d.len(), s.len(), "{what} needs two stores of the same network");
     tch::no_grad(|| {
         for ((nd, mut td), (ns, ts)) in d.into_iter().zip(s) {
             debug_assert_eq!(nd, ns);
-            td.copy_(&ts);
+            f(&mut td, &ts);
         }
     });
 }
 
+/// Copies every variable of `src` into `dst` (same architecture), tensor to tensor.
+pub fn copy_vars(dst: &VarStore, src: &VarStore) {
+    each_pair(dst, src, "copy_vars", |d, s| d.copy_(s));
+}
+
 /// `avg ← α·avg + (1−α)·src`, variable by variable (same architecture).
 pub fn ema_update(avg: &VarStore, src: &VarStore, alpha: f64) {
-    let a = sorted_vars(avg);
-    let s = sorted_vars(src);
-    assert_eq!(a.len(), s.len(), "ema_update needs two stores of the same network");
-    tch::no_grad(|| {
-        for ((na, mut ta), (ns, ts)) in a.into_iter().zip(s) {
-            debug_assert_eq!(na, ns);
-            // avg <- alpha avg + (1 - alpha) src, in one pass without a temporary.
-            let _ = ta.lerp_(&ts, 1.0 - alpha);
-        }
+    // One pass without a temporary.
+    each_pair(avg, src, "ema_update", |a, s| {
+        let _ = a.lerp_(s, 1.0 - alpha);
     });
 }
