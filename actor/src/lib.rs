@@ -87,7 +87,7 @@ pub fn run(args: &Args) -> Result<()> {
     };
     tracing::info!(version = actor.version(), "acting");
     let started = Instant::now();
-    let mut sink = IpcSink::deferred(&publisher);
+    let mut sink = IpcSink::new(&publisher);
     let quota = cfg.distributed.trajectories_per_version as u64;
     let mut sent_at_version = 0;
     let mut pickup = Pickups::default();
@@ -101,7 +101,9 @@ pub fn run(args: &Args) -> Result<()> {
                 sent_at_version = sink.sent;
             }
         }
-        if quota > 0 && sink.sent - sent_at_version >= quota {
+        // This version's share is sent (never, when actors do not wait: quota 0).
+        let share_sent = |sink: &IpcSink| quota > 0 && sink.sent - sent_at_version >= quota;
+        if share_sent(&sink) {
             // Ahead of the learner: wait for the next version rather than act on stale weights.
             // Blocked in the kernel on the weights event, not polling: the learner's threads
             // get the core.
@@ -110,7 +112,7 @@ pub fn run(args: &Args) -> Result<()> {
         }
         actor.step(episodes, &mut sink)?;
         // One wake-up per share: the learner trains only once every actor's share is in.
-        if quota == 0 || sink.sent - sent_at_version >= quota {
+        if quota == 0 || share_sent(&sink) {
             sink.notify()?;
         }
     }

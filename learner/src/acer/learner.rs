@@ -65,10 +65,6 @@ impl Acer {
         Acer { cfg: cfg.learner.clone(), model, avg, optim, device, dedup: cfg.learner.dedup_views, version: 0, nonfinite_total: 0, nonfinite_streak: 0 }
     }
 
-    pub fn flat_weights(&self) -> Vec<f32> {
-        weights::to_flat(&self.model.vs)
-    }
-
     /// One update on `batch`, whose view ids refer to `store`.
     pub fn update(&mut self, batch: &[&ReplayTrajectory], store: &ViewStore) -> Result<UpdateStats, AcerError> {
         let batch_span = tracing::info_span!(target: navrl::profile::TARGET, "batch").entered();

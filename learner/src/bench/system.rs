@@ -32,7 +32,7 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
         let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, tch::Device::Cpu);
         let mut sub = TrajectorySubscriber::new(&node, &channels::trajectory_channel(&cfg, &run_id))?;
         let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(&cfg, &run_id, weights::flat_len(&model.vs)))?;
-        publisher.publish(&weights::to_flat(&model.vs), 1, 0)?;
+        publisher.publish_vars(&model.vs, 1, 0)?;
         // The learner's steady state: every view of the map announced as held, so actors send
         // hashes (with `held_views = 0`, pixels, as for views that never repeat).
         let tch_ = channels::trajectory_channel(&cfg, &run_id);

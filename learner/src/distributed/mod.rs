@@ -123,13 +123,10 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         if (trainer.ready() && round.complete()) || stalled {
             // Every full batch held (steps that overshoot a share leave a backlog), then one
             // publication: the actors wait for it.
-            loop {
+            while trainer.ready() || (stalled && trainer.pending() > 0) {
                 let before = trainer.acer.version;
                 trainer.train_iteration()?;
                 updates_since_publish += (trainer.acer.version - before) as u32;
-                if !(trainer.ready() || (stalled && trainer.pending() > 0)) {
-                    break;
-                }
             }
             if updates_since_publish >= cfg.distributed.publish_every {
                 navrl::stage!("publish_weights", publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes))?;

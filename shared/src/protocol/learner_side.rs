@@ -263,25 +263,21 @@ impl WeightsPublisher {
     /// Copies `flat` once, straight into a loaned sample, and sends it. Returns how many actors
     /// were connected to receive it.
     pub fn publish(&mut self, flat: &[f32], version: u64, episodes: u64) -> Result<usize, SendError> {
-        if flat.len() != self.len {
-            return Err(SendError::Length { service: self.name.clone(), what: "weights", found: flat.len(), expected: self.len });
-        }
-        let mut sample = self
-            .publisher
-            .loan_slice_uninit(self.len)
-            .map_err(|source| SendError::Loan { service: self.name.clone(), source })?;
-        *sample.user_header_mut() = WeightsHeader::new(self.len, version, episodes);
-        let delivered = sample.write_from_slice(flat).send().map_err(|source| SendError::Send { service: self.name.clone(), source })?;
-        self.notifier.notify().map_err(|source| SendError::Notify { service: self.name.clone(), source })?;
-        Ok(delivered)
+        self.publish_with(flat.len(), version, episodes, |out| out.copy_from_slice(flat))
     }
 
     /// Writes the variables of `vs` straight into a loaned sample (one pass over the weights,
     /// no staging buffer) and sends it, like [`publish`](Self::publish).
     pub fn publish_vars(&mut self, vs: &tch::nn::VarStore, version: u64, episodes: u64) -> Result<usize, SendError> {
-        let found = crate::model::weights::flat_len(vs);
-        if found != self.len {
-            return Err(SendError::Length { service: self.name.clone(), what: "weights", found, expected: self.len });
+        let len = crate::model::weights::flat_len(vs);
+        self.publish_with(len, version, episodes, |out| crate::model::weights::write_flat(vs, out).expect("length checked"))
+    }
+
+    /// Loans a sample, has `fill` write all `len` values (checked against the layout first),
+    /// sends it and wakes the actors.
+    fn publish_with(&mut self, len: usize, version: u64, episodes: u64, fill: impl FnOnce(&mut [f32])) -> Result<usize, SendError> {
+        if len != self.len {
+            return Err(SendError::Length { service: self.name.clone(), what: "weights", found: len, expected: self.len });
         }
         let mut sample = self
             .publisher
@@ -290,10 +286,8 @@ impl WeightsPublisher {
         *sample.user_header_mut() = WeightsHeader::new(self.len, version, episodes);
         let payload = sample.payload_mut();
         // SAFETY: shared memory from the OS is always initialised (zero-filled on first touch,
-        // or an earlier sample), and every bit pattern is a valid f32; write_flat overwrites
-        // all of it.
-        let out = unsafe { core::slice::from_raw_parts_mut(payload.as_mut_ptr().cast::<f32>(), payload.len()) };
-        crate::model::weights::write_flat(vs, out).expect("length checked above");
+        // or an earlier sample), and every bit pattern is a valid f32; `fill` overwrites all of it.
+        fill(unsafe { core::slice::from_raw_parts_mut(payload.as_mut_ptr().cast::<f32>(), payload.len()) });
         // SAFETY: every value was written just above.
         let sample = unsafe { sample.assume_init() };
         let delivered = sample.send().map_err(|source| SendError::Send { service: self.name.clone(), source })?;

@@ -18,28 +18,22 @@ impl TrajectoryBuffer for LoanedTrajectory {
     }
 }
 
-/// Sends through a [`TrajectoryPublisher`]; counts what reached no learner.
+/// Sends through a [`TrajectoryPublisher`] without waking the learner; the caller wakes it with
+/// [`IpcSink::notify`]. An actor whose learner waits for its whole share of a version wakes it
+/// once, when the share is sent, instead of once per trajectory (each wake-up preempts the
+/// idle-priority actor mid-step). Counts what reached no learner.
 pub struct IpcSink<'a> {
     pub publisher: &'a TrajectoryPublisher,
     pub sent: u64,
     /// Sent while no learner was subscribed (lost).
     pub unheard: u64,
-    /// Wake the learner on every trajectory; otherwise the caller calls [`IpcSink::notify`].
-    notify_each: bool,
+    /// Sent since the last wake-up.
     unnotified: u64,
 }
 
 impl<'a> IpcSink<'a> {
-    /// Wakes the learner for every trajectory.
     pub fn new(publisher: &'a TrajectoryPublisher) -> Self {
-        IpcSink { publisher, sent: 0, unheard: 0, notify_each: true, unnotified: 0 }
-    }
-
-    /// Leaves waking the learner to the caller: an actor whose learner waits for its whole
-    /// share of a version wakes it once, when the share is sent, instead of once per
-    /// trajectory (each wake-up preempts the idle-priority actor mid-step).
-    pub fn deferred(publisher: &'a TrajectoryPublisher) -> Self {
-        IpcSink { notify_each: false, ..Self::new(publisher) }
+        IpcSink { publisher, sent: 0, unheard: 0, unnotified: 0 }
     }
 
     /// Wakes the learner if anything was sent since the last wake-up.
@@ -60,9 +54,9 @@ impl TrajectorySink for IpcSink<'_> {
     }
     fn finish(&mut self, buffer: LoanedTrajectory, meta: TrajectoryMeta) -> Result<(), SendError> {
         tracing::debug!(actor = meta.actor_id, seq = meta.seq, version = meta.policy_version, steps = buffer.len(), "sending trajectory");
-        let delivered = if self.notify_each { buffer.send(meta)? } else { buffer.send_quiet(meta)? };
+        let delivered = buffer.send_quiet(meta)?;
         self.sent += 1;
-        self.unnotified += !self.notify_each as u64;
+        self.unnotified += 1;
         if delivered == 0 {
             self.unheard += 1;
         }
