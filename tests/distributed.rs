@@ -5,6 +5,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+#[path = "support/random.rs"]
+mod random;
+
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
@@ -197,8 +200,12 @@ fn an_actor_with_another_layout_is_refused_clearly() {
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap().replace("image_width = 86", "image_width = 90");
     let other = tmp.path().join("other.toml");
     std::fs::write(&other, config).unwrap();
+    // A process of the same user can read the secret from an actor's environment (the threat
+    // model says so); with it, the other layout is what refuses it.
+    let secret = run_secret(actor_pids(&dir)[0]);
     let out = Command::new(root().join("target/release/actor"))
         .args(["--config", other.to_str().unwrap(), "--run-id", &id, "--actor-id", "7"])
+        .env(navrl::protocol::secret::RUN_SECRET_ENV, &secret)
         .output()
         .unwrap();
     signal(learner.id(), libc::SIGINT);
@@ -225,4 +232,111 @@ fn a_killed_learner_takes_its_actors_down_and_the_next_start_cleans_up() {
     let out = learner_cmd(&dir2, &run_id("next"), 100).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(residue(&id).is_empty(), "the next start removed the killed run's residue: {:?}", residue(&id));
+}
+
+/// The run's secret, from the environment of one of its processes.
+fn run_secret(pid: u32) -> String {
+    let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap();
+    let key = format!("{}=", navrl::protocol::secret::RUN_SECRET_ENV);
+    env.split(|&b| b == 0)
+        .find_map(|kv| String::from_utf8_lossy(kv).strip_prefix(&key).map(str::to_owned))
+        .unwrap_or_else(|| panic!("process {pid} has no {key}"))
+}
+
+fn cmdline(pid: u32) -> String {
+    String::from_utf8_lossy(&std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default()).replace('\0', " ")
+}
+
+/// A would-be actor that read the run id off `ps`: it opens the services it can name in the
+/// run's own shared-memory domain and checks whether the learner is on the other end.
+fn reaches_the_learner(dir: &Path, scope: &str, run_id: &str) -> bool {
+    use navrl::protocol::{self, channels, TrajectoryPublisher};
+    let mut l = navrl::config::ConfigLoader::new();
+    l.file(&dir.join("config.toml")).unwrap();
+    let cfg = l.finish().unwrap();
+    let node = protocol::create_node("intruder", &channels::domain(run_id).unwrap()).unwrap();
+    let publisher = TrajectoryPublisher::new(&node, &channels::trajectory_channel(&cfg, scope), 77, 1).unwrap();
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(2) {
+        if publisher.learner_connected() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    false
+}
+
+#[test]
+fn the_run_id_from_ps_does_not_open_the_runs_services() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let id = run_id("sec");
+    let mut learner = spawn_learner(&dir, &id);
+    let actors = actor_pids(&dir);
+    // What `ps` shows: the run id is there, the secret is not.
+    let secret = run_secret(actors[0]);
+    for pid in actors.iter().copied().chain([learner.id()]) {
+        let line = cmdline(pid);
+        assert!(line.contains(&id) || pid == learner.id(), "{line}");
+        assert!(!line.contains(&secret), "the secret is on the command line of {pid}: {line}");
+    }
+    assert_eq!(run_secret(actors[1]), secret, "both actors got the run's secret");
+    // With the run id alone, a process names services nobody else uses.
+    assert!(!reaches_the_learner(&dir, &id, &id), "the run id alone reached the learner");
+    // The same process with the secret does reach it (so the check above can fail).
+    assert!(reaches_the_learner(&dir, &navrl::protocol::secret::scope(&id, &secret), &id));
+    // Other users cannot open the run's files at all: none has a group or other permission bit.
+    use std::os::unix::fs::PermissionsExt;
+    let files = residue(&id);
+    assert!(!files.is_empty(), "the running run has files in /dev/shm");
+    for f in files.iter().filter(|f| f.is_file()) {
+        let mode = std::fs::metadata(f).unwrap().permissions().mode();
+        assert_eq!(mode & 0o077, 0, "{} is open to group or others: {mode:o}", f.display());
+    }
+    signal(learner.id(), libc::SIGINT);
+    assert_eq!(wait_exit(&mut learner, Duration::from_secs(15)).code(), Some(130));
+}
+
+#[test]
+fn a_hostile_actor_is_refused_counted_and_training_goes_on() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let id = run_id("hos");
+    // Actor 1 is the hostile stand-in; actor 0 is a real actor.
+    let bin = Path::new(env!("CARGO_BIN_EXE_learner")).parent().unwrap().to_path_buf();
+    let wrapper = tmp.path().join("actor-or-hostile.sh");
+    let script = format!(
+        "#!/bin/sh\ncase \" $* \" in *\" --actor-id 1 \"*) exec '{}' hostile-source \"$@\" --count 3 ;; *) exec '{}' \"$@\" ;; esac\n",
+        bin.join("navrl-bridge").display(),
+        bin.join("actor").display()
+    );
+    std::fs::write(&wrapper, script).unwrap();
+    std::fs::set_permissions(&wrapper, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let out = {
+        let _start = starting();
+        learner_cmd(&dir, &id, 600)
+            .args(["--set", "distributed.trajectories_per_version=0"])
+            .env("NAVRL_ACTOR_BIN", &wrapper)
+            .output()
+            .unwrap()
+    };
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let refused = &s["refused"];
+    // Every kind the hostile source sends, three times each, is refused for its reason.
+    let hostile = &refused["by_actor"]["1"];
+    for reason in ["action", "mu_invalid", "mu_sum", "mu_taken", "reward", "flag", "terminal_not_last", "episode", "view_slot", "sequence", "layout"] {
+        assert_eq!(hostile[reason].as_u64(), Some(3), "{reason}: {refused}");
+    }
+    assert_eq!(refused["by_actor"]["9999"]["unknown_actor"].as_u64(), Some(3), "{refused}");
+    assert_eq!(refused["total"].as_u64(), Some(36), "{refused}");
+    // Its honest trajectories (one after each kind) were taken in; none of the refused were.
+    assert_eq!(s["actors"]["1"]["trajectories"].as_u64(), Some(12), "{s}");
+    assert!(stderr.contains("actor 1 keeps sending bad trajectories"), "the log names the offender: {stderr}");
+    // The real actor trained the agent as well as a run without a hostile peer must.
+    let random = random::random_policy_success(&root());
+    let trained = s["test_success_rate"].as_f64().unwrap();
+    assert!(trained >= random + 0.4, "test success {trained} is not clearly above a random policy's {random}");
+    assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
 }

@@ -55,9 +55,11 @@ pub fn run(args: &Args) -> Result<()> {
 
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let node = protocol::create_node(&format!("navrl-actor-{}", args.actor_id), &channels::domain(args.domain.as_deref().unwrap_or(&args.run_id))?)?;
-    let tch_ = channels::trajectory_channel(&cfg, &args.run_id);
+    // The services' names carry the run's secret, which the parent passed in the environment.
+    let scope = protocol::secret::scope(&args.run_id, &protocol::secret::secret_from_env()?);
+    let tch_ = channels::trajectory_channel(&cfg, &scope);
     let publisher = TrajectoryPublisher::new(&node, &tch_, args.actor_id, cfg.actor.envs as usize)?;
-    let mut weights_sub = WeightsSubscriber::new(&node, &channels::weights_channel(&cfg, &args.run_id, weights_len))?;
+    let mut weights_sub = WeightsSubscriber::new(&node, &channels::weights_channel(&cfg, &scope, weights_len))?;
 
     let settings = ActorSettings {
         actor_id: args.actor_id,
@@ -72,8 +74,9 @@ pub fn run(args: &Args) -> Result<()> {
 
     // Wait for the learner's first weights: acting with random weights would waste the data.
     let deadline = Instant::now() + Duration::from_secs(cfg.distributed.connect_timeout_s as u64);
+    let mut refused_weights = 0u64;
     let mut episodes = loop {
-        if let Some(w) = weights_sub.latest()? {
+        if let Some(w) = checked_latest(&mut weights_sub, &mut refused_weights)? {
             actor.set_weights(w.as_slice(), w.version())?;
             break w.episodes();
         }
@@ -93,7 +96,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut pickup = Pickups::default();
     while !stop.load(Ordering::Relaxed) {
         // New weights are taken between steps, never mid-step.
-        if let Some(w) = weights_sub.latest()? {
+        if let Some(w) = checked_latest(&mut weights_sub, &mut refused_weights)? {
             if w.version() != actor.version() {
                 navrl::stage!("weights_load", actor.set_weights(w.as_slice(), w.version()))?;
                 pickup.record(w.age_ns());
@@ -117,7 +120,7 @@ pub fn run(args: &Args) -> Result<()> {
         }
     }
     let (full, hashed) = publisher.view_counts();
-    tracing::info!(sent = sink.sent, unheard = sink.unheard, views_full = full, views_as_hash = hashed, "stopping");
+    tracing::info!(sent = sink.sent, unheard = sink.unheard, views_full = full, views_as_hash = hashed, refused_weights, "stopping");
     // The run folder holds the config; the learner's bench and report read this table.
     if let Some(dir) = args.config.parent() {
         let path = dir.join(format!("profile-actor-{}.json", args.actor_id));
@@ -125,12 +128,27 @@ pub fn run(args: &Args) -> Result<()> {
             "weights_pickup_ms": pickup.summary(),
             "views_sent_full": full,
             "views_sent_as_hash": hashed,
+            "weights_refused": refused_weights,
         });
         if let Err(e) = navrl::profile::write_with(&path, started.elapsed().as_secs_f64(), measures) {
             tracing::warn!("cannot write {}: {e}", path.display());
         }
     }
     Ok(())
+}
+
+/// The newest weights, or `None` when none arrived or the newest were refused (another layout,
+/// or a value that is not finite): the actor goes on with the weights it has.
+fn checked_latest(sub: &mut WeightsSubscriber, refused: &mut u64) -> Result<Option<protocol::WeightsSample>> {
+    match sub.latest() {
+        Ok(w) => Ok(w),
+        Err(e @ (protocol::ReceiveError::Layout { .. } | protocol::ReceiveError::NonFiniteWeights { .. })) => {
+            *refused += 1;
+            tracing::warn!("{e}; keeping the previous weights");
+            Ok(None)
+        }
+        Err(e) => Err(e.into()),
+    }
 }
 
 /// How long new weights took to reach this actor: from the learner's publication to the

@@ -175,7 +175,11 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
     let iox = channels::domain(&domain)?;
     protocol::cleanup_stale(&iox)?;
     let node = protocol::create_node("navrl-bridge", &iox)?;
-    let ports = ActorHostPorts::new(&node, &channels::trajectory_channel(&cfg, &run_id), &channels::weights_channel(&cfg, &run_id, weights_len))?;
+    channels::restrict_domain(&domain).context("restricting this host's shared-memory files to this user")?;
+    // This host's domain gets a secret of its own, for its services and its actors.
+    let secret = protocol::secret::new_secret()?;
+    let scope = protocol::secret::scope(&run_id, &secret);
+    let ports = ActorHostPorts::new(&node, &channels::trajectory_channel(&cfg, &scope), &channels::weights_channel(&cfg, &scope, weights_len))?;
 
     let (kt, kw, ke, kl) = (key(&run_id, "trajectories"), key(&run_id, "weights"), key(&run_id, "end"), key(&run_id, "learner"));
     let kh = key(&run_id, &format!("actors/{}", a.host_tag));
@@ -208,7 +212,7 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
         let args = vec!["--config".into(), config_path.display().to_string(), "--run-id".into(), run_id.clone(), "--domain".into(), domain.clone()];
         let ids: Vec<u32> = (offset..offset + n).collect();
         let (program, args) = if a.synthetic { crate::bench::source_command(args)? } else { (actor_program()?, args) };
-        let set = actors.insert(actors::start(program, args, ids.clone())?);
+        let set = actors.insert(actors::start(program, args, ids.clone(), &secret)?);
         tracing::info!(run = run_id, host = a.host_tag, actors = ?ids, dir = %out.display(), "actor host joined the run");
 
         let mut last_tick = Instant::now();

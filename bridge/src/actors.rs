@@ -12,7 +12,8 @@ pub fn actor_program() -> Result<PathBuf> {
     Ok(navrl::children::sibling_program("actor", "NAVRL_ACTOR_BIN")?)
 }
 
-/// Starts one actor per id; `args` come before `--actor-id ID`.
-pub fn start(program: PathBuf, args: Vec<String>, ids: Vec<u32>) -> Result<ActorSet> {
-    Ok(ActorSet::actors(program, args, ids)?)
+/// Starts one actor per id; `args` come before `--actor-id ID`; `secret` names the services of
+/// the domain they join (see `navrl::protocol::secret`).
+pub fn start(program: PathBuf, args: Vec<String>, ids: Vec<u32>, secret: &str) -> Result<ActorSet> {
+    Ok(ActorSet::actors(program, args, ids, navrl::protocol::secret::child_env(secret))?)
 }

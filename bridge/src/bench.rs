@@ -76,7 +76,7 @@ pub fn source(config: &std::path::Path, run_id: &str, domain: Option<&str>, acto
     let cfg = l.finish()?;
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let node = protocol::create_node(&format!("navrl-bench-source-{actor_id}"), &channels::domain(domain.unwrap_or(run_id))?)?;
-    let tch_ = channels::trajectory_channel(&cfg, run_id);
+    let tch_ = channels::trajectory_channel(&cfg, &protocol::secret::scope(run_id, &protocol::secret::secret_from_env()?));
     let publisher = TrajectoryPublisher::new(&node, &tch_, actor_id, 1)?;
     let view = vec![128u8; tch_.shape.view_len()];
     let n = navrl::map::NUM_ACTIONS;
@@ -167,11 +167,12 @@ fn measure(path: &'static str, cfg: &Config, run_id: &str, seconds: f64, start: 
     let iox = channels::domain(run_id)?;
     protocol::cleanup_stale(&iox)?;
     let node = protocol::create_node("navrl-bench", &iox)?;
-    let tch_ = channels::trajectory_channel(cfg, run_id);
+    let scope = protocol::secret::scope(run_id, &protocol::secret::secret_from_env()?);
+    let tch_ = channels::trajectory_channel(cfg, &scope);
     let mut sub = TrajectorySubscriber::new(&node, &tch_)?;
     let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, tch::Device::Cpu);
     let flat = weights::to_flat(&model.vs);
-    let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, run_id, flat.len()))?;
+    let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, &scope, flat.len()))?;
     const VERSION: u64 = 7;
     publisher.publish(&flat, VERSION, 0)?;
     let producers = start()?;
@@ -238,6 +239,9 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     navrl::fsutil::write_atomic(&config_path, cfg.to_toml().as_bytes())?;
     let config_s = config_path.display().to_string();
     let pid = std::process::id();
+    // One secret for every run of the bench, in this process's environment before any thread
+    // starts: the sources and the learner-side bridge it spawns inherit it.
+    std::env::set_var(protocol::secret::RUN_SECRET_ENV, protocol::secret::new_secret()?);
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
 
     let ids: Vec<u32> = (0..a.actors).collect();
@@ -248,7 +252,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         let local = measure("local iceoryx2", &cfg, &local_id, a.seconds, || {
             let args = vec!["--config".into(), config_s.clone(), "--run-id".into(), local_id.clone()];
             let (program, args) = if synthetic { source_command(args)? } else { (actor_program()?, args) };
-            Ok(Box::new(actors::start(program, args, ids.clone())?))
+            Ok(Box::new(actors::start(program, args, ids.clone(), &protocol::secret::secret_from_env()?)?))
         })?;
         eprintln!("bench: round {round}: local {:.1} trajectories/s", local.trajectories_per_s);
         rounds.push(local);

@@ -99,7 +99,9 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let iox = channels::domain(&a.run_id)?;
     let node = protocol::create_node("navrl-bridge", &iox)?;
-    let ports = LearnerPorts::new(&node, &channels::trajectory_channel(&cfg, &a.run_id), &channels::weights_channel(&cfg, &a.run_id, weights_len))?;
+    // The learner passed the run's secret: the services' names carry it.
+    let scope = protocol::secret::scope(&a.run_id, &protocol::secret::secret_from_env()?);
+    let ports = LearnerPorts::new(&node, &channels::trajectory_channel(&cfg, &scope), &channels::weights_channel(&cfg, &scope, weights_len))?;
 
     let session = link::open(Role::Listen(&listen))?;
     let (kt, kw, kc, kl, ke, ka) = (

@@ -5,6 +5,7 @@
 mod actor_host;
 mod actors;
 mod bench;
+mod hostile;
 mod learner_host;
 mod link;
 mod local;
@@ -79,16 +80,34 @@ enum Command {
     /// Benchmark only: an actor stand-in that sends full-length trajectories of constant bytes
     /// as fast as it can (takes the `actor` binary's flags).
     #[command(hide = true)]
-    BenchSource {
-        #[arg(long, value_name = "FILE")]
-        config: PathBuf,
-        #[arg(long)]
-        run_id: String,
-        #[arg(long)]
-        actor_id: u32,
-        #[arg(long)]
-        domain: Option<String>,
+    BenchSource(SourceArgs),
+    /// Tests only: an actor stand-in that sends trajectories breaking each rule the learner
+    /// checks, `--count` of each, then idles (takes the `actor` binary's flags).
+    #[command(hide = true)]
+    HostileSource {
+        #[command(flatten)]
+        source: SourceArgs,
+        /// Trajectories sent for each rule broken.
+        #[arg(long, default_value_t = 3)]
+        count: u32,
     },
+}
+
+/// The `actor` binary's flags, taken by the actor stand-ins.
+#[derive(Debug, clap::Args)]
+struct SourceArgs {
+    /// The run's resolved configuration.
+    #[arg(long, value_name = "FILE")]
+    config: PathBuf,
+    /// The run whose services to join.
+    #[arg(long)]
+    run_id: String,
+    /// The actor id to send as.
+    #[arg(long)]
+    actor_id: u32,
+    /// The iceoryx2 domain to join (default: the run id).
+    #[arg(long)]
+    domain: Option<String>,
 }
 
 /// Number of f32 parameters of the run's model (the weights service's length).
@@ -109,7 +128,8 @@ fn main() -> ExitCode {
             actor_host::run(&actor_host::ActorsArgs { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets, synthetic })
         }
         Command::Bench(a) => bench::run(&a),
-        Command::BenchSource { config, run_id, actor_id, domain } => bench::source(&config, &run_id, domain.as_deref(), actor_id),
+        Command::BenchSource(s) => bench::source(&s.config, &s.run_id, s.domain.as_deref(), s.actor_id),
+        Command::HostileSource { source: s, count } => hostile::run(&s.config, &s.run_id, s.domain.as_deref(), s.actor_id, count),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

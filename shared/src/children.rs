@@ -46,25 +46,27 @@ pub struct Children {
     program: PathBuf,
     args: Vec<String>,
     ids: Option<Vec<u32>>,
+    /// Variables added to each child's environment (the run's secret: never on a command line).
+    env: Vec<(String, String)>,
     children: Vec<Option<Child>>,
     /// Children restarted because they exited.
     pub restarts: u64,
 }
 
 impl Children {
-    /// Actor processes, one per id.
-    pub fn actors(program: PathBuf, args: Vec<String>, ids: Vec<u32>) -> Result<Children, ChildError> {
-        Self::start("actor", program, args, Some(ids))
+    /// Actor processes, one per id, each with `env` added to its environment.
+    pub fn actors(program: PathBuf, args: Vec<String>, ids: Vec<u32>, env: Vec<(String, String)>) -> Result<Children, ChildError> {
+        Self::start("actor", program, args, Some(ids), env)
     }
 
-    /// One child labelled `label` in logs and errors.
-    pub fn one(label: &'static str, program: PathBuf, args: Vec<String>) -> Result<Children, ChildError> {
-        Self::start(label, program, args, None)
+    /// One child labelled `label` in logs and errors, with `env` added to its environment.
+    pub fn one(label: &'static str, program: PathBuf, args: Vec<String>, env: Vec<(String, String)>) -> Result<Children, ChildError> {
+        Self::start(label, program, args, None, env)
     }
 
-    fn start(label: &'static str, program: PathBuf, args: Vec<String>, ids: Option<Vec<u32>>) -> Result<Children, ChildError> {
+    fn start(label: &'static str, program: PathBuf, args: Vec<String>, ids: Option<Vec<u32>>, env: Vec<(String, String)>) -> Result<Children, ChildError> {
         let n = ids.as_ref().map_or(1, |i| i.len());
-        let mut s = Children { label, program, args, ids, children: Vec::new(), restarts: 0 };
+        let mut s = Children { label, program, args, ids, env, children: Vec::new(), restarts: 0 };
         for k in 0..n {
             let child = s.spawn(k)?;
             s.children.push(Some(child));
@@ -78,7 +80,7 @@ impl Children {
 
     fn spawn(&self, k: usize) -> Result<Child, ChildError> {
         let mut c = Command::new(&self.program);
-        c.args(&self.args).stdin(Stdio::null());
+        c.args(&self.args).stdin(Stdio::null()).envs(self.env.iter().map(|(k, v)| (k, v)));
         if let Some(ids) = &self.ids {
             c.arg("--actor-id").arg(ids[k].to_string());
         }
@@ -161,12 +163,25 @@ mod tests {
     use super::*;
 
     #[test]
+    fn children_get_the_extra_environment_and_not_on_their_command_line() {
+        let env = vec![("NAVRL_TEST_CHILD_ENV".to_string(), "s3cret".to_string())];
+        let mut s = Children::one("env", "sh".into(), vec!["-c".into(), "test -n \"$NAVRL_TEST_CHILD_ENV\" && exec sleep 30".into()], env).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        assert!(s.restart_dead().unwrap().is_empty(), "the child saw the variable and kept running");
+        let pid = s.pids()[0].unwrap();
+        let read = |f: &str| String::from_utf8_lossy(&std::fs::read(format!("/proc/{pid}/{f}")).unwrap()).into_owned();
+        assert!(read("environ").contains("NAVRL_TEST_CHILD_ENV=s3cret"));
+        assert!(!read("cmdline").contains("s3cret"));
+        s.stop(Duration::from_secs(5));
+    }
+
+    #[test]
     fn a_child_that_exits_is_restarted_and_stop_ends_all() {
-        let mut s = Children::one("sleeper", "sh".into(), vec!["-c".into(), "exit 3".into()]).unwrap();
+        let mut s = Children::one("sleeper", "sh".into(), vec!["-c".into(), "exit 3".into()], vec![]).unwrap();
         std::thread::sleep(Duration::from_millis(200));
         assert_eq!(s.restart_dead().unwrap(), vec![0]);
         assert_eq!(s.restarts, 1);
-        let mut t = Children::one("sleeper", "sleep".into(), vec!["30".into()]).unwrap();
+        let mut t = Children::one("sleeper", "sleep".into(), vec!["30".into()], vec![]).unwrap();
         let started = Instant::now();
         t.stop(Duration::from_secs(5));
         assert!(started.elapsed() < Duration::from_secs(4), "SIGTERM ends sleep at once");

@@ -6,6 +6,7 @@ use std::time::{Duration, Instant};
 
 use common::{meta, step, view, Domain, GOAL, SHAPE};
 use iceoryx2::prelude::ZeroCopySend;
+use navrl::protocol::validate::{Refusal, Refused};
 use navrl::protocol::*;
 use navrl::trajectory::{TrajectoryView, ViewRef};
 use navrl::viewstore::view_hash;
@@ -146,8 +147,9 @@ fn foreign_headers_are_refused_with_a_clear_error() {
         let mut errors = Vec::new();
         while errors.len() < 7 {
             match sub.receive() {
-                Err(ReceiveError::Layout { service, source }) => {
+                Err(ReceiveError::Refused { service, refused, layout: Some(source) }) => {
                     assert_eq!(service, format!("navrl/{}/trajectories", d.run_id));
+                    assert_eq!(refused, Refused { actor_id: 1, reason: Refusal::Layout });
                     errors.push(source);
                 }
                 other => panic!("expected a layout error, got {:?}", other.map(|t| t.map(|t| *t.header()))),
@@ -160,8 +162,9 @@ fn foreign_headers_are_refused_with_a_clear_error() {
         assert_eq!(errors[4], LayoutError::Shape { found: (4, 6, 8), expected: (4, 6, 7) });
         assert_eq!(errors[5], LayoutError::HeaderSize { found: 64, expected: 72 });
         assert_eq!(errors[6], LayoutError::EmptyView { slot: 0, flags: 0 });
-        let msg = ReceiveError::Layout { service: "s".into(), source: errors[0].clone() }.to_string();
-        assert_eq!(msg, format!("refused a sample on \"s\": layout version 99, this binary speaks {LAYOUT_VERSION}"));
+        let refused = Refused { actor_id: 1, reason: Refusal::Layout };
+        let msg = ReceiveError::Refused { service: "s".into(), refused, layout: Some(errors[0].clone()) }.to_string();
+        assert_eq!(msg, format!("on \"s\": trajectory of actor 1 refused: layout (layout version 99, this binary speaks {LAYOUT_VERSION})"));
 
         // The refused samples were released; good ones still flow.
         send(&good, 8, 1, true, 1);

@@ -30,12 +30,14 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
     let result = (|| -> Result<f64> {
         let node = protocol::create_node("bench-drain", &iox)?;
         let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, tch::Device::Cpu);
-        let mut sub = TrajectorySubscriber::new(&node, &channels::trajectory_channel(&cfg, &run_id))?;
-        let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(&cfg, &run_id, weights::flat_len(&model.vs)))?;
+        let secret = protocol::secret::new_secret()?;
+        let scope = protocol::secret::scope(&run_id, &secret);
+        let mut sub = TrajectorySubscriber::new(&node, &channels::trajectory_channel(&cfg, &scope))?;
+        let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(&cfg, &scope, weights::flat_len(&model.vs)))?;
         publisher.publish_vars(&model.vs, 1, 0)?;
         // The learner's steady state: every view of the map announced as held, so actors send
         // hashes (with `held_views = 0`, pixels, as for views that never repeat).
-        let tch_ = channels::trajectory_channel(&cfg, &run_id);
+        let tch_ = channels::trajectory_channel(&cfg, &scope);
         let mut held = if tch_.held_views > 0 {
             let world = navrl::env::World::from_config(&cfg)?;
             let mut hashes: Vec<u64> = (0..world.views.len()).map(|n| navrl::viewstore::view_hash(world.views.view(n))).collect();
@@ -48,7 +50,7 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
             None
         };
         let args = vec!["--config".into(), run_dir.join("config.toml").display().to_string(), "--run-id".into(), run_id.clone()];
-        let mut supervisor = Children::actors(crate::distributed::actor_program()?, args, (0..actors).collect())?;
+        let mut supervisor = Children::actors(crate::distributed::actor_program()?, args, (0..actors).collect(), protocol::secret::child_env(&secret))?;
         let started = Instant::now();
         let (mut steps, mut t0) = (0u64, None);
         while started.elapsed() < warmup + window {

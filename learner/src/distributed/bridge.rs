@@ -11,7 +11,8 @@ use navrl::children::{sibling_program, Children};
 use navrl::config::Config;
 
 /// Starts the bridge when `remote.listen` is set; `None` otherwise.
-pub fn start(cfg: &Config, run_dir: &Path, run_id: &str) -> Result<Option<Children>> {
+/// `secret` is the run's (see `navrl::protocol::secret`): the bridge opens the same services.
+pub fn start(cfg: &Config, run_dir: &Path, run_id: &str, secret: &str) -> Result<Option<Children>> {
     if cfg.remote.listen.is_empty() {
         return Ok(None);
     }
@@ -21,7 +22,7 @@ pub fn start(cfg: &Config, run_dir: &Path, run_id: &str) -> Result<Option<Childr
     for e in &cfg.remote.listen {
         args.extend(["--listen".into(), e.clone()]);
     }
-    let bridge = Children::one("bridge", sibling_program("navrl-bridge", "NAVRL_BRIDGE_BIN")?, args)?;
+    let bridge = Children::one("bridge", sibling_program("navrl-bridge", "NAVRL_BRIDGE_BIN")?, args, navrl::protocol::secret::child_env(secret))?;
     tracing::info!(listen = ?cfg.remote.listen, "bridge for actor hosts started");
     Ok(Some(bridge))
 }

@@ -17,7 +17,9 @@ use navrl::config::Config;
 use navrl::env::World;
 use navrl::model::weights;
 use navrl::trajectory::TrajectoryView;
-use navrl::protocol::{self, channels, HeldViewsPublisher, ReceiveError, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
+use navrl::protocol::secret;
+use navrl::protocol::validate::{ActorIds, ContentLimits};
+use navrl::protocol::{self, channels, ContentChecks, HeldViewsPublisher, ReceiveError, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
 
 use crate::train::{Summary, Trainer};
 use round::Round;
@@ -65,8 +67,18 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let iox = channels::domain(a.run_id)?;
     protocol::cleanup_stale(&iox)?;
     let node = protocol::create_node("navrl-learner", &iox)?;
-    let tch_ = channels::trajectory_channel(cfg, a.run_id);
+    channels::restrict_domain(a.run_id).context("restricting the run's shared-memory files to this user")?;
+    // The services' names carry a secret only this process and its children know.
+    let secret = secret::new_secret()?;
+    let scope = secret::scope(a.run_id, &secret);
+    let tch_ = channels::trajectory_channel(cfg, &scope);
     let mut subscriber = TrajectorySubscriber::new(&node, &tch_)?;
+    // Nothing reaches the replay unchecked: own actors, and actor hosts through the bridge
+    // (which admits each host only to the actor ids it announced).
+    subscriber.check_content(ContentChecks {
+        limits: ContentLimits { max_abs_reward: cfg.distributed.max_abs_reward, max_episode_steps: cfg.env.max_episode_steps },
+        actors: ActorIds { own: 0..a.actors, remote: !cfg.remote.listen.is_empty() },
+    });
     // Views kept for the whole run and announced, so that actors send them as hashes only.
     let mut held = if tch_.held_views > 0 {
         trainer.views_mut().set_keep(tch_.held_views);
@@ -75,21 +87,20 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         None
     };
     let weights_len = weights::flat_len(&trainer.acer.model.vs);
-    let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, a.run_id, weights_len))?;
+    let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, &scope, weights_len))?;
     publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes)?;
 
     let args = vec!["--config".into(), a.run_dir.join("config.toml").display().to_string(), "--run-id".into(), a.run_id.to_string()];
-    let mut supervisor = Children::actors(actor_program()?, args, (0..a.actors).collect())?;
+    let mut supervisor = Children::actors(actor_program()?, args, (0..a.actors).collect(), secret::child_env(&secret))?;
     write_pids(a.run_dir, &supervisor)?;
     tracing::info!(actors = a.actors, "actors started");
     // Actor hosts over Zenoh (remote.listen): they only add trajectories, nothing waits on them.
-    let mut bridge = bridge::start(cfg, a.run_dir, a.run_id)?;
+    let mut bridge = bridge::start(cfg, a.run_dir, a.run_id, &secret)?;
 
     let total = cfg.protocol.train_episodes;
     let bar = crate::commands::train::progress_bar(total, a.quiet);
     let mut last_connections = Instant::now();
     let mut updates_since_publish = 0u32;
-    let mut layout_errors = 0u64;
     let mut last_arrival = Instant::now();
     let mut round = Round::new(0..a.actors, cfg.distributed.trajectories_per_version);
     round.published(trainer.acer.version);
@@ -104,9 +115,11 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
                         trainer.ingest(&t);
                     }
                     Ok(None) => break,
-                    Err(e @ ReceiveError::Layout { .. }) => {
-                        layout_errors += 1;
-                        tracing::error!("refused a trajectory: {e}");
+                    Err(ReceiveError::Refused { refused, layout, .. }) => {
+                        if let Some(l) = layout {
+                            tracing::debug!(actor = refused.actor_id, "layout: {l}");
+                        }
+                        trainer.refused.add_and_log(refused);
                     }
                     Err(e) => return Err(e.into()),
                 }
@@ -164,8 +177,8 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     drop((subscriber, publisher, held, node));
     protocol::cleanup_stale(&iox)?;
     channels::remove_domain(a.run_id)?;
-    if layout_errors > 0 {
-        tracing::warn!(count = layout_errors, "trajectories with a foreign layout were refused");
+    if trainer.refused.total > 0 {
+        tracing::warn!(total = trainer.refused.total, by_reason = ?trainer.refused.by_reason, "trajectories were refused (summary.json: refused)");
     }
     if stop.load(Ordering::Relaxed) {
         let dir = trainer.checkpoint()?;

@@ -107,6 +107,9 @@ pub struct Summary {
     /// Per actor id: trajectories received and the policy versions they acted with.
     pub actors: std::collections::BTreeMap<u32, ActorStats>,
     pub transport: TransportStats,
+    /// Trajectories refused before they could reach the replay (distributed mode), by reason
+    /// and by actor id (see `navrl::protocol::validate`).
+    pub refused: navrl::protocol::validate::RefusalCounts,
     /// Mean policy lag over the whole run (learner version minus the acting version).
     pub policy_lag_mean: f64,
     /// The replay buffer's memory at the end (pixels, inputs and step records), MB.
@@ -150,6 +153,7 @@ pub struct Trainer {
     pub last_eval: Option<EvalSnapshot>,
     best_eval_success: f64,
     pub transport: TransportStats,
+    pub refused: navrl::protocol::validate::RefusalCounts,
     actors: std::collections::BTreeMap<u32, ActorStats>,
     lag_total: (f64, f64),
     device: Device,
@@ -191,6 +195,7 @@ impl Trainer {
             last_eval: None,
             best_eval_success: 0.0,
             transport: TransportStats::default(),
+            refused: Default::default(),
             actors: Default::default(),
             lag_total: (0.0, 0.0),
             device,
@@ -414,6 +419,7 @@ impl Trainer {
             map: c.env.map.clone(),
             actors: self.actors.clone(),
             transport: self.transport,
+            refused: self.refused.clone(),
             policy_lag_mean: if self.lag_total.1 > 0.0 { self.lag_total.0 / self.lag_total.1 } else { 0.0 },
             replay_memory_mb: self.replay.memory_bytes() as f64 / 1e6,
             peak_rss_mb: peak_rss_mb(),

@@ -194,6 +194,8 @@ pub struct DistributedConfig {
     /// Most distinct views the learner keeps for the whole run and announces to the actors,
     /// which then send those views as a hash only (0: every view in full).
     pub held_views: u32,
+    /// Largest |reward| of one step a received trajectory may carry; larger ones are refused.
+    pub max_abs_reward: f32,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

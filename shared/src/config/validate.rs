@@ -93,6 +93,9 @@ pub(super) fn validate(c: &Config) -> Check {
         format!("must be 1 while distributed.trajectories_per_version is {} (actors wait for each new version); got {}", d.trajectories_per_version, d.publish_every),
     )?;
     ensure(d.connect_timeout_s >= 1, "distributed.connect_timeout_s", "must be at least 1")?;
+    let largest = [e.step_reward, e.offroad_reward, e.goal_reward].iter().fold(0.0f32, |m, r| m.max(r.abs()));
+    ensure(d.max_abs_reward.is_finite() && d.max_abs_reward >= largest, "distributed.max_abs_reward", format!(
+        "must be a finite number at least the largest |reward| of [env] ({largest}), got {}", d.max_abs_reward))?;
     ensure(d.held_views <= 65_536, "distributed.held_views", format!("must be 0..=65536, got {}", d.held_views))?;
 
     let r = &c.remote;

@@ -364,7 +364,9 @@ impl WeightsSubscriber {
     }
 
     /// The newest weights that arrived since the last call (older ones are skipped), or
-    /// `None`. At most one returned sample may be held while calling this again.
+    /// `None`. At most one returned sample may be held while calling this again. Weights of
+    /// another layout or with a value that is not finite are refused (`ReceiveError::Layout`,
+    /// `ReceiveError::NonFiniteWeights`); they are consumed, so the next call goes on.
     pub fn latest(&mut self) -> Result<Option<WeightsSample>, ReceiveError> {
         let receive_err = |source| ReceiveError::Receive { service: self.name.clone(), source };
         let mut newest = None;
@@ -377,6 +379,9 @@ impl WeightsSubscriber {
         let Some(sample) = newest else { return Ok(None) };
         check_weights_layout(sample.user_header(), sample.payload().len())
             .map_err(|source| ReceiveError::Layout { service: self.name.clone(), source })?;
+        if let Some(index) = super::validate::first_non_finite(sample.payload()) {
+            return Err(ReceiveError::NonFiniteWeights { service: self.name.clone(), version: sample.user_header().version, index });
+        }
         Ok(Some(WeightsSample { sample }))
     }
 }

@@ -41,6 +41,26 @@ pub fn domain(run_id: &str) -> Result<iceoryx2::config::Config, super::OpenError
     Ok(config)
 }
 
+/// Takes group and other users' permission bits off every shared-memory file of the run's
+/// domain. iceoryx2 creates a run's files for their owner only, except the domain's management
+/// segment, which it opens to everyone (mode 666); call this after creating the domain's first
+/// node, so that no other user can open anything of the run. Returns the files changed.
+pub fn restrict_domain(run_id: &str) -> std::io::Result<Vec<std::path::PathBuf>> {
+    use std::os::unix::fs::PermissionsExt;
+    let mut changed = Vec::new();
+    for e in std::fs::read_dir("/dev/shm")?.flatten() {
+        if !e.file_name().to_string_lossy().starts_with(&prefix(run_id)) {
+            continue;
+        }
+        let mode = e.metadata()?.permissions().mode();
+        if mode & 0o077 != 0 {
+            std::fs::set_permissions(e.path(), std::fs::Permissions::from_mode(mode & 0o700))?;
+            changed.push(e.path());
+        }
+    }
+    Ok(changed)
+}
+
 /// Removes the domain's one permanent file; call after every node of the run is gone.
 pub fn remove_domain(run_id: &str) -> Result<(), super::OpenError> {
     let config = domain(run_id)?;

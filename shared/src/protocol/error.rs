@@ -87,9 +87,17 @@ pub enum SendError {
 /// Failure while waiting for or receiving trajectories or weights.
 #[derive(Debug, thiserror::Error)]
 pub enum ReceiveError {
-    /// A sample arrived whose header does not match our layout; it was dropped.
+    /// A weights sample arrived whose header does not match our layout; it was dropped.
     #[error("refused a sample on \"{service}\": {source}")]
     Layout { service: String, source: LayoutError },
+    /// A trajectory broke the layout (`layout` says how) or the run's rules (`validate.rs`);
+    /// it was dropped.
+    #[error("on \"{service}\": {refused}{}", layout_detail(.layout))]
+    Refused { service: String, refused: super::validate::Refused, layout: Option<LayoutError> },
+    /// A weights sample holds a value that is not finite; it was dropped and the previous
+    /// weights stay in use.
+    #[error("refused weights version {version} on \"{service}\": parameter {index} is not finite")]
+    NonFiniteWeights { service: String, version: u64, index: usize },
     /// iceoryx2 failed to receive (too many samples held, or a broken connection).
     #[error("cannot receive on \"{service}\": {source}")]
     Receive { service: String, source: IoxReceiveError },
@@ -99,6 +107,10 @@ pub enum ReceiveError {
     /// Blocking on the event listener failed.
     #[error("cannot wait on \"{service}\": {source}")]
     Wait { service: String, source: ListenerWaitError },
+}
+
+fn layout_detail(layout: &Option<LayoutError>) -> String {
+    layout.as_ref().map(|l| format!(" ({l})")).unwrap_or_default()
 }
 
 /// A header or payload that does not follow this binary's layout.

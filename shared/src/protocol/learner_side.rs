@@ -2,7 +2,6 @@
 //! arrives, handing out trajectories that are read in place from shared memory, the weights
 //! publisher, and the publisher of the views-held list.
 
-use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
@@ -17,6 +16,7 @@ use super::error::{LayoutError, OpenError, ReceiveError, SendError};
 use super::messages::{
     check_layout, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot, WeightsHeader, PAYLOAD_ALIGN, VIEW_HASHED, VIEW_PIXELS,
 };
+use super::validate::{check_content, ActorIds, ContentLimits, Refusal, Refused, SequenceCheck};
 use super::services::{
     broadcast_publisher, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel,
     WeightsChannel,
@@ -34,14 +34,21 @@ pub enum WaitOutcome {
     Interrupted,
 }
 
+/// What a learner checks beyond the layout (see `validate.rs`): the run's limits and actor ids.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContentChecks {
+    pub limits: ContentLimits,
+    pub actors: ActorIds,
+}
+
 /// Receives all actors' trajectories.
 pub struct TrajectorySubscriber {
     subscriber: Subscriber<ipc::Service, [u8], TrajectoryHeader>,
     listener: Listener<ipc::Service>,
     name: String,
     shape: TrajectoryShape,
-    last_seq: HashMap<u32, u64>,
-    dropped: u64,
+    seq: SequenceCheck,
+    checks: Option<ContentChecks>,
 }
 
 impl TrajectorySubscriber {
@@ -58,7 +65,14 @@ impl TrajectorySubscriber {
             .listener_builder()
             .create()
             .map_err(|source| OpenError::Listener { service: ready.name().to_string(), source })?;
-        Ok(TrajectorySubscriber { subscriber, listener, name, shape: channel.shape, last_seq: HashMap::new(), dropped: 0 })
+        Ok(TrajectorySubscriber { subscriber, listener, name, shape: channel.shape, seq: SequenceCheck::default(), checks: None })
+    }
+
+    /// From now on, refuse trajectories whose content breaks the run's rules (`validate.rs`):
+    /// what a learner must do before anything reaches its replay. Without it only the layout
+    /// is checked (transport tests and benches send arbitrary bytes).
+    pub fn check_content(&mut self, checks: ContentChecks) {
+        self.checks = Some(checks);
     }
 
     fn has_samples(&self) -> Result<bool, ReceiveError> {
@@ -97,25 +111,39 @@ impl TrajectorySubscriber {
     }
 
     /// The oldest waiting trajectory, if any. A sample with a foreign layout is dropped and
-    /// reported as `ReceiveError::Layout`; the next call goes on with the following one.
+    /// reported as `ReceiveError::Refused` with the layout error, one whose content breaks the checks of
+    /// [`check_content`](Self::check_content) as `ReceiveError::Refused`; the next call goes on
+    /// with the following one.
     pub fn receive(&mut self) -> Result<Option<ReceivedTrajectory>, ReceiveError> {
         let sample = self.subscriber.receive().map_err(|source| ReceiveError::Receive { service: self.name.clone(), source })?;
         let Some(sample) = sample else { return Ok(None) };
-        let steps = self.validate(&sample).map_err(|source| ReceiveError::Layout { service: self.name.clone(), source })?;
-        let h = sample.user_header();
-        // Sequence numbers are per actor: a jump means the inbox overwrote trajectories. A
-        // smaller number means the actor restarted.
-        if let Some(&last) = self.last_seq.get(&h.actor_id) {
-            self.dropped += h.seq.saturating_sub(last + 1);
+        let h = *sample.user_header();
+        let refused = |reason, layout| ReceiveError::Refused { service: self.name.clone(), refused: Refused { actor_id: h.actor_id, reason }, layout };
+        let steps = self.validate(&sample).map_err(|l| refused(Refusal::Layout, Some(l)))?;
+        let t = ReceivedTrajectory { sample, shape: self.shape, steps };
+        let refuse = |reason| refused(reason, None);
+        if let Some(c) = &self.checks {
+            c.actors.check(h.actor_id).map_err(refuse)?;
+            check_content(&h, t.steps(), t.slots(), &c.limits).map_err(refuse)?;
         }
-        self.last_seq.insert(h.actor_id, h.seq);
-        Ok(Some(ReceivedTrajectory { sample, shape: self.shape, steps }))
+        // Sequence numbers are per actor: a jump means the inbox overwrote trajectories, 0 that
+        // the actor restarted. Checked last, so that a refused trajectory does not move them.
+        match self.seq.accept(h.actor_id, h.seq) {
+            Err(reason) if self.checks.is_some() => return Err(refuse(reason)),
+            _ => {}
+        }
+        Ok(Some(t))
     }
 
     /// Trajectories lost to inbox overflow so far, from gaps in the per-actor sequence numbers
     /// (iceoryx2 does not count overwritten samples).
     pub fn dropped(&self) -> u64 {
-        self.dropped
+        self.seq.gaps
+    }
+
+    /// Actors seen starting again at sequence number 0.
+    pub fn restarts_seen(&self) -> u64 {
+        self.seq.restarts
     }
 
     fn validate(&self, sample: &Sample<ipc::Service, [u8], TrajectoryHeader>) -> Result<usize, LayoutError> {
@@ -169,6 +197,11 @@ impl ReceivedTrajectory {
     pub fn header(&self) -> &TrajectoryHeader {
         self.sample.user_header()
     }
+
+    /// The view slots in use: the goal's, then the `steps + 1` states'.
+    pub fn slots(&self) -> &[ViewSlot] {
+        view_slots(self.sample.payload(), steps_plus_goal(self.steps))
+    }
 }
 
 impl TrajectoryView for ReceivedTrajectory {
@@ -196,7 +229,7 @@ impl TrajectoryView for ReceivedTrajectory {
 impl ReceivedTrajectory {
     fn view(&self, slot: usize, at: usize) -> ViewRef<'_> {
         let payload = self.sample.payload();
-        let v = view_slots(payload, steps_plus_goal(self.steps))[slot];
+        let v = self.slots()[slot];
         if v.flags & VIEW_PIXELS != 0 {
             ViewRef::Pixels(&payload[at..at + self.shape.view_len()])
         } else {

@@ -199,7 +199,8 @@ const _: () = assert!(
 );
 
 impl TrajectoryHeader {
-    pub(crate) fn new(shape: &TrajectoryShape, steps: usize, meta: &TrajectoryMeta) -> Self {
+    /// The header of a trajectory of `steps` steps in `shape`'s layout.
+    pub fn new(shape: &TrajectoryShape, steps: usize, meta: &TrajectoryMeta) -> Self {
         let (max_steps, height, width) = shape.as_u32();
         TrajectoryHeader {
             magic: TRAJECTORY_MAGIC,

@@ -24,10 +24,12 @@ mod error;
 mod learner_side;
 mod messages;
 mod services;
+pub mod secret;
+pub mod validate;
 
 pub use actor_side::{LoanedTrajectory, TrajectoryPublisher, ViewCounts, WeightsSample, WeightsSubscriber};
 pub use error::{LayoutError, OpenError, ReceiveError, SendError};
-pub use learner_side::{HeldViewsPublisher, ReceivedTrajectory, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
+pub use learner_side::{ContentChecks, HeldViewsPublisher, ReceivedTrajectory, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
 pub use messages::{
     check_held_views_layout, check_layout, check_weights_layout, monotonic_ns, trajectory_payload_len, HeldViewsHeader, TrajectoryHeader,
     TrajectoryShape, ViewSlot, WeightsHeader, HELD_VIEWS_MAGIC, LAYOUT_VERSION, TRAJECTORY_MAGIC, VIEW_HASHED, VIEW_PIXELS, WEIGHTS_MAGIC,

@@ -1,0 +1,32 @@
+//! The success rate of uniformly random actions on the tiny test setup, by simulation: the bar a
+//! trained agent must clearly clear.
+
+use std::path::Path;
+
+use navrl::config::ConfigLoader;
+use navrl::env::{EnvSettings, NavEnv, Outcome, World};
+use navrl::map::Action;
+use rand::{Rng, SeedableRng};
+
+pub fn random_policy_success(root: &Path) -> f64 {
+    let mut l = ConfigLoader::new();
+    l.file(&root.join("tests/fixtures/configs/tiny.toml")).unwrap();
+    l.set(&format!("env.map={}", root.join("shared/maps/example/map.toml").display())).unwrap();
+    let cfg = l.finish().unwrap();
+    let world = std::sync::Arc::new(World::from_config(&cfg).unwrap());
+    let mut env = NavEnv::new(world, EnvSettings::from_config(&cfg), 1);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    let n = 4000;
+    let mut ok = 0;
+    for _ in 0..n {
+        env.reset(None);
+        loop {
+            let s = env.step(Action::from_index(rng.random_range(0..3)).unwrap());
+            if s.terminated || s.truncated {
+                ok += (s.outcome == Outcome::Goal && env.steps() < cfg.protocol.success_below_actions) as usize;
+                break;
+            }
+        }
+    }
+    ok as f64 / n as f64
+}
