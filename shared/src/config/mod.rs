@@ -2,6 +2,7 @@
 //! and `--set` overrides layered on top, then validated into [`Config`].
 
 mod load;
+pub mod reference;
 mod validate;
 
 use serde::{Deserialize, Serialize};

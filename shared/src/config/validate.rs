@@ -76,7 +76,7 @@ pub(super) fn validate(c: &Config) -> Check {
     ensure(l.max_nonfinite_updates >= 1, "learner.max_nonfinite_updates", "must be at least 1")?;
     if l.device == DeviceKind::Cuda {
         // Checked here, not at the first tensor, so a CPU-only build says so before any work.
-        ensure(tch::Cuda::is_available(), "learner.device", "is \"cuda\" but this libtorch has no CUDA device (see README: GPU)")?;
+        ensure(tch::Cuda::is_available(), "learner.device", "is \"cuda\" but this libtorch has no CUDA device (see docs/performance.md, GPU)")?;
     }
 
     ensure(c.actor.envs >= 1, "actor.envs", "must be at least 1")?;
