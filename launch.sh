@@ -6,9 +6,11 @@
 #   ./launch.sh report DIR
 #   ./launch.sh eval --checkpoint PATH [--map FILE] [--episodes N] [--out DIR]
 #   ./launch.sh bench [transport|compute|scaling|system|remote|protocol|all]... [--out DIR]
-# Actors on other machines, over Zenoh (README: "Actors on other machines (Zenoh)"):
-#   ./launch.sh --role learner --listen tcp/0.0.0.0:7447 [training flags]   (learner + local actors)
-#   ./launch.sh --role actors --connect tcp/HOST:7447 [--actors N] [--run-id ID] [--actor-id-offset K]
+# Actors on other machines, over Zenoh (README: "Actors on other machines (Zenoh)"; docs/security.md):
+#   ./launch.sh certs --out DIR [--learner-host NAME_OR_IP]... [--actor-host TAG]... [--force]
+#   ./launch.sh --role learner --listen tls/0.0.0.0:7447 --config DIR/learner-host.toml [training flags]
+#   ./launch.sh --role actors --connect tls/HOST:7447 --config DIR/actor-host-TAG.toml [--actors N] [--run-id ID] [--actor-id-offset K]
+#   --insecure (either role): plain tcp/ endpoints with no authentication, on a trusted network only
 # Does any missing set-up (libtorch), builds in release mode, then runs.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
@@ -16,13 +18,14 @@ source scripts/env.sh
 cargo build --release --quiet --bins
 bin=target/release/learner
 # --role may stand anywhere among the flags; it picks the program, the rest passes through.
-role="" rest=() listen=()
+role="" rest=() listen=() insecure=0
 while (($#)); do
   case "$1" in
     --role) [[ $# -ge 2 ]] || { echo "launch.sh: --role needs a value: learner or actors" >&2; exit 2; }; role=$2; shift 2 ;;
     --role=*) role=${1#--role=}; shift ;;
     --listen) [[ $# -ge 2 ]] || { echo "launch.sh: --listen needs a Zenoh endpoint, e.g. tcp/0.0.0.0:7447" >&2; exit 2; }; listen+=("\"$2\""); shift 2 ;;
     --listen=*) listen+=("\"${1#--listen=}\""); shift ;;
+    --insecure) insecure=1; shift ;;
     *) rest+=("$1"); shift ;;
   esac
 done
@@ -30,17 +33,22 @@ set -- ${rest[@]+"${rest[@]}"}
 if ((${#listen[@]})) && [[ "$role" != learner ]]; then
   echo "launch.sh: --listen belongs to --role learner" >&2; exit 2
 fi
+if ((insecure)) && [[ -z "$role" ]]; then
+  echo "launch.sh: --insecure belongs to --role learner or --role actors" >&2; exit 2
+fi
 case "$role" in
   "") ;;
   learner)
     if ((${#listen[@]})); then set -- --set "remote.listen=[$(IFS=,; echo "${listen[*]}")]" "$@"
     else echo "launch.sh: --role learner without --listen: remote.listen of the config decides" >&2; fi
+    if ((insecure)); then set -- --set remote.insecure=true "$@"; fi
     exec "$bin" train "$@" ;;
-  actors) exec target/release/navrl-bridge actors "$@" ;;
+  actors) if ((insecure)); then set -- --insecure "$@"; fi; exec target/release/navrl-bridge actors "$@" ;;
   *) echo "launch.sh: --role '$role': expected learner or actors" >&2; exit 2 ;;
 esac
 case "${1:-}" in
   render-map|sweep|report|eval|bench) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
+  certs) shift; exec target/release/navrl-bridge certs "$@" ;;
   ""|-*) exec "$bin" train "$@" ;;
-  *) echo "launch.sh: unknown command '$1' (commands: render-map, sweep, report, eval, bench; or training flags such as --local, --config FILE)" >&2; exit 2 ;;
+  *) echo "launch.sh: unknown command '$1' (commands: render-map, sweep, report, eval, bench, certs; or training flags such as --local, --config FILE)" >&2; exit 2 ;;
 esac

@@ -1,32 +1,42 @@
 #!/usr/bin/env bash
 # Two hosts on one machine: the learner (1 local actor) in one network namespace, an actor host
-# (navrl-bridge actors, 2 actors) in another, joined by a veth pair and Zenoh over TCP on the
-# namespaces' own 10.x addresses. Checks from the run folders that remote actors' trajectories
+# (navrl-bridge actors, 2 actors) in another, joined by a veth pair and Zenoh over mutual TLS
+# on the namespaces' own 10.x addresses, with certificates made by `navrl-bridge certs` in the
+# work folder. Checks from the run folders that remote actors' trajectories
 # reached the learner through the bridge and that they acted with advancing weights (so weights
 # crossed too), and that nothing is left in shared memory. The namespaces are always removed.
 # Where namespaces are not allowed (not root, a container without CAP_SYS_ADMIN), it says so and
 # runs both sides on 127.0.0.1.
 #
-#   scripts/netns-test.sh [--disconnect | --flap] [--episodes N] [--keep DIR]
+#   scripts/netns-test.sh [--disconnect | --flap | --intruders | --password] [--episodes N] [--keep DIR]
 #     --disconnect  kill the actor host mid-run (SIGKILL), check the learner goes on, start it
 #                   again and check that trajectories resume
 #     --flap        take the veth link down for 12 s (longer than Zenoh's 10 s lease, so both
 #                   sides see the host leave), check the learner goes on, bring it back and check
 #                   that the same actor host reconnects and its trajectories resume (namespaces only)
+#     --intruders   two more hosts in the actor namespace: "rogue", with a certificate from another
+#                   CA (refused by the TLS handshake), and "intruder", with a valid certificate,
+#                   which tries to publish weights and the end, to pose as host nt and to send
+#                   nt's actor ids (navrl-bridge actors --intrude): access control and the
+#                   bridge's id check refuse it all
+#     --password    user/password mode on tcp/ endpoints instead of TLS, and one more host with
+#                   a wrong password (refused)
 #     --keep DIR    leave the run folders in DIR (tests/remote.rs reads them)
 # Uses the release binaries (cargo build --release --bins); NAVRL_BIN_DIR overrides.
 # NAVRL_NETNS_TEST_LOOPBACK=1 forces the loopback fallback.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin=${NAVRL_BIN_DIR:-$root/target/release}
-disconnect=0 flap=0 episodes="" keep=""
+disconnect=0 flap=0 intruders=0 password=0 episodes="" keep=""
 while (($#)); do
   case "$1" in
     --disconnect) disconnect=1; shift ;;
     --flap) flap=1; shift ;;
+    --intruders) intruders=1; shift ;;
+    --password) password=1; shift ;;
     --episodes) episodes=${2:?--episodes needs a number}; shift 2 ;;
     --keep) keep=${2:?--keep needs a folder}; shift 2 ;;
-    *) echo "netns-test: unknown flag '$1' (flags: --disconnect, --flap, --episodes N, --keep DIR)" >&2; exit 2 ;;
+    *) echo "netns-test: unknown flag '$1' (flags: --disconnect, --flap, --intruders, --password, --episodes N, --keep DIR)" >&2; exit 2 ;;
   esac
 done
 [[ -n "$episodes" ]] || episodes=$((flap ? 2000 : disconnect ? 1500 : 500))
@@ -75,21 +85,41 @@ else
   in_l=() in_a=()
   addr=127.0.0.1 port=$((20000 + tag % 20000))
 fi
-endpoint="tcp/$addr:$port"
+certs="$work/certs"
+if ((password)); then
+  # User/password: the learner's host holds user:password lines, each actor host its own.
+  endpoint="tcp/$addr:$port"
+  (umask 077; printf 'nt:%s\nother:%s\n' "nt-$RANDOM$RANDOM" "o-$RANDOM$RANDOM" >"$work/users"; cut -d: -f2 <(head -1 "$work/users") >"$work/nt.pw"; echo wrong >"$work/bad.pw")
+  learner_auth=(--set "remote.password_file=\"$work/users\"")
+  actor_auth=(--set "remote.user=\"nt\"" --set "remote.password_file=\"$work/nt.pw\"")
+else
+  endpoint="tls/$addr:$port"
+  "$bin/navrl-bridge" certs --out "$certs" --learner-host "$addr" --actor-host nt --actor-host intruder >"$work/certs.log"
+  learner_auth=(--config "$certs/learner-host.toml")
+  actor_auth=(--config "$certs/actor-host-nt.toml")
+fi
 
 start_actor_host() {
-  # Own domain (tag nt): never the learner's shared memory, even on one machine.
-  "${in_a[@]}" "$bin/navrl-bridge" actors --connect "$endpoint" --actors 2 --host-tag nt \
+  # Own domain (tag nt, its certificate's common name or user name): never the learner's
+  # shared memory, even on one machine.
+  "${in_a[@]}" "$bin/navrl-bridge" actors --connect "$endpoint" --actors 2 "${actor_auth[@]}" \
     --out "$work/actors" --set remote.connect_timeout_s=60 >>"$work/actors.log" 2>&1 &
   actor_host=$!
   pids+=("$actor_host")
+}
+refused_hosts=()
+start_refused_host() {  # start_refused_host NAME FLAGS...: a host the learner's host must not let in
+  local name=$1; shift
+  "${in_a[@]}" "$bin/navrl-bridge" actors --connect "$endpoint" --actors 1 --actor-id-offset 300 --out "$work/$name" \
+    --set remote.connect_timeout_s=15 "$@" >"$work/$name.log" 2>&1 &
+  pids+=("$!") refused_hosts+=("$name:$!")
 }
 # The actor host first: it waits for the run, so it joins within a second of the learner's start.
 start_actor_host
 
 "${in_l[@]}" "$bin/learner" train --quiet --actors 1 --run-id "$run_id" --out "$work/learner" \
   --config "$root/tests/fixtures/configs/tiny.toml" --map "$root/shared/maps/example/map.toml" \
-  --set "protocol.train_episodes=$episodes" --set "remote.listen=[\"$endpoint\"]" >"$work/learner.log" 2>&1 &
+  "${learner_auth[@]}" --set "protocol.train_episodes=$episodes" --set "remote.listen=[\"$endpoint\"]" >"$work/learner.log" 2>&1 &
 learner=$!
 pids+=("$learner")
 
@@ -106,6 +136,22 @@ wait_crossed() {  # wait until more than $1 trajectories crossed, or the learner
     ((t < 600)) || return 1
   done
 }
+
+if ((password)); then
+  start_refused_host wrong-password --set 'remote.user="nt"' --set "remote.password_file=\"$work/bad.pw\""
+fi
+if ((intruders)); then
+  # Another CA's certificate for the tag nt; it trusts the run's CA, so only the learner host's
+  # check of client certificates can refuse it.
+  "$bin/navrl-bridge" certs --out "$work/rogue-certs" --actor-host nt >/dev/null
+  start_refused_host rogue --config "$work/rogue-certs/actor-host-nt.toml" --set "remote.tls_ca=\"$certs/ca.pem\""
+  # Once nt has joined (its ids announced), the intruder, with a valid certificate of its own.
+  wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the intruder" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
+  "${in_a[@]}" "$bin/navrl-bridge" actors --connect "$endpoint" --config "$certs/actor-host-intruder.toml" --actors 1 \
+    --actor-id-offset 200 --intrude nt/100 --out "$work/intruder" >"$work/intruder.log" 2>&1 &
+  intruder=$!
+  pids+=("$intruder")
+fi
 
 if ((disconnect)); then
   wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the disconnect" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
@@ -150,6 +196,19 @@ if kill -0 "$actor_host" 2>/dev/null; then
 fi
 wait "$actor_host" || { echo "netns-test: FAIL: the actor host exited with an error" >&2; tail -20 "$work/actors.log" >&2; exit 1; }
 
+for r in ${refused_hosts[@]+"${refused_hosts[@]}"}; do
+  name=${r%%:*} pid=${r#*:}
+  if wait "$pid"; then echo "netns-test: FAIL: host $name was let in (it exited 0)" >&2; tail -20 "$work/$name.log" >&2; exit 1; fi
+  if grep -q "no run found" "$work/$name.log" && [[ ! -e "$work/$name/bridge.json" ]]; then
+    echo "netns-test: ok: host $name was refused (it found no run, joined nothing)"
+  else
+    echo "netns-test: FAIL: host $name did not fail as a refused host should" >&2; tail -20 "$work/$name.log" >&2; exit 1
+  fi
+done
+if ((intruders)); then
+  wait "$intruder" || { echo "netns-test: FAIL: the intruder host exited with an error" >&2; tail -20 "$work/intruder.log" >&2; exit 1; }
+fi
+
 s="$work/learner/summary.json" b="$work/learner/bridge.json"
 fail=0
 check() { if [[ "$(json "$2" "$3" 2>/dev/null)" == 1 ]]; then echo "netns-test: ok: $1"; else echo "netns-test: FAIL: $1" >&2; fail=1; fi; }
@@ -160,8 +219,15 @@ check "the learner's bridge carried them (its counters hold the remote ids only)
 check "the learner's local actor trained too" "$s" "$a['0']['trajectories'] > 0"
 check "the actor host received weights over the link" "$work/actors/bridge.json" "j['weights'] > 1"
 if ((disconnect)); then check "the actor host was seen joining twice" "$b" "j['hosts_joined'] >= 2"; fi
+if ((intruders)); then
+  check "nothing reached the learner host's keys (weights, end) from a host" "$b" "j['foreign_writes'] == 0"
+  check "the intruder's trajectories outside its own ids were refused and counted" "$b" "j['refused_by_host']['intruder']['outside_range'] == 20"
+  check "no trajectory posing as nt got in (none carries the intruder's version marker)" "$b" "all(a['max_version'] < 0xBAD00000 for a in j['by_actor'].values())"
+  check "nt's announcement stood (no token posing as nt got in)" "$b" "'nt' not in j['refused_by_host'] and j['refused_announcements'] == 0"
+  if grep -q "intrude: sent" "$work/intruder.log"; then echo "netns-test: ok: the intruder sent its forgeries"; else echo "netns-test: FAIL: the intruder sent nothing" >&2; fail=1; fi
+fi
 if ((flap && netns)); then check "the learner saw the host leave and rejoin" "$b" "j['hosts_left'] >= 1 and j['hosts_joined'] >= 2"; fi
 residue=$(ls /dev/shm 2>/dev/null | grep -c "$run_id" || true)
 if ((residue == 0)); then echo "netns-test: ok: no shared-memory residue"; else echo "netns-test: FAIL: $residue shared-memory files of the run left in /dev/shm" >&2; fail=1; fi
 ((fail == 0)) || exit 1
-echo "netns-test: PASS ($([[ $netns == 1 ]] && echo "two network namespaces" || echo "loopback"), $(json "$b" 'j["trajectories"]') trajectories and $(json "$b" 'j["weights"]') weights crossed)"
+echo "netns-test: PASS ($([[ $netns == 1 ]] && echo "two network namespaces" || echo "loopback"), $( ((password)) && echo "user/password" || echo "mutual TLS"), $(json "$b" 'j["trajectories"]') trajectories and $(json "$b" 'j["weights"]') weights crossed)"

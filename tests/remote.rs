@@ -1,7 +1,10 @@
 //! Actors on another host, over Zenoh: `scripts/netns-test.sh` puts the learner and an actor
 //! host in two network namespaces joined by a veth pair (loopback where namespaces are not
-//! allowed), and these tests check its run folders: remote actor ids delivered trajectories,
-//! through the learner-side bridge, with advancing policy versions (so weights crossed back).
+//! allowed), over mutual TLS with certificates of `navrl-bridge certs` (or user/password), and
+//! these tests check its run folders: remote actor ids delivered trajectories, through the
+//! learner-side bridge, with advancing policy versions (so weights crossed back); hosts without
+//! the run's certificate or password are refused, and a host with a valid certificate gets no
+//! further than its own keys and ids.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -62,7 +65,7 @@ fn check_crossed(dir: &Path) {
 fn remote_actors_feed_the_learner_across_two_network_namespaces() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (tmp, text) = run_script(&[]);
-    assert!(text.contains("PASS"), "{text}");
+    assert!(text.contains("PASS") && text.contains("mutual TLS"), "{text}");
     if text.contains("falling back to 127.0.0.1") {
         eprintln!("network namespaces are not allowed here: the test ran on loopback");
     }
@@ -93,4 +96,38 @@ fn a_network_outage_longer_than_the_lease_is_survived_and_the_same_host_reconnec
     assert!(b["hosts_left"].as_u64().unwrap() >= 1 && b["hosts_joined"].as_u64().unwrap() >= 2, "{b}");
     let h = json(&tmp.path().join("actors/bridge.json"));
     assert_eq!(h["actor_restarts"].as_u64().unwrap(), 0, "the actor host rode out the outage without restarts: {h}");
+}
+
+#[test]
+fn hosts_without_the_runs_certificate_or_beyond_their_rights_are_refused_and_the_run_goes_on() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (tmp, text) = run_script(&["--intruders"]);
+    assert!(text.contains("host rogue was refused"), "{text}");
+    check_crossed(tmp.path());
+    let b = json(&tmp.path().join("learner/bridge.json"));
+    // Refused by access control: nothing of it reaches the learner host's bridge at all.
+    assert_eq!(b["foreign_writes"], 0, "weights or end from a host got past access control: {b}");
+    for (id, a) in b["by_actor"].as_object().unwrap() {
+        assert!(a["max_version"].as_u64().unwrap() < 0xBAD0_0000, "actor {id}: a trajectory posing as host nt got in: {b}");
+    }
+    assert!(b["refused_by_host"].get("nt").is_none() && b["refused_announcements"] == 0, "host nt kept its announcement: {b}");
+    // Refused by the bridge's id check, and counted: the host's own key, another host's id.
+    assert_eq!(b["refused_by_host"]["intruder"]["outside_range"], 20, "{b}");
+    let intruder = std::fs::read_to_string(tmp.path().join("intruder.log")).unwrap();
+    assert!(intruder.contains("intrude: sent"), "{intruder}");
+    // The rogue host trusted the learner's host but its certificate was not the run CA's: the
+    // handshake failed, so it never found the run.
+    let rogue = std::fs::read_to_string(tmp.path().join("rogue.log")).unwrap();
+    assert!(rogue.contains("no run found"), "{rogue}");
+    assert!(!tmp.path().join("rogue/bridge.json").exists());
+}
+
+#[test]
+fn user_password_mode_lets_the_right_host_in_and_refuses_a_wrong_password() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (tmp, text) = run_script(&["--password"]);
+    assert!(text.contains("user/password") && text.contains("host wrong-password was refused"), "{text}");
+    check_crossed(tmp.path());
+    let log = std::fs::read_to_string(tmp.path().join("wrong-password.log")).unwrap();
+    assert!(log.contains("no run found"), "{log}");
 }

@@ -17,14 +17,14 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use zenoh::handlers::RingChannel;
 use zenoh::qos::CongestionControl;
-use zenoh::sample::SampleKind;
+use zenoh::sample::{Locality, SampleKind};
 use zenoh::{Session, Wait};
 
-use navrl::config::{Config, ConfigLoader};
+use navrl::config::{check_remote_files, Config, ConfigLoader, LinkMode, Side};
 use navrl::protocol::{self, channels};
 
 use crate::actors::{self, actor_program, ActorSet};
-use crate::link::{self, check_endpoints, key, LinkError, Role};
+use crate::link::{self, check_endpoints, key, LinkError, Role, Security};
 use crate::local::ActorHostPorts;
 use crate::stats::Stats;
 
@@ -36,7 +36,13 @@ pub struct ActorsArgs {
     pub run_id: Option<String>,
     pub actors: Option<u32>,
     pub actor_id_offset: Option<u32>,
-    pub host_tag: String,
+    /// `None`: the certificate's common name (TLS), the user name, else the host name.
+    pub host_tag: Option<String>,
+    /// `--insecure`: `remote.insecure = true`.
+    pub insecure: bool,
+    /// Test only: instead of running actors, try what access control must refuse, posing as
+    /// the host with this tag (see [`crate::intrude`]).
+    pub intrude: Option<(String, u32)>,
     pub out: Option<PathBuf>,
     /// This host's own settings (`[remote]`), layered like the learner's `--config`/`--set`.
     pub configs: Vec<PathBuf>,
@@ -49,7 +55,7 @@ pub struct ActorsArgs {
 #[derive(Debug, thiserror::Error)]
 pub enum JoinError {
     /// No learner answered within the timeout.
-    #[error("no run found at {endpoints:?} within {seconds} s (is the learner started with --role learner --listen ...? remote.connect_timeout_s)")]
+    #[error("no run found at {endpoints:?} within {seconds} s (is the learner started with --role learner --listen ...? With TLS: is this host's certificate signed by the run's CA and its tag in the learner host's remote.actor_hosts, and is the endpoint's host one of the learner certificate's names? With a password: is it right? RUST_LOG=zenoh_transport=debug,zenoh_link_tls=debug shows the handshake; remote.connect_timeout_s)")]
     NoRun { endpoints: Vec<String>, seconds: u32 },
     /// Several runs answered and no `--run-id` chose one.
     #[error("several runs at {endpoints:?}: {ids:?}; choose one with --run-id")]
@@ -64,7 +70,7 @@ pub enum JoinError {
 
 /// Host tags name this host's domain and liveliness token: letters, digits and `-`.
 pub fn parse_host_tag(s: &str) -> Result<String, String> {
-    if !s.is_empty() && s.len() <= 24 && s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
+    if navrl::config::host_tag(s) {
         Ok(s.to_owned())
     } else {
         Err(format!("`{s}`: a host tag is 1 to 24 letters, digits or `-`"))
@@ -125,21 +131,47 @@ fn local_config(a: &ActorsArgs) -> Result<Config> {
     for s in &a.sets {
         l.set(s)?;
     }
+    if !a.connect.is_empty() {
+        l.set(&format!("remote.connect={}", serde_json::to_string(&a.connect)?))?;
+    }
+    if a.insecure {
+        l.set("remote.insecure=true")?;
+    }
     Ok(l.finish()?)
+}
+
+/// This host's tag: what access control on the learner's host knows it by (its certificate's
+/// common name, or its user name), so a `--host-tag` must agree with it.
+fn host_tag(a: &ActorsArgs, r: &navrl::config::RemoteConfig) -> Result<String> {
+    let (tag, source) = match r.mode() {
+        LinkMode::Tls => (crate::certs::common_name(std::path::Path::new(&r.tls_cert))?, "the common name of remote.tls_cert"),
+        LinkMode::Password if !r.user.is_empty() => (r.user.clone(), "remote.user"),
+        _ => return Ok(a.host_tag.clone().unwrap_or_else(default_host_tag)),
+    };
+    parse_host_tag(&tag).map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    if let Some(t) = a.host_tag.as_ref().filter(|t| **t != tag) {
+        bail!("--host-tag {t}: this host is `{tag}` ({source}), the name the learner's host lets in; drop --host-tag or make it {tag}");
+    }
+    Ok(tag)
 }
 
 pub fn run(a: &ActorsArgs) -> Result<()> {
     let stop = navrl::process::stop_flag().context("installing signal handlers")?;
+    check_endpoints("--connect", &a.connect)?;
     let local = local_config(a)?;
-    let connect = if a.connect.is_empty() { local.remote.connect.clone() } else { a.connect.clone() };
+    let connect = local.remote.connect.clone();
     if connect.is_empty() {
         return Err(LinkError::NoEndpoint { flag: "--connect", key: "remote.connect" }.into());
     }
-    check_endpoints("--connect", &connect)?;
+    let secrets = check_remote_files(&local.remote, Side::Connect)?;
+    let host_tag = host_tag(a, &local.remote)?;
+    let security = Security::of(&local.remote, false, &host_tag, secrets.password);
+    security.warn_if_insecure(&connect);
     let n = a.actors.unwrap_or(local.remote.actors);
     let offset = a.actor_id_offset.unwrap_or(local.remote.actor_id_offset);
+    anyhow::ensure!(offset.checked_add(n).is_some(), "--actor-id-offset {offset} with {n} actors: ids beyond {}", u32::MAX);
     let wait_s = local.remote.connect_timeout_s;
-    let session = link::open(Role::Connect(&connect))?;
+    let session = link::open(Role::Connect(&connect), &security)?;
     tracing::info!(connect = ?connect, "looking for the run on the learner's host");
     let deadline = Instant::now() + Duration::from_secs(wait_s as u64);
 
@@ -163,30 +195,32 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
     };
     let cfg = ConfigLoader::new().text(&text, "the learner host's config")?.finish()?;
     anyhow::ensure!(n <= cfg.distributed.max_actors, "--actors {n}: the run accepts at most distributed.max_actors = {} per host", cfg.distributed.max_actors);
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(&local.run.out_root).join(format!("remote-{run_id}-{}", a.host_tag)));
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from(&local.run.out_root).join(format!("remote-{run_id}-{}", host_tag)));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let config_path = out.join("config.toml");
     navrl::fsutil::write_atomic(&config_path, text.as_bytes())?;
     let weights_len = crate::weights_len(&cfg);
 
     // This host's own domain: see the module doc.
-    let domain = format!("{run_id}-{}", a.host_tag);
+    let domain = format!("{run_id}-{}", host_tag);
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let iox = channels::domain(&domain)?;
     protocol::cleanup_stale(&iox)?;
     let node = protocol::create_node("navrl-bridge", &iox)?;
     let ports = ActorHostPorts::new(&node, &channels::trajectory_channel(&cfg, &run_id), &channels::weights_channel(&cfg, &run_id, weights_len))?;
 
-    let (kt, kw, ke, kl) = (key(&run_id, "trajectories"), key(&run_id, "weights"), key(&run_id, "end"), key(&run_id, "learner"));
-    let kh = key(&run_id, &format!("actors/{}", a.host_tag));
+    let kt = key(&run_id, &format!("trajectories/{host_tag}"));
+    let (kw, ke, kl) = (key(&run_id, "weights"), key(&run_id, "end"), key(&run_id, "learner"));
+    let kh = link::host_token(&run_id, &host_tag, offset, n);
     let derr = |what: &'static str, k: &str| {
         let k = k.to_owned();
         move |e: zenoh::Error| LinkError::Declare { what, key: k, reason: e.to_string() }
     };
     let trajectories = session.declare_publisher(&kt).congestion_control(CongestionControl::Block).wait().map_err(derr("publisher", &kt))?;
-    // Only the newest weights matter.
-    let weights = session.declare_subscriber(&kw).with(RingChannel::new(1)).wait().map_err(derr("subscriber", &kw))?;
-    let end = session.declare_subscriber(&ke).wait().map_err(derr("subscriber", &ke))?;
+    // Only the newest weights matter. Weights and the end come from the learner's host only,
+    // never from this session itself.
+    let weights = session.declare_subscriber(&kw).with(RingChannel::new(1)).allowed_origin(Locality::Remote).wait().map_err(derr("subscriber", &kw))?;
+    let end = session.declare_subscriber(&ke).allowed_origin(Locality::Remote).wait().map_err(derr("subscriber", &ke))?;
     let learner = session.liveliness().declare_subscriber(&kl).wait().map_err(derr("liveliness subscriber", &kl))?;
     // Declared last: the learner's host answers it with the weights, to subscribers that exist.
     let token = session.liveliness().declare_token(&kh).wait().map_err(derr("liveliness token", &kh))?;
@@ -204,12 +238,22 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
         let msg = first.payload().to_bytes();
         let mut version = ports.publish_weights(&msg)?;
         stats.weights(version, msg.len());
+        if let Some(target) = &a.intrude {
+            let _posing = crate::intrude::attempt(&session, &run_id, &host_tag, target, &msg, &channels::trajectory_channel(&cfg, &run_id).shape)?;
+            while !stop.load(Ordering::Relaxed) {
+                if let Ok(Some(_)) = end.try_recv() {
+                    return Ok(true);
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            return Ok(false);
+        }
 
         let args = vec!["--config".into(), config_path.display().to_string(), "--run-id".into(), run_id.clone(), "--domain".into(), domain.clone()];
         let ids: Vec<u32> = (offset..offset + n).collect();
         let (program, args) = if a.synthetic { crate::bench::source_command(args)? } else { (actor_program()?, args) };
         let set = actors.insert(actors::start(program, args, ids.clone())?);
-        tracing::info!(run = run_id, host = a.host_tag, actors = ?ids, dir = %out.display(), "actor host joined the run");
+        tracing::info!(run = run_id, host = host_tag, actors = ?ids, dir = %out.display(), "actor host joined the run");
 
         let mut last_tick = Instant::now();
         let mut refused_logged = 0;

@@ -1,6 +1,7 @@
 //! `navrl-bridge bench`: the same actor processes, first on local iceoryx2 (the ordinary
-//! distributed mode), then behind an actor-host bridge, a Zenoh TCP link on this machine and
-//! a learner-host bridge. In both cases this process stands in for the learner: it publishes
+//! distributed mode), then behind an actor-host bridge, a Zenoh link on this machine and a
+//! learner-host bridge: plain TCP (`--insecure`), then mutual TLS with certificates made by
+//! [`crate::certs`], in each round, so the two links compare on the same machine and load. In both cases this process stands in for the learner: it publishes
 //! weights once and counts what arrives, so the numbers are the transport's and the actors',
 //! not training's. Actors never wait for new weights here (`trajectories_per_version = 0`).
 //!
@@ -40,7 +41,7 @@ pub struct BenchArgs {
     /// table shows each path's median round by trajectories/s).
     #[arg(long, value_name = "R", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=20))]
     rounds: u32,
-    /// TCP port of the link on 127.0.0.1.
+    /// TCP port of the link on 127.0.0.1 (TLS uses the next one).
     #[arg(long, value_name = "PORT", default_value_t = 17447)]
     port: u16,
     /// Write the results as JSON here.
@@ -120,9 +121,15 @@ struct Report {
     phases: Vec<Phase>,
     /// Every round of both paths, in the order measured.
     rounds: Vec<Phase>,
-    /// Remote trajectories/s over local trajectories/s (medians).
+    /// Remote (TCP) trajectories/s over local trajectories/s (medians).
     remote_over_local: f64,
+    /// TLS over TCP, trajectories/s and link bytes/s (medians).
+    tls_over_tcp: f64,
+    tls_over_tcp_bytes: f64,
 }
+
+/// The link paths measured in each round, after local iceoryx2.
+const LINKS: [(&str, &str); 2] = [("bridge + Zenoh TCP (127.0.0.1)", "tcp"), ("bridge + Zenoh TLS (127.0.0.1)", "tls")];
 
 struct Children(Vec<Child>);
 
@@ -222,6 +229,10 @@ fn measure(path: &'static str, cfg: &Config, run_id: &str, seconds: f64, start: 
     })
 }
 
+fn ratio(x: f64, over: f64) -> f64 {
+    if over > 0.0 { x / over } else { 0.0 }
+}
+
 pub fn run(a: &BenchArgs) -> Result<()> {
     let mut l = ConfigLoader::new();
     for f in &a.configs {
@@ -236,6 +247,22 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     std::fs::create_dir_all(&dir)?;
     let config_path = dir.join("config.toml");
     navrl::fsutil::write_atomic(&config_path, cfg.to_toml().as_bytes())?;
+    // The learner side's config per link: the run's, with the link's [remote] keys.
+    let certs_dir = dir.join("certs");
+    crate::certs::make(&crate::certs::CertsArgs::for_bench(&certs_dir))?;
+    let mut link_configs = Vec::new();
+    for (_, proto) in LINKS {
+        let mut l = ConfigLoader::new();
+        l.text(&cfg.to_toml(), "bench config")?;
+        if proto == "tls" {
+            l.file(&certs_dir.join("learner-host.toml"))?;
+        } else {
+            l.set("remote.insecure=true")?;
+        }
+        let path = dir.join(format!("config-{proto}.toml"));
+        navrl::fsutil::write_atomic(&path, l.finish()?.to_toml().as_bytes())?;
+        link_configs.push(path.display().to_string());
+    }
     let config_s = config_path.display().to_string();
     let pid = std::process::id();
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
@@ -253,38 +280,43 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         eprintln!("bench: round {round}: local {:.1} trajectories/s", local.trajectories_per_s);
         rounds.push(local);
 
-        let remote_id = format!("bench-r{pid}-{round}");
-        let endpoint = format!("tcp/127.0.0.1:{}", a.port);
-        let remote = measure("bridge + Zenoh TCP (127.0.0.1)", &cfg, &remote_id, a.seconds, || {
-            let learner = spawn_self(&["learner".into(), "--run-id".into(), remote_id.clone(), "--config".into(), config_s.clone(), "--listen".into(), endpoint.clone()])?;
-            let mut args: Vec<String> = vec![
-                "actors".into(),
-                "--connect".into(),
-                endpoint.clone(),
-                "--run-id".into(),
-                remote_id.clone(),
-                "--actors".into(),
-                a.actors.to_string(),
-                "--host-tag".into(),
-                "bench".into(),
-                "--out".into(),
-                dir.join("actors").display().to_string(),
-            ];
-            if synthetic {
-                args.push("--synthetic".into());
-            }
-            let actors = spawn_self(&args)?;
-            Ok(Box::new(Children(vec![actors, learner])))
-        })?;
-        eprintln!("bench: round {round}: remote {:.1} trajectories/s", remote.trajectories_per_s);
-        rounds.push(remote);
+        for (i, (path, proto)) in LINKS.into_iter().enumerate() {
+            let remote_id = format!("bench-r{proto}{pid}-{round}");
+            let endpoint = format!("{proto}/127.0.0.1:{}", a.port + i as u16);
+            let remote = measure(path, &cfg, &remote_id, a.seconds, || {
+                let learner = spawn_self(&["learner".into(), "--run-id".into(), remote_id.clone(), "--config".into(), link_configs[i].clone(), "--listen".into(), endpoint.clone()])?;
+                let mut args: Vec<String> = vec![
+                    "actors".into(),
+                    "--connect".into(),
+                    endpoint.clone(),
+                    "--run-id".into(),
+                    remote_id.clone(),
+                    "--actors".into(),
+                    a.actors.to_string(),
+                    "--out".into(),
+                    dir.join("actors").display().to_string(),
+                ];
+                if proto == "tls" {
+                    args.extend(["--config".into(), certs_dir.join("actor-host-bench.toml").display().to_string()]);
+                } else {
+                    args.extend(["--insecure".into(), "--host-tag".into(), "bench".into()]);
+                }
+                if synthetic {
+                    args.push("--synthetic".into());
+                }
+                let actors = spawn_self(&args)?;
+                Ok(Box::new(Children(vec![actors, learner])))
+            })?;
+            eprintln!("bench: round {round}: {proto} {:.1} trajectories/s", remote.trajectories_per_s);
+            rounds.push(remote);
+        }
     }
     let median = |path_index: usize| -> Phase {
-        let mut of: Vec<&Phase> = rounds.iter().skip(path_index).step_by(2).collect();
+        let mut of: Vec<&Phase> = rounds.iter().skip(path_index).step_by(1 + LINKS.len()).collect();
         of.sort_by(|x, y| x.trajectories_per_s.total_cmp(&y.trajectories_per_s));
         of[of.len() / 2].clone()
     };
-    let (local, remote) = (median(0), median(1));
+    let (local, remote, tls) = (median(0), median(1), median(2));
     let _ = std::fs::remove_dir_all(&dir);
 
     let report = Report {
@@ -292,8 +324,10 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         actors: a.actors,
         image: (cfg.env.image_height, cfg.env.image_width),
         rollout_len: cfg.learner.rollout_len,
-        remote_over_local: if local.trajectories_per_s > 0.0 { remote.trajectories_per_s / local.trajectories_per_s } else { 0.0 },
-        phases: vec![local, remote],
+        remote_over_local: ratio(remote.trajectories_per_s, local.trajectories_per_s),
+        tls_over_tcp: ratio(tls.trajectories_per_s, remote.trajectories_per_s),
+        tls_over_tcp_bytes: ratio(tls.bytes_per_s, remote.bytes_per_s),
+        phases: vec![local, remote, tls],
         rounds,
     };
     println!("{} {}, {}x{} views, rollouts of up to {} steps, {:.0} s per path and round, {} round(s)", a.actors, if synthetic { "synthetic sources (full-length trajectories)" } else { "actors" }, report.image.0, report.image.1, report.rollout_len, a.seconds, a.rounds);
@@ -308,7 +342,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             if p.version_seen == 0 { "crossed" } else { "MISSING" }
         );
     }
-    println!("remote / local: {:.2}", report.remote_over_local);
+    println!("remote (TCP) / local: {:.2}", report.remote_over_local);
+    println!("TLS / TCP: {:.2} (trajectories/s), {:.2} (MB/s)", report.tls_over_tcp, report.tls_over_tcp_bytes);
     if let Some(out) = &a.out {
         navrl::fsutil::write_atomic(out, &serde_json::to_vec_pretty(&report)?)?;
     }

@@ -6,6 +6,12 @@
 //!
 //! Nothing here waits on an actor host: with none connected the bridge idles and the learner
 //! trains on its local actors; a host that (re)joins is sent the newest weights at once.
+//!
+//! What an actor host may do is fenced twice: Zenoh's access control (TLS or user/password,
+//! see [`crate::link::access_control`]) lets it write only its own tag's keys, and this bridge
+//! accepts from `trajectories/<tag>` only actor ids that host announced in its liveliness
+//! token, never ids of the learner's local actors or of another host. Refusals are counted per
+//! host in bridge.json.
 
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -13,14 +19,16 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use zenoh::bytes::ZBytes;
+use std::collections::BTreeMap;
+
 use zenoh::qos::CongestionControl;
-use zenoh::sample::SampleKind;
+use zenoh::sample::{Locality, SampleKind};
 use zenoh::Wait;
 
-use navrl::config::ConfigLoader;
+use navrl::config::{check_remote_files, ConfigLoader, LinkMode, Side};
 use navrl::protocol::{self, channels};
 
-use crate::link::{self, check_endpoints, key, LinkError, Role};
+use crate::link::{self, check_endpoints, key, Announcement, LinkError, Role, Security};
 use crate::local::{LearnerPorts, LocalError};
 use crate::stats::Stats;
 
@@ -85,15 +93,70 @@ fn declare_err<'a>(what: &'static str, key: &'a str) -> impl FnOnce(zenoh::Error
     move |e| LinkError::Declare { what, key: key.to_owned(), reason: e.to_string() }
 }
 
+/// The actor hosts' announcements, and the ids no host may claim (the learner's own actors).
+struct Hosts {
+    local_actors: u32,
+    by_tag: BTreeMap<String, Announcement>,
+}
+
+impl Hosts {
+    /// Takes a host's token (put: joined, delete: left) into account.
+    fn update(&mut self, s: &zenoh::sample::Sample, stats: &mut Stats, resend: &mut bool) {
+        let k = s.key_expr().as_str();
+        let Some(a) = Announcement::parse(k) else {
+            stats.refused_announcements += 1;
+            tracing::error!(key = k, "refused an actor host's announcement: expected navrl/<id>/actors/<tag>/<first id>/<count>");
+            return;
+        };
+        match s.kind() {
+            SampleKind::Put => {
+                let clash = if a.overlaps(0, self.local_actors) {
+                    Some(format!("the learner's local actors 0..{}", self.local_actors))
+                } else {
+                    self.by_tag.values().find(|o| o.tag != a.tag && o.overlaps(a.first, a.count)).map(|o| format!("host {} ({}..{})", o.tag, o.first, o.first + o.count))
+                };
+                if let Some(clash) = clash {
+                    stats.refused_announcements += 1;
+                    tracing::error!(host = a.tag, "refused actor host {}: its actor ids {}..{} overlap {clash}; give each host its own --actor-id-offset", a.tag, a.first, a.first + a.count);
+                    return;
+                }
+                stats.hosts_joined += 1;
+                stats.hosts.insert(a.tag.clone(), (a.first, a.count));
+                tracing::info!(host = a.tag, actors = ?(a.first..a.first + a.count), "actor host joined");
+                self.by_tag.insert(a.tag.clone(), a);
+                *resend = true;
+            }
+            SampleKind::Delete => {
+                if self.by_tag.get(&a.tag) == Some(&a) {
+                    self.by_tag.remove(&a.tag);
+                    stats.hosts.remove(&a.tag);
+                    stats.hosts_left += 1;
+                    tracing::warn!(host = a.tag, "actor host left (training goes on with the others)");
+                }
+            }
+        }
+    }
+}
+
 pub fn run(a: &LearnerArgs) -> Result<()> {
     let stop = navrl::process::stop_flag().context("installing signal handlers")?;
     let text = std::fs::read_to_string(&a.config).with_context(|| format!("--config {}: cannot read the run's config", a.config.display()))?;
-    let cfg = ConfigLoader::new().text(&text, &a.config.display().to_string())?.finish()?;
-    let listen = if a.listen.is_empty() { cfg.remote.listen.clone() } else { a.listen.clone() };
+    check_endpoints("--listen", &a.listen)?;
+    let mut loader = ConfigLoader::new();
+    loader.text(&text, &a.config.display().to_string())?;
+    if !a.listen.is_empty() {
+        loader.set(&format!("remote.listen={}", serde_json::to_string(&a.listen)?))?;
+    }
+    let cfg = loader.finish()?;
+    let listen = cfg.remote.listen.clone();
     if listen.is_empty() {
         return Err(LinkError::NoEndpoint { flag: "--listen", key: "remote.listen" }.into());
     }
-    check_endpoints("--listen", &listen)?;
+    let secrets = check_remote_files(&cfg.remote, Side::Listen)?;
+    let security = Security::of(&cfg.remote, true, "", None);
+    // The hosts access control lets in: remote.actor_hosts, else (user/password) every user.
+    let allowed = if cfg.remote.actor_hosts.is_empty() && cfg.remote.mode() == LinkMode::Password { secrets.users } else { cfg.remote.actor_hosts.clone() };
+    security.warn_if_insecure(&listen);
     let weights_len = crate::weights_len(&cfg);
 
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
@@ -101,14 +164,14 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     let node = protocol::create_node("navrl-bridge", &iox)?;
     let ports = LearnerPorts::new(&node, &channels::trajectory_channel(&cfg, &a.run_id), &channels::weights_channel(&cfg, &a.run_id, weights_len))?;
 
-    let session = link::open(Role::Listen(&listen))?;
+    let session = link::open(Role::Listen { endpoints: &listen, run_id: &a.run_id, hosts: &allowed }, &security)?;
     let (kt, kw, kc, kl, ke, ka) = (
-        key(&a.run_id, "trajectories"),
+        key(&a.run_id, "trajectories/*"),
         key(&a.run_id, "weights"),
         key(&a.run_id, "config"),
         key(&a.run_id, "learner"),
         key(&a.run_id, "end"),
-        key(&a.run_id, "actors/*"),
+        key(&a.run_id, "actors/**"),
     );
     // A bounded queue: when the learner's host falls behind, Zenoh's reliable TCP flow control
     // slows the actor hosts' bridges, whose own iceoryx2 inboxes then overwrite the oldest.
@@ -124,11 +187,23 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
         .map_err(declare_err("subscriber", &kt))?;
     let mut weights = WeightsSender::start(session.declare_publisher(kw.clone()).congestion_control(CongestionControl::Block).wait().map_err(declare_err("publisher", &kw))?);
     let config = session.declare_queryable(&kc).wait().map_err(declare_err("queryable", &kc))?;
-    let hosts = session.liveliness().declare_subscriber(&ka).history(true).wait().map_err(declare_err("liveliness subscriber", &ka))?;
+    let host_tokens = session.liveliness().declare_subscriber(&ka).history(true).wait().map_err(declare_err("liveliness subscriber", &ka))?;
+    // Only this host writes weights and the end: anything arriving there from a remote host
+    // got past access control (or there is none), and is counted, never passed on.
+    let foreign = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let mut guards = Vec::new();
+    for k in [&kw, &ke] {
+        let count = foreign.clone();
+        let callback = move |_| {
+            count.fetch_add(1, Ordering::Relaxed);
+        };
+        guards.push(session.declare_subscriber(k.as_str()).allowed_origin(Locality::Remote).callback(callback).wait().map_err(declare_err("subscriber", k))?);
+    }
     let _token = session.liveliness().declare_token(&kl).wait().map_err(declare_err("liveliness token", &kl))?;
     tracing::info!(run = a.run_id, listen = ?listen, "bridge listening for actor hosts");
 
     let mut stats = Stats::new("learner", &a.run_id, a.stats.clone());
+    let mut hosts = Hosts { local_actors: cfg.distributed.actors, by_tag: BTreeMap::new() };
     let mut last_weights: Option<(u64, ZBytes)> = None;
     let mut last_put = Instant::now();
     let mut resend = false;
@@ -140,19 +215,8 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
                 tracing::warn!("cannot answer a config query: {e}");
             }
         }
-        while let Ok(Some(s)) = hosts.try_recv() {
-            let host = s.key_expr().as_str().rsplit('/').next().unwrap_or_default().to_owned();
-            match s.kind() {
-                SampleKind::Put => {
-                    stats.hosts_joined += 1;
-                    tracing::info!(host, "actor host joined");
-                    resend = true;
-                }
-                SampleKind::Delete => {
-                    stats.hosts_left += 1;
-                    tracing::warn!(host, "actor host left (training goes on with the others)");
-                }
-            }
+        while let Ok(Some(s)) = host_tokens.try_recv() {
+            hosts.update(&s, &mut stats, &mut resend);
         }
         if let Some((version, bytes)) = ports.newest_weights()? {
             let len = bytes.len();
@@ -175,22 +239,40 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
         let mut batch = 0;
         while let Some(s) = next {
             batch += 1;
+            let tag = s.key_expr().as_str().rsplit('/').next().unwrap_or_default().to_owned();
             let msg = s.payload().to_bytes();
-            match ports.publish_trajectory(&msg) {
-                Ok(h) => stats.trajectory(h.actor_id, h.policy_version, msg.len()),
-                Err(LocalError::Wire(e)) => {
-                    stats.refused += 1;
-                    // One line per power of two: a misconfigured host must not flood the log.
-                    if stats.refused.is_power_of_two() && stats.refused > refused_logged {
-                        refused_logged = stats.refused;
-                        tracing::error!(count = stats.refused, "refused a trajectory from an actor host: {e}");
-                    }
+            if !hosts.by_tag.contains_key(&tag) {
+                // Its token may still be on the way: it is declared before any trajectory.
+                while let Ok(Some(s)) = host_tokens.try_recv() {
+                    hosts.update(&s, &mut stats, &mut resend);
                 }
-                Err(e) => return Err(e.into()),
+            }
+            let refused = match (ports.check_trajectory(&msg), hosts.by_tag.get(&tag)) {
+                (Err(e), _) => Some((stats.refuse(&tag, |r| &mut r.malformed), e.to_string())),
+                (Ok(_), None) => Some((stats.refuse(&tag, |r| &mut r.unannounced), "the host announced no actor ids (no liveliness token)".to_string())),
+                (Ok(h), Some(a)) if !a.holds(h.actor_id) => {
+                    Some((stats.refuse(&tag, |r| &mut r.outside_range), format!("actor id {} is outside the host's {}..{}", h.actor_id, a.first, a.first + a.count)))
+                }
+                (Ok(_), Some(_)) => match ports.publish_trajectory(&msg) {
+                    Ok(h) => {
+                        stats.trajectory(h.actor_id, h.policy_version, msg.len());
+                        None
+                    }
+                    Err(LocalError::Wire(e)) => Some((stats.refuse(&tag, |r| &mut r.malformed), e.to_string())),
+                    Err(e) => return Err(e.into()),
+                },
+            };
+            if let Some((count, why)) = refused {
+                // One line per power of two: a misconfigured host must not flood the log.
+                if count.is_power_of_two() && count > refused_logged {
+                    refused_logged = count;
+                    tracing::error!(count, host = tag, "refused a trajectory from an actor host: {why}");
+                }
             }
             next = if batch < 32 { traj_rx.try_recv().ok() } else { None };
         }
         if last_write.elapsed() > Duration::from_secs(1) {
+            stats.foreign_writes = foreign.load(Ordering::Relaxed);
             stats.write();
             last_write = Instant::now();
         }
@@ -203,11 +285,12 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     }
     // Give the message a moment to leave before the session closes.
     std::thread::sleep(Duration::from_millis(200));
+    stats.foreign_writes = foreign.load(Ordering::Relaxed);
     stats.write();
     tracing::info!(trajectories = stats.trajectories, weights = stats.weights, "bridge stopped");
     // Close first: it undeclares everything, so no sample arrives for a dropped channel.
     let _ = session.close().wait();
-    drop((trajectories, config, hosts, _token));
+    drop((trajectories, config, host_tokens, guards, _token));
     weights.stop();
     drop((ports, node));
     Ok(())

@@ -90,6 +90,11 @@ impl LearnerPorts {
         Ok(LearnerPorts { trajectories, ready, weights, shape: tch.shape, payload_len, name })
     }
 
+    /// Checks a trajectory from the link (layout, shape, length) without publishing it.
+    pub fn check_trajectory(&self, msg: &[u8]) -> Result<TrajectoryHeader, WireError> {
+        wire::decode_trajectory_header(msg, &self.shape)
+    }
+
     /// Puts a trajectory from the link into the learner's inbox and wakes the learner.
     /// Returns the header it carried.
     pub fn publish_trajectory(&self, msg: &[u8]) -> Result<TrajectoryHeader, LocalError> {

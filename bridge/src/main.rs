@@ -5,6 +5,8 @@
 mod actor_host;
 mod actors;
 mod bench;
+mod certs;
+mod intrude;
 mod learner_host;
 mod link;
 mod local;
@@ -36,7 +38,7 @@ enum Command {
         /// The run's resolved configuration (RUN_DIR/config.toml); it is also served to actor hosts.
         #[arg(long, value_name = "FILE")]
         config: PathBuf,
-        /// Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable; default: remote.listen).
+        /// Zenoh endpoint to listen on, e.g. tls/0.0.0.0:7447 (repeatable; default: remote.listen).
         #[arg(long, value_name = "ENDPOINT")]
         listen: Vec<String>,
         /// Write the bridge's counters here as JSON (e.g. RUN_DIR/bridge.json).
@@ -45,7 +47,7 @@ enum Command {
     },
     /// On an actor host: join the run at the learner's host and run actors for it.
     Actors {
-        /// Zenoh endpoint of the learner's host, e.g. tcp/10.0.0.1:7447 (repeatable; default: remote.connect).
+        /// Zenoh endpoint of the learner's host, e.g. tls/10.0.0.1:7447 (repeatable; default: remote.connect).
         #[arg(long, value_name = "ENDPOINT")]
         connect: Vec<String>,
         /// The run to join (default: the one run the learner's host offers).
@@ -57,7 +59,8 @@ enum Command {
         /// First actor id of this host (default: remote.actor_id_offset); give each host its own range.
         #[arg(long, value_name = "K")]
         actor_id_offset: Option<u32>,
-        /// Names this host's shared-memory domain and its presence on the link (default: the host name).
+        /// Names this host's shared-memory domain and its presence on the link (default: its
+        /// certificate's common name with TLS, its user name with a password, else the host name).
         #[arg(long, value_name = "TAG", value_parser = actor_host::parse_host_tag)]
         host_tag: Option<String>,
         /// Folder for the fetched config.toml and bridge.json (default: <run.out_root>/remote-<run id>-<tag>).
@@ -69,10 +72,20 @@ enum Command {
         /// Override one key of this host's settings, e.g. --set remote.actors=4 (repeatable).
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         sets: Vec<String>,
+        /// Plain tcp/ endpoints with no authentication (remote.insecure = true): only on a
+        /// network you trust.
+        #[arg(long)]
+        insecure: bool,
         /// Benchmark only: run `navrl-bridge bench-source` processes instead of actors.
         #[arg(long, hide = true)]
         synthetic: bool,
+        /// Test only: try, as host TAG with its actor id ID, what access control must refuse.
+        #[arg(long, hide = true, value_name = "TAG/ID", value_parser = intrude::parse_target)]
+        intrude: Option<(String, u32)>,
     },
+    /// Writes a CA and TLS key pairs for the learner's host and each actor host (PEM), with
+    /// config layers that point at them (docs/security.md).
+    Certs(certs::CertsArgs),
     /// Trajectories/s and bytes/s of actors through the bridge over a Zenoh TCP link on this
     /// machine, against the same actors on local iceoryx2.
     Bench(bench::BenchArgs),
@@ -104,10 +117,10 @@ fn main() -> ExitCode {
         Command::Learner { run_id, config, listen, stats } => {
             learner_host::run(&learner_host::LearnerArgs { run_id, config, listen, stats })
         }
-        Command::Actors { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets, synthetic } => {
-            let host_tag = host_tag.unwrap_or_else(actor_host::default_host_tag);
-            actor_host::run(&actor_host::ActorsArgs { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets, synthetic })
+        Command::Actors { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets, insecure, synthetic, intrude } => {
+            actor_host::run(&actor_host::ActorsArgs { connect, run_id, actors, actor_id_offset, host_tag, insecure, intrude, out, configs, sets, synthetic })
         }
+        Command::Certs(a) => certs::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::BenchSource { config, run_id, actor_id, domain } => bench::source(&config, &run_id, domain.as_deref(), actor_id),
     };

@@ -15,6 +15,17 @@ pub struct ActorCount {
     pub max_version: u64,
 }
 
+/// Trajectories the learner's host refused from one actor host (by the tag of its key), by reason.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct HostRefusals {
+    /// Not a trajectory of this run (layout, shape or length).
+    pub malformed: u64,
+    /// From a host with no valid announcement (liveliness token) of its actor ids.
+    pub unannounced: u64,
+    /// With an actor id outside the range the host announced.
+    pub outside_range: u64,
+}
+
 #[derive(Debug, Serialize)]
 pub struct Stats {
     /// "learner" or "actors".
@@ -36,6 +47,16 @@ pub struct Stats {
     /// Actor hosts seen joining and leaving (learner's host only).
     pub hosts_joined: u64,
     pub hosts_left: u64,
+    /// Learner's host only: refused trajectories per actor host tag (they are also in `refused`).
+    pub refused_by_host: BTreeMap<String, HostRefusals>,
+    /// Learner's host only: announcements refused (malformed, or ids overlapping the local
+    /// actors' or another host's).
+    pub refused_announcements: u64,
+    /// Learner's host only: samples that arrived on keys only the learner host writes
+    /// (weights, end), i.e. got past access control; they are dropped.
+    pub foreign_writes: u64,
+    /// Learner's host only: the actor hosts now joined, with their first actor id and count.
+    pub hosts: BTreeMap<String, (u32, u32)>,
     /// Actor processes restarted (actor host only).
     pub actor_restarts: u64,
     pub seconds: f64,
@@ -60,6 +81,10 @@ impl Stats {
             link_errors: 0,
             hosts_joined: 0,
             hosts_left: 0,
+            refused_by_host: BTreeMap::new(),
+            refused_announcements: 0,
+            foreign_writes: 0,
+            hosts: BTreeMap::new(),
             actor_restarts: 0,
             seconds: 0.0,
             by_actor: BTreeMap::new(),
@@ -75,6 +100,13 @@ impl Stats {
         a.trajectories += 1;
         a.min_version = a.min_version.min(version);
         a.max_version = a.max_version.max(version);
+    }
+
+    /// Counts a refused trajectory from host `tag`; returns the total refused, for sparse logging.
+    pub fn refuse(&mut self, tag: &str, reason: impl FnOnce(&mut HostRefusals) -> &mut u64) -> u64 {
+        self.refused += 1;
+        *reason(self.refused_by_host.entry(tag.to_owned()).or_default()) += 1;
+        self.refused
     }
 
     pub fn weights(&mut self, version: u64, bytes: usize) {

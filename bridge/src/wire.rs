@@ -213,4 +213,106 @@ mod tests {
         assert!(decode_weights(&msg[..msg.len() - 4]).is_err());
         assert!(decode_weights(&msg[..msg.len() - 1]).is_err());
     }
+
+    /// The decoders against random and mutated bytes: they never panic, never allocate (a
+    /// refused or accepted message is only borrowed, and an accepted one is no longer than the
+    /// run's shape allows), and whatever they accept is well-formed: it passes the layout and
+    /// shape checks and survives expand + encode unchanged.
+    mod fuzz {
+        use super::*;
+        use proptest::prelude::*;
+
+        fn accepted_trajectory_is_well_formed(msg: &[u8]) {
+            let s = shape();
+            if let Ok(h) = decode_trajectory_header(msg, &s) {
+                check(&h, &s).unwrap();
+                assert!(h.steps >= 1 && h.steps as usize <= s.max_steps);
+                assert!(msg.len() <= size_of::<TrajectoryHeader>() + s.payload_len().unwrap(), "bounded by the run's shape");
+                let mut payload = vec![0u8; s.payload_len().unwrap()];
+                expand_trajectory(msg, &h, &s, &mut payload);
+                assert_eq!(encode_trajectory(&h, &payload, &s).unwrap(), msg, "what is accepted is exactly what a sender would encode");
+            }
+        }
+
+        fn accepted_weights_are_well_formed(msg: &[u8]) {
+            if let Ok((h, body)) = decode_weights(msg) {
+                assert_eq!(body.len() as u64, h.len * 4);
+                check_weights_layout(&h, body.len() / 4).unwrap();
+                assert_eq!(body.as_ptr(), msg[size_of::<WeightsHeader>()..].as_ptr(), "a view into the message, not a copy");
+            }
+        }
+
+        fn valid_trajectory(steps: u32, fill: u8) -> Vec<u8> {
+            let s = shape();
+            encode_trajectory(&header(steps), &vec![fill; s.payload_len().unwrap()], &s).unwrap()
+        }
+
+        fn valid_weights(n: usize) -> Vec<u8> {
+            let h = WeightsHeader { magic: WEIGHTS_MAGIC, layout_version: LAYOUT_VERSION, header_size: size_of::<WeightsHeader>() as u32, len: n as u64, ..Default::default() };
+            encode_weights(&h, &vec![0.5f32; n])
+        }
+
+        /// A valid message changed by one of: byte flips, a cut, bytes appended, a field
+        /// overwritten with an arbitrary u32.
+        fn mutate(mut msg: Vec<u8>, flips: Vec<(usize, u8)>, cut: Option<usize>, extra: Vec<u8>, field: Option<(usize, u32)>) -> Vec<u8> {
+            for (at, x) in flips {
+                let n = msg.len();
+                msg[at % n] ^= x;
+            }
+            if let Some((at, v)) = field {
+                let at = (at % (msg.len() / 4)) * 4;
+                msg[at..at + 4].copy_from_slice(&v.to_ne_bytes());
+            }
+            if let Some(c) = cut {
+                msg.truncate(c % (msg.len() + 1));
+            }
+            msg.extend(extra);
+            msg
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+            #[test]
+            fn random_bytes_are_refused_or_well_formed(msg in proptest::collection::vec(any::<u8>(), 0..2048)) {
+                accepted_trajectory_is_well_formed(&msg);
+                accepted_weights_are_well_formed(&msg);
+            }
+
+            #[test]
+            fn a_mutated_trajectory_is_refused_or_well_formed(
+                steps in 1u32..=5, fill in any::<u8>(),
+                flips in proptest::collection::vec((any::<usize>(), 1u8..), 0..4),
+                cut in proptest::option::of(any::<usize>()),
+                extra in proptest::collection::vec(any::<u8>(), 0..64),
+                field in proptest::option::of((0usize..18, any::<u32>())),
+            ) {
+                accepted_trajectory_is_well_formed(&mutate(valid_trajectory(steps, fill), flips, cut, extra, field));
+            }
+
+            #[test]
+            fn mutated_weights_are_refused_or_well_formed(
+                n in 0usize..64,
+                flips in proptest::collection::vec((any::<usize>(), 1u8..), 0..4),
+                cut in proptest::option::of(any::<usize>()),
+                extra in proptest::collection::vec(any::<u8>(), 0..16),
+                field in proptest::option::of((0usize..12, any::<u32>())),
+            ) {
+                accepted_weights_are_well_formed(&mutate(valid_weights(n), flips, cut, extra, field));
+            }
+
+            #[test]
+            fn a_header_claiming_huge_lengths_is_refused_without_allocating(steps in any::<u32>(), len in any::<u64>()) {
+                let s = shape();
+                let mut h = header(1);
+                h.steps = steps;
+                let msg = header_bytes(&h).to_vec();
+                // A header alone is shorter than any trajectory it could announce.
+                prop_assert!(decode_trajectory_header(&msg, &s).is_err());
+                let w = WeightsHeader { magic: WEIGHTS_MAGIC, layout_version: LAYOUT_VERSION, header_size: size_of::<WeightsHeader>() as u32, len, ..Default::default() };
+                let wmsg = header_bytes(&w).to_vec();
+                prop_assert!(decode_weights(&wmsg).is_err() || len == 0);
+            }
+        }
+    }
 }

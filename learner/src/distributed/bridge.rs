@@ -15,6 +15,9 @@ pub fn start(cfg: &Config, run_dir: &Path, run_id: &str) -> Result<Option<Childr
     if cfg.remote.listen.is_empty() {
         return Ok(None);
     }
+    // Here rather than in the bridge: a bad certificate path stops the run before it starts,
+    // instead of a bridge that fails and is restarted.
+    navrl::config::check_remote_files(&cfg.remote, navrl::config::Side::Listen)?;
     let mut args: Vec<String> = vec!["learner".into(), "--run-id".into(), run_id.into()];
     args.extend(["--config".into(), run_dir.join("config.toml").display().to_string()]);
     args.extend(["--stats".into(), run_dir.join("bridge.json").display().to_string()]);

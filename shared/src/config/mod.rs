@@ -2,12 +2,14 @@
 //! and `--set` overrides layered on top, then validated into [`Config`].
 
 mod load;
+mod remote_files;
 mod validate;
 
 use serde::{Deserialize, Serialize};
 
 pub use load::{ConfigError, ConfigLoader};
-pub use validate::tcp_endpoint;
+pub use remote_files::{check_remote_files, RemoteFileError, RemoteSecrets, Side};
+pub use validate::{host_tag, link_endpoint, tcp_endpoint, LinkProtocol};
 
 /// The built-in defaults; the single place where default values are written.
 pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
@@ -222,6 +224,44 @@ pub struct RemoteConfig {
     pub actor_id_offset: u32,
     /// Seconds an actor host waits for the learner's host (run, config, first weights).
     pub connect_timeout_s: u32,
+    /// PEM file of the run's CA certificate (mutual TLS); empty: no TLS.
+    pub tls_ca: String,
+    /// PEM file of this host's certificate.
+    pub tls_cert: String,
+    /// PEM file of this host's private key.
+    pub tls_key: String,
+    /// Host tags the learner's host lets join (certificate common names or user names).
+    pub actor_hosts: Vec<String>,
+    /// An actor host's user name in user/password mode; empty: its host tag.
+    pub user: String,
+    /// User/password mode: the learner host's `user:password` lines, or an actor host's password.
+    pub password_file: String,
+    /// Plain TCP without authentication.
+    pub insecure: bool,
+}
+
+/// How a host's `[remote]` keys secure the link.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LinkMode {
+    /// Mutual TLS with certificates of the run's CA.
+    Tls,
+    /// Zenoh user/password authentication on TCP.
+    Password,
+    /// Plain TCP, no authentication.
+    Insecure,
+}
+
+impl RemoteConfig {
+    /// The mode these keys select (validation guarantees they select exactly one).
+    pub fn mode(&self) -> LinkMode {
+        if !self.tls_ca.is_empty() || !self.tls_cert.is_empty() || !self.tls_key.is_empty() {
+            LinkMode::Tls
+        } else if !self.password_file.is_empty() {
+            LinkMode::Password
+        } else {
+            LinkMode::Insecure
+        }
+    }
 }
 
 impl Config {

@@ -67,14 +67,94 @@ fn missing_file_is_an_error_naming_it() {
 fn remote_endpoints_are_checked_and_leave_the_bridge_a_slot() {
     let mut l = ConfigLoader::new();
     l.set(r#"remote.listen=["tcp/0.0.0.0:7447"]"#).unwrap();
+    l.set("remote.insecure=true").unwrap();
     assert_eq!(l.finish().unwrap().remote.listen, ["tcp/0.0.0.0:7447"]);
     let e = err_of("[remote]\nlisten = [\"udp/0.0.0.0:7447\"]");
-    assert!(e.contains("remote.listen") && e.contains("tcp/HOST:PORT"), "{e}");
-    let e = err_of("[remote]\nconnect = [\"tcp/10.0.0.1\"]");
+    assert!(e.contains("remote.listen") && e.contains("tls/HOST:PORT or tcp/HOST:PORT"), "{e}");
+    let e = err_of("[remote]\ninsecure = true\nconnect = [\"tcp/10.0.0.1\"]");
     assert!(e.contains("remote.connect"), "{e}");
-    let e = err_of("[distributed]\nactors = 16\nmax_actors = 16\n[remote]\nlisten = [\"tcp/0.0.0.0:7447\"]");
+    let e = err_of("[distributed]\nactors = 16\nmax_actors = 16\n[remote]\ninsecure = true\nlisten = [\"tcp/0.0.0.0:7447\"]");
     assert!(e.contains("distributed.actors") && e.contains("bridge"), "{e}");
     assert!(tcp_endpoint("tcp/[::1]:7447") && !tcp_endpoint("tcp/host:0") && !tcp_endpoint("tcp/:7447"));
+    assert_eq!(link_endpoint("tls/10.0.0.1:7447"), Some(LinkProtocol::Tls));
+    assert_eq!(link_endpoint("tls/10.0.0.1"), None);
+}
+
+const TLS: &str = "[remote]\ntls_ca = \"ca.pem\"\ntls_cert = \"h.pem\"\ntls_key = \"h.key\"\n";
+
+#[test]
+fn plain_tcp_is_refused_without_a_password_or_insecure_and_says_how_to_make_certificates() {
+    let e = err_of("[remote]\nlisten = [\"tcp/0.0.0.0:7447\"]");
+    assert!(e.starts_with("my.toml: `remote.listen`: `tcp/0.0.0.0:7447` would let anyone"), "{e}");
+    assert!(e.contains("./launch.sh certs --out DIR") && e.contains("tls/0.0.0.0:7447") && e.contains("--insecure"), "{e}");
+    let e = err_of("[remote]\nconnect = [\"tcp/10.0.0.1:7447\"]");
+    assert!(e.contains("`remote.connect`") && e.contains("would let anyone"), "{e}");
+    // User/password mode makes tcp/ endpoints acceptable.
+    let mut l = ConfigLoader::new();
+    l.text("[remote]\npassword_file = \"pw\"\nconnect = [\"tcp/10.0.0.1:7447\"]", "pw.toml").unwrap();
+    assert_eq!(l.finish().unwrap().remote.mode(), LinkMode::Password);
+}
+
+#[test]
+fn tls_endpoints_need_all_three_files_and_the_learner_host_its_actor_hosts() {
+    let e = err_of("[remote]\nconnect = [\"tls/10.0.0.1:7447\"]");
+    assert!(e.starts_with("my.toml: `remote.connect`: `tls/10.0.0.1:7447` needs remote.tls_ca"), "{e}");
+    let e = err_of("[remote]\ntls_ca = \"ca.pem\"\nconnect = [\"tls/10.0.0.1:7447\"]");
+    assert!(e.starts_with("my.toml: `remote.tls_cert`: must be set"), "{e}");
+    let e = err_of(&format!("{TLS}listen = [\"tls/0.0.0.0:7447\"]"));
+    assert!(e.starts_with("my.toml: `remote.actor_hosts`: must list"), "{e}");
+    let e = err_of(&format!("{TLS}listen = [\"tcp/0.0.0.0:7447\"]"));
+    assert!(e.contains("`remote.listen`") && e.contains("use tls/0.0.0.0:7447"), "{e}");
+    let e = err_of(&format!("{TLS}password_file = \"pw\""));
+    assert!(e.starts_with("my.toml: `remote.password_file`: set either"), "{e}");
+    let e = err_of(&format!("{TLS}insecure = true"));
+    assert!(e.starts_with("my.toml: `remote.insecure`"), "{e}");
+    let e = err_of(&format!("{TLS}actor_hosts = [\"a b\"]"));
+    assert!(e.starts_with("my.toml: `remote.actor_hosts`: `a b`"), "{e}");
+    let mut l = ConfigLoader::new();
+    l.text(&format!("{TLS}listen = [\"tls/0.0.0.0:7447\"]\nactor_hosts = [\"a\", \"b-2\"]"), "ok.toml").unwrap();
+    assert_eq!(l.finish().unwrap().remote.mode(), LinkMode::Tls);
+}
+
+fn remote_with(dir: &std::path::Path, files: &[(&str, &str)], keys: &str) -> RemoteConfig {
+    for (name, text) in files {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    let text = keys.replace("DIR", &dir.display().to_string());
+    let mut l = ConfigLoader::new();
+    l.text(&text, "files.toml").unwrap();
+    l.finish().unwrap().remote
+}
+
+#[test]
+fn remote_files_are_checked_and_errors_name_the_key_and_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let cert = "-----BEGIN CERTIFICATE-----\nMIIB\n-----END CERTIFICATE-----\n";
+    let key = "-----BEGIN PRIVATE KEY-----\nMIIE\n-----END PRIVATE KEY-----\n";
+    let tls = "[remote]\ntls_ca = \"DIR/ca.pem\"\ntls_cert = \"DIR/h.pem\"\ntls_key = \"DIR/h.key\"\n";
+    let r = remote_with(dir.path(), &[("ca.pem", cert), ("h.pem", cert), ("h.key", key)], tls);
+    assert_eq!(check_remote_files(&r, Side::Connect).unwrap(), RemoteSecrets::default());
+    std::fs::remove_file(dir.path().join("h.key")).unwrap();
+    let e = check_remote_files(&r, Side::Connect).unwrap_err().to_string();
+    assert!(e.starts_with("`remote.tls_key` = ") && e.contains("h.key: cannot read it"), "{e}");
+    std::fs::write(dir.path().join("h.key"), cert).unwrap();
+    let e = check_remote_files(&r, Side::Connect).unwrap_err().to_string();
+    assert!(e.contains("`remote.tls_key`") && e.contains("no PEM private key"), "{e}");
+    std::fs::write(dir.path().join("ca.pem"), key).unwrap();
+    let e = check_remote_files(&r, Side::Listen).unwrap_err().to_string();
+    assert!(e.contains("`remote.tls_ca`") && e.contains("no PEM certificate"), "{e}");
+
+    let pw = "[remote]\npassword_file = \"DIR/pw\"\n";
+    let r = remote_with(dir.path(), &[("pw", "\n  s3cret \n")], pw);
+    assert_eq!(check_remote_files(&r, Side::Connect).unwrap().password.as_deref(), Some("s3cret"));
+    let e = check_remote_files(&r, Side::Listen).unwrap_err().to_string();
+    assert!(e.contains("`remote.password_file`") && e.contains("entry 1: expected user:password"), "{e}");
+    let r = remote_with(dir.path(), &[("pw", "host-a:one\nhost-b: two\n")], pw);
+    assert_eq!(check_remote_files(&r, Side::Listen).unwrap().users, ["host-a", "host-b"]);
+    let r = remote_with(dir.path(), &[("pw", "host-a:\n")], pw);
+    assert!(check_remote_files(&r, Side::Listen).unwrap_err().to_string().contains("empty password"));
+    let r = remote_with(dir.path(), &[("pw", "")], pw);
+    assert!(check_remote_files(&r, Side::Connect).unwrap_err().to_string().contains("is empty"));
 }
 
 #[test]

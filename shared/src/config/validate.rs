@@ -1,6 +1,6 @@
 //! Range checks that types alone cannot express. Each failure names the dotted key.
 
-use super::{Config, DeviceKind};
+use super::{Config, DeviceKind, LinkMode, RemoteConfig};
 
 type Check = Result<(), (&'static str, String)>;
 
@@ -96,11 +96,7 @@ pub(super) fn validate(c: &Config) -> Check {
     ensure(d.held_views <= 65_536, "distributed.held_views", format!("must be 0..=65536, got {}", d.held_views))?;
 
     let r = &c.remote;
-    for (key, list) in [("remote.listen", &r.listen), ("remote.connect", &r.connect)] {
-        for e in list {
-            ensure(tcp_endpoint(e), key, format!("`{e}` is not a Zenoh TCP endpoint (expected tcp/HOST:PORT, e.g. tcp/0.0.0.0:7447)"))?;
-        }
-    }
+    validate_link(r)?;
     // The bridge's publisher on the learner's trajectory service takes one of its slots.
     ensure(r.listen.is_empty() || d.actors < d.max_actors, "distributed.actors", format!("must leave one of distributed.max_actors ({}) to the bridge of remote.listen, got {}", d.max_actors, d.actors))?;
     ensure((1..=d.max_actors).contains(&r.actors), "remote.actors", format!("must be 1..={} (distributed.max_actors), got {}", d.max_actors, r.actors))?;
@@ -114,13 +110,87 @@ pub(super) fn validate(c: &Config) -> Check {
     Ok(())
 }
 
-/// `tcp/HOST:PORT` with a numeric port (the bridge is built with Zenoh's TCP transport only);
-/// the bridge parses it once more with Zenoh's own parser.
-pub fn tcp_endpoint(e: &str) -> bool {
-    let Some(addr) = e.strip_prefix("tcp/") else { return false };
+/// How the `[remote]` keys secure the link: endpoints, certificates, user/password and
+/// `insecure` must select exactly one mode, and every endpoint must suit it.
+fn validate_link(r: &RemoteConfig) -> Check {
+    const CERTS: &str = "make them with ./launch.sh certs --out DIR, then pass --config DIR/learner-host.toml (or DIR/actor-host-TAG.toml on an actor host); see docs/security.md";
+    let tls_keys = [("remote.tls_ca", &r.tls_ca), ("remote.tls_cert", &r.tls_cert), ("remote.tls_key", &r.tls_key)];
+    let mode = r.mode();
+    if mode == LinkMode::Tls {
+        for (key, v) in tls_keys {
+            ensure(!v.is_empty(), key, format!("must be set with the other remote.tls_* keys ({CERTS})"))?;
+        }
+        ensure(r.password_file.is_empty(), "remote.password_file", "set either the remote.tls_* keys (certificates) or remote.password_file (user/password), not both")?;
+    }
+    ensure(
+        !(r.insecure && mode != LinkMode::Insecure),
+        "remote.insecure",
+        "is true, which turns authentication off, but remote.tls_* or remote.password_file are set: drop one or the other",
+    )?;
+    for (key, list) in [("remote.listen", &r.listen), ("remote.connect", &r.connect)] {
+        for e in list {
+            let Some(protocol) = link_endpoint(e) else {
+                return Err((key, format!("`{e}` is not a Zenoh endpoint of this build (expected tls/HOST:PORT or tcp/HOST:PORT, e.g. tls/0.0.0.0:7447)")));
+            };
+            match protocol {
+                LinkProtocol::Tls => ensure(mode == LinkMode::Tls, key, format!("`{e}` needs remote.tls_ca, remote.tls_cert and remote.tls_key ({CERTS})"))?,
+                LinkProtocol::Tcp => {
+                    ensure(mode != LinkMode::Tls, key, format!("`{e}` is plain TCP while remote.tls_* are set: use tls/{}", &e[4..]))?;
+                    ensure(
+                        mode == LinkMode::Password || r.insecure,
+                        key,
+                        format!(
+                            "`{e}` would let anyone who reaches the port join the run: use tls/{} with certificates ({CERTS}); or set remote.password_file (user/password); or, on a network you trust, remote.insecure = true (--insecure)",
+                            &e[4..]
+                        ),
+                    )?;
+                }
+            }
+        }
+    }
+    for t in &r.actor_hosts {
+        ensure(host_tag(t), "remote.actor_hosts", format!("`{t}`: a host tag is 1 to 24 letters, digits or `-`"))?;
+    }
+    ensure(r.user.is_empty() || host_tag(&r.user), "remote.user", format!("`{}`: a user name is a host tag, 1 to 24 letters, digits or `-`", r.user))?;
+    ensure(
+        r.listen.iter().all(|e| link_endpoint(e) != Some(LinkProtocol::Tls)) || !r.actor_hosts.is_empty(),
+        "remote.actor_hosts",
+        "must list the actor hosts' tags (their certificates' common names) when remote.listen has tls/ endpoints; DIR/learner-host.toml of ./launch.sh certs sets it",
+    )?;
+    Ok(())
+}
+
+/// A host tag (an actor host's name on the link, its certificate's common name, its user
+/// name): 1 to 24 ASCII letters, digits or `-`.
+pub fn host_tag(s: &str) -> bool {
+    !s.is_empty() && s.len() <= 24 && s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-')
+}
+
+/// The link protocols the bridge is built with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LinkProtocol {
+    Tcp,
+    Tls,
+}
+
+/// `tcp/HOST:PORT` or `tls/HOST:PORT` with a numeric port; the bridge parses it once more with
+/// Zenoh's own parser.
+pub fn link_endpoint(e: &str) -> Option<LinkProtocol> {
+    let (protocol, addr) = if let Some(a) = e.strip_prefix("tcp/") {
+        (LinkProtocol::Tcp, a)
+    } else if let Some(a) = e.strip_prefix("tls/") {
+        (LinkProtocol::Tls, a)
+    } else {
+        return None;
+    };
     let addr = addr.split('#').next().unwrap_or_default();
     match addr.rsplit_once(':') {
-        Some((host, port)) => !host.is_empty() && port.parse::<u16>().is_ok_and(|p| p > 0),
-        None => false,
+        Some((host, port)) if !host.is_empty() && port.parse::<u16>().is_ok_and(|p| p > 0) => Some(protocol),
+        _ => None,
     }
+}
+
+/// `tcp/HOST:PORT` with a numeric port.
+pub fn tcp_endpoint(e: &str) -> bool {
+    link_endpoint(e) == Some(LinkProtocol::Tcp)
 }
