@@ -100,9 +100,10 @@ fn tls_endpoints_need_all_three_files_and_the_learner_host_its_actor_hosts() {
     let e = err_of("[remote]\nconnect = [\"tls/10.0.0.1:7447\"]");
     assert!(e.starts_with("my.toml: `remote.connect`: `tls/10.0.0.1:7447` needs remote.tls_ca"), "{e}");
     let e = err_of("[remote]\ntls_ca = \"ca.pem\"\nconnect = [\"tls/10.0.0.1:7447\"]");
-    assert!(e.starts_with("my.toml: `remote.tls_cert`: must be set"), "{e}");
+    // Never set by a layer: the error's origin is the defaults, the key is the point.
+    assert!(e.contains("`remote.tls_cert`: must be set with the other remote.tls_* keys"), "{e}");
     let e = err_of(&format!("{TLS}listen = [\"tls/0.0.0.0:7447\"]"));
-    assert!(e.starts_with("my.toml: `remote.actor_hosts`: must list"), "{e}");
+    assert!(e.contains("`remote.actor_hosts`: must list the actor hosts' tags"), "{e}");
     let e = err_of(&format!("{TLS}listen = [\"tcp/0.0.0.0:7447\"]"));
     assert!(e.contains("`remote.listen`") && e.contains("use tls/0.0.0.0:7447"), "{e}");
     let e = err_of(&format!("{TLS}password_file = \"pw\""));
