@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job. With no arguments: train the default configuration on the built-in Town 02.
-#   ./launch.sh [--local] [--config FILE] [--set section.key=value]... [--map FILE] [--out DIR]
+# ./launch.sh --help lists the training flags and the commands; each command takes --help.
+#   ./launch.sh [train] [--local] [--config FILE] [--set section.key=value]... [--map FILE] [--out DIR]
 #   ./launch.sh render-map [--map FILE] --out DIR
 #   ./launch.sh sweep [--grid FILE] [--seeds N] [--parallel P] [--out DIR] [--config FILE]... [--set k=v]...
 #   ./launch.sh report DIR
@@ -34,13 +35,16 @@ case "$role" in
   "") ;;
   learner)
     if ((${#listen[@]})); then set -- --set "remote.listen=[$(IFS=,; echo "${listen[*]}")]" "$@"
-    else echo "launch.sh: --role learner without --listen: remote.listen of the config decides" >&2; fi
+    elif [[ " $* " != *" --help "* && " $* " != *" -h "* ]]; then
+      echo "launch.sh: --role learner without --listen: remote.listen of the config decides" >&2
+    fi
     exec "$bin" train "$@" ;;
   actors) exec target/release/navrl-bridge actors "$@" ;;
   *) echo "launch.sh: --role '$role': expected learner or actors" >&2; exit 2 ;;
 esac
+# tests/readme.rs maps README command lines the same way; keep the two in step.
 case "${1:-}" in
-  render-map|sweep|report|eval|bench) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
+  train|render-map|sweep|report|eval|bench|help) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
   ""|-*) exec "$bin" train "$@" ;;
-  *) echo "launch.sh: unknown command '$1' (commands: render-map, sweep, report, eval, bench; or training flags such as --local, --config FILE)" >&2; exit 2 ;;
+  *) echo "launch.sh: unknown command '$1' (commands: render-map, sweep, report, eval, bench; or training flags such as --local, --config FILE; ./launch.sh --help lists them)" >&2; exit 2 ;;
 esac

@@ -140,6 +140,9 @@ fn two_actors_feed_the_learner_and_leave_nothing_behind() {
         assert!(m["weights_pickup_ms"]["count"].as_u64().unwrap() > 0 && m["weights_pickup_ms"]["median"].as_f64().unwrap() >= 0.0, "{m}");
     }
     assert_eq!(metric_rows(&dir), 2);
+    let files = learner::train::tensorboard::read_dir(&dir).unwrap();
+    let steps: Vec<i64> = files.iter().flat_map(|(_, e)| e).filter(|e| matches!(e.payload, learner::train::tensorboard::Payload::Scalars(_))).map(|e| e.step).collect();
+    assert_eq!((files.len(), steps), (1, vec![100, 200]), "the distributed learner writes the TensorBoard scalars too");
     assert!(dir.join("checkpoints/latest").is_file() && dir.join("config.toml").is_file());
     assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
 }

@@ -62,8 +62,15 @@ fn random_policy_success() -> f64 {
 fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    train(&dir, &["--set", "protocol.train_episodes=600", "--set", "protocol.checkpoint_every=300"]);
+    let out = train(&dir, &["--set", "protocol.train_episodes=600", "--set", "protocol.checkpoint_every=300"]);
     let s = summary(&dir);
+    // The end line says where everything is.
+    let said = String::from_utf8_lossy(&out.stdout);
+    let last = said.lines().last().unwrap_or_default();
+    let d = dir.display();
+    for want in [format!("Run folder: {d};"), format!("summary: {d}/summary.json;"), format!("latest checkpoint: {d}/checkpoints/ep{:07};", s["train_episodes"].as_u64().unwrap()), format!("`tensorboard --logdir {d}`"), format!("`./launch.sh report {d}`")] {
+        assert!(last.contains(&want), "{want} in the end line: {last}");
+    }
     let random = random_policy_success();
     let trained = s["test_success_rate"].as_f64().unwrap();
     eprintln!("random policy success {random:.3}, trained {trained:.3}");

@@ -1,12 +1,13 @@
-//! Command-line interface of the learner binary (what `./launch.sh` runs).
+//! Command-line interface of the learner binary (what `./launch.sh` runs). Usage lines and
+//! help name the commands as `./launch.sh` takes them.
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use navrl::config::{Config, ConfigError, ConfigLoader};
 
 #[derive(Debug, Parser)]
-#[command(name = "learner", version, about = "ACER learner for multi-goal visual navigation (and the tools around it)")]
+#[command(name = "learner", bin_name = "./launch.sh", version, about = "ACER learner for multi-goal visual navigation (and the tools around it)")]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -14,7 +15,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Train an agent with the paper's protocol.
+    /// Train an agent with the paper's protocol (what `./launch.sh` does without a command).
+    #[command(override_usage = "./launch.sh [train] [OPTIONS]\n       ./launch.sh --role learner [--listen ENDPOINT]... [OPTIONS]")]
     Train(TrainArgs),
     /// Write every node's view as PNG, an overview picture and the map in the TOML map format.
     RenderMap(RenderMapArgs),
@@ -30,6 +32,30 @@ pub enum Command {
     /// The other side of a transport benchmark (started by `bench`).
     #[command(hide = true)]
     BenchPeer { what: String, address: String, trials: usize },
+}
+
+/// The parser `main` runs: [`Cli`]'s, with the list of the other commands and of the
+/// multi-host roles under `train --help` (what `./launch.sh --help` shows).
+pub fn command() -> clap::Command {
+    let cmd = Cli::command();
+    let mut text = String::from("Commands (each takes --help):\n");
+    for sub in cmd.get_subcommands().filter(|c| !c.is_hide_set() && c.get_name() != "train") {
+        let about = sub.get_about().map(|a| a.to_string()).unwrap_or_default();
+        text.push_str(&format!("  ./launch.sh {:<11} {about}\n", sub.get_name()));
+    }
+    text.push_str(
+        "\nActors on other machines, over Zenoh:\n  \
+         ./launch.sh --role learner --listen tcp/0.0.0.0:7447 [training flags]\n      \
+         this learner and its local actors, open to actor hosts (--listen repeatable; without it, remote.listen)\n  \
+         ./launch.sh --role actors --connect tcp/HOST:7447 [--actors N] [--actor-id-offset K] [--run-id ID]\n      \
+         actors on this host for the learner at HOST (all flags: ./launch.sh --role actors --help)",
+    );
+    cmd.mut_subcommand("train", |t| t.after_help(text))
+}
+
+/// Parses this process's arguments with [`command`], exiting with clap's message on bad input.
+pub fn parse() -> Cli {
+    Cli::from_arg_matches(&command().get_matches()).unwrap_or_else(|e| e.exit())
 }
 
 /// Where the configuration comes from; shared by every command.
@@ -207,6 +233,38 @@ pub struct BenchArgs {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_flag_of_every_command_has_help() {
+        let mut cmd = command();
+        cmd.build();
+        let mut seen = 0;
+        for sub in cmd.get_subcommands().filter(|s| !s.is_hide_set()) {
+            for arg in sub.get_arguments().filter(|a| !a.is_hide_set()) {
+                let help = arg.get_help().map(|h| h.to_string()).unwrap_or_default();
+                assert!(!help.trim().is_empty(), "./launch.sh {} {}: no help text", sub.get_name(), arg.get_id());
+                seen += 1;
+            }
+        }
+        assert!(seen > 30, "the commands' flags were walked ({seen})");
+    }
+
+    #[test]
+    fn train_help_lists_its_flags_the_commands_and_the_roles() {
+        let mut cmd = command();
+        // Built, as parsing builds it: subcommands learn their parent's name for usage lines.
+        cmd.build();
+        let help = cmd.find_subcommand_mut("train").unwrap().render_long_help().to_string();
+        for want in ["./launch.sh [train] [OPTIONS]", "--local", "--config", "--set", "--map", "--resume", "--out", "--actors", "--run-id", "--quiet"] {
+            assert!(help.contains(want), "{want}:\n{help}");
+        }
+        for want in ["./launch.sh render-map", "./launch.sh sweep", "./launch.sh report", "./launch.sh eval", "./launch.sh bench", "--role learner", "--role actors"] {
+            assert!(help.contains(want), "{want}:\n{help}");
+        }
+        assert!(!help.contains("bench-peer"), "hidden commands stay hidden:\n{help}");
+        let sweep = cmd.find_subcommand_mut("sweep").unwrap().render_help().to_string();
+        assert!(sweep.contains("Usage: ./launch.sh sweep [OPTIONS]"), "{sweep}");
+    }
 
     #[test]
     fn flags_for_a_child_resolve_to_the_same_config() {

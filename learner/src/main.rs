@@ -1,10 +1,8 @@
 //! Thin entry point: parse, run, report the error once with its context.
 use std::process::ExitCode;
 
-use clap::Parser;
-
 fn main() -> ExitCode {
-    let cli = learner::cli::Cli::parse();
+    let cli = learner::cli::parse();
     let _tracing = navrl::process::init_tracing("learner");
     match learner::run(cli) {
         Ok(()) => ExitCode::SUCCESS,

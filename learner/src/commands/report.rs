@@ -1,4 +1,4 @@
-//! `report DIR`: reads the run folders of a sweep (`DIR/runs/*`) or one run folder, and writes
+//! `report DIR` (and the end of `sweep`): reads the run folders of a sweep (`DIR/runs/*`) or one run folder, and writes
 //! into DIR `TABLE.md`, `table.csv`, `figures/*.{png,svg}` and `REPORT.md`. Runs on several
 //! maps get a section (and figure names) per map.
 
@@ -36,8 +36,35 @@ struct Group<'a> {
     runs: Vec<&'a Run>,
 }
 
+/// What [`write`] wrote.
+#[derive(Clone, Copy, Debug)]
+pub struct Written {
+    /// Run folders found.
+    pub runs: usize,
+    /// Of those, runs with a summary.json.
+    pub finished: usize,
+    /// Files written under `figures/`.
+    pub figures: usize,
+}
+
 pub fn run(args: &ReportArgs) -> Result<()> {
     let dir = &args.dir;
+    let w = write(dir)?;
+    println!(
+        "report of {} run{} ({} finished): TABLE.md, table.csv, REPORT.md and {} figure files ({}) in {}",
+        w.runs,
+        if w.runs == 1 { "" } else { "s" },
+        w.finished,
+        w.figures,
+        dir.join("figures").display(),
+        dir.display()
+    );
+    Ok(())
+}
+
+/// Builds the report of the sweep folder or run folder `dir` and writes it into `dir`: what
+/// `report DIR` does, and how a sweep ends.
+pub fn write(dir: &Path) -> Result<Written> {
     let runs = discover(dir)?;
     let mut by_map: BTreeMap<String, Vec<&Run>> = BTreeMap::new();
     for r in &runs {
@@ -57,12 +84,13 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let _ = writeln!(report, "# Report: {}\n", dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned()));
     let _ = writeln!(
         report,
-        "Rebuilt by `learner report` from {} run folder{} ({finished} finished) in `{}`; commit `{}`. \
+        "Built from {} run folder{} ({finished} finished) in `{}`; commit `{}`; `./launch.sh report {}` rebuilds it. \
          Cells average the finished runs of a setting over their seeds (sample std); the paper's figure is one run.\n",
         runs.len(),
         if runs.len() == 1 { "" } else { "s" },
         dir.display(),
-        commit()
+        commit(),
+        dir.display()
     );
     for g in &groups {
         let table = Table::build(&g.runs);
@@ -105,13 +133,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         navrl::fsutil::write_atomic(&path, bytes)?;
     }
     let figures = files.iter().filter(|(p, _)| p.starts_with("figures")).count();
-    println!(
-        "report of {} run{} ({finished} finished): TABLE.md, table.csv, REPORT.md and {figures} figure files in {}",
-        runs.len(),
-        if runs.len() == 1 { "" } else { "s" },
-        dir.display()
-    );
-    Ok(())
+    Ok(Written { runs: runs.len(), finished, figures })
 }
 
 fn exploration_color(e: Exploration) -> RGBColor {

@@ -5,6 +5,10 @@
 //! Resumable from the folders alone: a run with `summary.json` is skipped, one with a
 //! checkpoint is continued with `--resume`, anything else starts again. A failed child is
 //! reported with the end of its log and the sweep carries on; it exits non-zero at the end.
+//!
+//! It ends by writing the report of its folder (TABLE.md, table.csv, REPORT.md, figures/), the
+//! same as `report DIR`, unless no run finished. Without a terminal the progress bar gives way
+//! to a plain progress line every [`HEARTBEAT`].
 
 use std::collections::VecDeque;
 use std::fs::File;
@@ -24,6 +28,8 @@ use crate::sweep::grid::{state_of, Grid, Job, RunState};
 /// Lines of a failed child's log shown in the sweep's output.
 const LOG_TAIL: usize = 15;
 const POLL: Duration = Duration::from_millis(200);
+/// How often a sweep without a terminal prints its progress line.
+pub const HEARTBEAT: Duration = Duration::from_secs(60);
 
 struct Running {
     job: Job,
@@ -144,6 +150,9 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let mut walls: Vec<f64> = Vec::new();
     let mut failed: Vec<String> = Vec::new();
     let mut finished = done_before;
+    // Runs take minutes to hours; a log file gets the bar's line at a steady rate instead.
+    let heartbeat = !args.quiet && bar.is_hidden();
+    let mut last_beat = Instant::now();
     loop {
         while running.len() < parallel {
             let Some((job, state)) = queue.pop_front() else { break };
@@ -195,14 +204,31 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             }
         }
         bar.set_position(finished as u64);
-        bar.set_message(progress_message(&walls, &previous_walls, &running, queue.len(), parallel, failed.len()));
+        let message = progress_message(&walls, &previous_walls, &running, queue.len(), parallel, failed.len());
+        if heartbeat && last_beat.elapsed() >= HEARTBEAT {
+            say(format!("progress {finished}/{total} runs  {message}"));
+            last_beat = Instant::now();
+        }
+        bar.set_message(message);
         std::thread::sleep(POLL);
     }
     bar.finish_and_clear();
-    if !failed.is_empty() {
-        bail!("{} of {total} runs failed: {}; their logs are in {}", failed.len(), failed.join(", "), logs_dir.display());
+    if failed.len() == total {
+        bail!("all {total} runs failed ({}), so there is no report to write; their logs are in {}", failed.join(", "), logs_dir.display());
     }
-    println!("sweep done: {total} runs finished in {}; tables and figures: learner report {}", out.display(), out.display());
+    let report = crate::commands::report::write(&out).with_context(|| format!("writing the report of {}", out.display()))?;
+    let figures = format!("{} ({} files)", out.join("figures").display(), report.figures);
+    if !failed.is_empty() {
+        bail!(
+            "{} of {total} runs failed: {}; their logs are in {}. The report of the {} finished runs is {} (figures: {figures}); the same `./launch.sh sweep` command again retries the failed runs",
+            failed.len(),
+            failed.join(", "),
+            logs_dir.display(),
+            report.finished,
+            out.join("REPORT.md").display()
+        );
+    }
+    println!("sweep done: {total} runs in {}; report: {} (Table I: TABLE.md, table.csv); figures: {figures}", out.display(), out.join("REPORT.md").display());
     Ok(())
 }
 

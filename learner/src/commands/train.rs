@@ -17,12 +17,15 @@ use navrl::policy::ExplorationPolicy;
 
 use crate::cli::TrainArgs;
 use crate::distributed::{train_distributed, DistributedArgs, Ended};
-use crate::train::Trainer;
+use crate::train::{checkpoint, Trainer};
 
 /// The run was stopped by SIGINT or SIGTERM after writing its final checkpoint.
 #[derive(Debug, thiserror::Error)]
-#[error("interrupted; the final checkpoint was written (continue with --resume)")]
-pub struct Interrupted;
+#[error("interrupted; the final checkpoint is in {}; continue with the same command plus `--resume --out {}`", checkpoints.display(), run_dir.display())]
+pub struct Interrupted {
+    pub run_dir: PathBuf,
+    pub checkpoints: PathBuf,
+}
 
 pub fn device_of(cfg: &Config) -> Device {
     match cfg.learner.device {
@@ -86,19 +89,35 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         let a = DistributedArgs { run_dir: &run_dir, run_id: &run_id, actors: cfg.distributed.actors, resume: args.resume, quiet: args.quiet };
         match train_distributed(&cfg, world, a)? {
             Ended::Finished(s) => *s,
-            Ended::Interrupted => return Err(Interrupted.into()),
+            Ended::Interrupted => {
+                let checkpoints = checkpoint::latest(&run_dir).unwrap_or_else(|| run_dir.join("checkpoints"));
+                return Err(Interrupted { run_dir, checkpoints }.into());
+            }
         }
     };
     println!(
-        "test success {:.1}% (return {:.2}) after {} training episodes, {} updates, {:.0} s — {}",
+        "test success {:.1}% (return {:.2}) after {} training episodes, {} updates, {:.0} s. {}",
         summary.test_success_rate * 100.0,
         summary.test_mean_return,
         summary.train_episodes,
         summary.learner_updates,
         summary.wall_seconds,
-        run_dir.display()
+        where_things_are(&run_dir)
     );
     Ok(())
+}
+
+/// The end line's second half: the run folder, its summary, its latest checkpoint, its curves
+/// and its figures (or how to draw them).
+fn where_things_are(run_dir: &Path) -> String {
+    let d = run_dir.display();
+    let latest = checkpoint::latest(run_dir).map_or_else(|| "none".to_string(), |p| p.display().to_string());
+    let figures = run_dir.join("figures");
+    let figures = if figures.is_dir() { figures.display().to_string() } else { format!("`./launch.sh report {d}` draws them") };
+    format!(
+        "Run folder: {d}; summary: {}; latest checkpoint: {latest}; curves: metrics.csv and TensorBoard events (`tensorboard --logdir {d}`); figures: {figures}",
+        run_dir.join("summary.json").display()
+    )
 }
 
 /// The one progress display of a training run: episodes, rate, ETA, latest evaluation.

@@ -45,6 +45,13 @@ pub fn save(run_dir: &Path, acer: &Acer, progress: &Progress) -> Result<PathBuf>
     Ok(dest)
 }
 
+/// The folder of the checkpoint that `checkpoints/latest` names, if there is one.
+pub fn latest(run_dir: &Path) -> Option<PathBuf> {
+    let root = run_dir.join("checkpoints");
+    let name = std::fs::read_to_string(root.join("latest")).ok()?;
+    Some(root.join(name.trim())).filter(|d| d.is_dir())
+}
+
 /// Loads the checkpoint that `checkpoints/latest` names into `acer`.
 pub fn load_latest(run_dir: &Path, acer: &mut Acer) -> Result<Progress> {
     let root = run_dir.join("checkpoints");

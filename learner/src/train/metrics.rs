@@ -1,10 +1,14 @@
 //! `metrics.csv`: one row per evaluation. Column names are grouped like cleanrl's
-//! (`charts/…`, `losses/…`, `perf/…`).
+//! (`charts/…`, `losses/…`, `perf/…`). The same rows go to a TensorBoard event file in the
+//! run folder: each column after the first is a scalar of that tag, at step = training
+//! episodes (see [`super::tensorboard`]).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+
+use super::tensorboard::EventWriter;
 
 pub const COLUMNS: &[&str] = &[
     "train_episode",
@@ -37,6 +41,7 @@ pub const COLUMNS: &[&str] = &[
 
 pub struct MetricsWriter {
     path: PathBuf,
+    events: EventWriter,
 }
 
 impl MetricsWriter {
@@ -57,7 +62,14 @@ impl MetricsWriter {
             }
         }
         navrl::fsutil::write_atomic(&path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
-        Ok(MetricsWriter { path })
+        // A resumed run gets a file of its own; TensorBoard reads a folder's files in the
+        // order of their names and, at the restart mark, drops the evaluations that the
+        // checkpoint did not keep (as the rows of metrics.csv above are dropped).
+        let mut events = EventWriter::create(dir)?;
+        if let Some(at) = resume_at {
+            events.session_start(at as i64 + 1)?;
+        }
+        Ok(MetricsWriter { path, events })
     }
 
     pub fn append(&mut self, row: &[f64]) -> Result<()> {
@@ -65,6 +77,7 @@ impl MetricsWriter {
         let line: Vec<String> = row.iter().map(|v| if v.fract() == 0.0 && v.abs() < 1e15 { format!("{}", *v as i64) } else { format!("{v:.6}") }).collect();
         let mut f = std::fs::OpenOptions::new().append(true).open(&self.path).with_context(|| format!("appending to {}", self.path.display()))?;
         writeln!(f, "{}", line.join(",")).with_context(|| format!("appending to {}", self.path.display()))?;
+        self.events.scalars(row[0] as i64, COLUMNS[1..].iter().copied().zip(row[1..].iter().map(|&v| v as f32)))?;
         Ok(())
     }
 }

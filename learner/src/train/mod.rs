@@ -4,6 +4,7 @@
 
 pub mod checkpoint;
 pub mod metrics;
+pub mod tensorboard;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

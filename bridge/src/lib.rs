@@ -1,0 +1,36 @@
+//! `navrl-bridge`: carries one run's iceoryx2 services between hosts over Zenoh, so that actors
+//! on other machines feed the learner. See the modules: [`learner_host`] (next to the
+//! learner), [`actor_host`] (on each actor host), [`bench`]; [`cli`] is the command line.
+
+mod actor_host;
+mod actors;
+mod bench;
+pub mod cli;
+mod learner_host;
+mod link;
+mod local;
+mod stats;
+mod wire;
+
+use navrl::config::Config;
+
+use cli::Command;
+
+/// Number of f32 parameters of the run's model (the weights service's length).
+pub(crate) fn weights_len(cfg: &Config) -> usize {
+    let model = navrl::model::Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, tch::Device::Cpu);
+    navrl::model::weights::flat_len(&model.vs)
+}
+
+/// Runs one parsed command line.
+pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Learner { run_id, config, listen, stats } => learner_host::run(&learner_host::LearnerArgs { run_id, config, listen, stats }),
+        Command::Actors { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets, synthetic } => {
+            let host_tag = host_tag.unwrap_or_else(actor_host::default_host_tag);
+            actor_host::run(&actor_host::ActorsArgs { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets, synthetic })
+        }
+        Command::Bench(a) => bench::run(&a),
+        Command::BenchSource { config, run_id, actor_id, domain } => bench::source(&config, &run_id, domain.as_deref(), actor_id),
+    }
+}
