@@ -125,11 +125,10 @@ fn shell_words(line: &str) -> Result<Vec<String>, String> {
         if !quoted && w.starts_with('[') && !w.contains('=') {
             in_optional = true;
         }
-        if !in_optional {
+        if in_optional {
+            in_optional = quoted || !w.ends_with(']');
+        } else {
             out.push(w);
-        }
-        if in_optional && !quoted && w.ends_with(']') {
-            in_optional = false;
         }
     }
     Ok(out)

@@ -1,6 +1,8 @@
-//! Drives `learner sweep` and `learner report` on a small grid of tiny runs in a temporary
-//! folder: every run completes, the report has Table I's cells and decodable figures, a second
-//! sweep skips everything, and a run that lost its summary is resumed alone.
+//! Drives `sweep` and `report` on a small grid of tiny runs in a temporary folder: every run
+//! completes and the sweep writes its report, `report` rebuilds it with Table I's cells and
+//! decodable figures, a second sweep skips everything, a run that lost its summary is resumed
+//! alone (with plain progress lines, stderr being no terminal), and a sweep whose runs all
+//! fail writes no report.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -75,8 +77,21 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
     let abs_map = std::fs::canonicalize(root().join("shared/maps/example/map.toml")).unwrap();
     assert!(cfg.contains(&format!("map = \"{}\"", abs_map.display())), "the map is saved as an absolute path:\n{cfg}");
     assert!(out.join("grid.toml").is_file() && out.join("config.toml").is_file());
+    // The sweep ends with its report, and its last line says where it is.
+    let last = first.lines().filter(|l| l.starts_with("sweep done:")).last().unwrap_or_else(|| panic!("no end line:\n{first}"));
+    let o = out.display();
+    for want in [format!("sweep done: 4 runs in {o};"), format!("report: {o}/REPORT.md"), format!("figures: {o}/figures (")] {
+        assert!(last.contains(&want), "{want} in {last}");
+    }
+    assert!(!first.contains("learner report"), "messages name ./launch.sh commands:\n{first}");
+    for f in ["TABLE.md", "table.csv", "REPORT.md", "figures/best_success.png"] {
+        assert!(out.join(f).is_file(), "the sweep wrote {f}");
+        if !f.starts_with("figures") {
+            std::fs::remove_file(out.join(f)).unwrap();
+        }
+    }
 
-    // From another working directory: the report finds the map again for the routes.
+    // `report` rebuilds it, from another working directory: it finds the map again for the routes.
     let said = ok_in(tmp.path(), &["report", out.to_str().unwrap()]);
     assert!(said.contains("report of 4 runs (4 finished)"), "{said}");
     let table = std::fs::read_to_string(out.join("TABLE.md")).unwrap();
@@ -135,6 +150,15 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
     for i in [0, 2, 3] {
         assert_eq!(mtime(&summaries[i]), before[i], "{} untouched", RUNS[i]);
     }
+
+    // A run folder that is gone is trained again; not quiet and without a terminal, the sweep
+    // prints a plain progress line each second meanwhile.
+    std::fs::remove_dir_all(out.join("runs").join(RUNS[3])).unwrap();
+    let loud: Vec<&str> = args.iter().map(|a| if *a == "--quiet" { "--progress-every=1" } else { a }).collect();
+    let fourth = ok(&loud);
+    assert!(fourth.contains("3 already finished (skipped), 0 to resume, 1 to start"), "{fourth}");
+    assert!(fourth.contains("progress 3/4 runs  running 1  failed 0  ETA"), "{fourth}");
+    assert!(summaries[3].is_file());
 }
 
 #[test]
@@ -153,4 +177,22 @@ fn bad_grid_files_fail_before_anything_runs() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--set learner.gamma=2"));
     assert!(!out.exists());
+}
+
+#[test]
+fn a_sweep_whose_runs_all_fail_says_so_and_writes_no_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let grid = tmp.path().join("grid.toml");
+    std::fs::write(&grid, "[sweep]\nfusions = [\"concat\"]\nexplorations = [\"epsilon_categorical\"]\ntrust_region = [true, false]\nseeds = 1\n").unwrap();
+    let out = tmp.path().join("sweep");
+    // The configuration is valid; the map it names is not there, which only the runs find out.
+    let missing = tmp.path().join("no-such-map.toml");
+    let o = learner(&["sweep", "--grid", grid.to_str().unwrap(), "--config", "tests/fixtures/configs/tiny.toml", "--map", missing.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("error: all 2 runs failed (concat-epsilon_categorical-tr-s1, concat-epsilon_categorical-notr-s1), so there is no report to write"), "{stderr}");
+    assert!(stderr.contains("no-such-map.toml"), "the runs' log tails name the cause:\n{stderr}");
+    for f in ["TABLE.md", "table.csv", "REPORT.md", "figures"] {
+        assert!(!out.join(f).exists(), "{f} is not written");
+    }
 }

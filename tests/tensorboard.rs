@@ -80,13 +80,16 @@ fn a_run_writes_its_metrics_as_tensorboard_scalars_and_a_resume_adds_a_file() {
     assert_same(&csv, &tb, &header);
     assert!(tb[1].1["perf/env_steps"] > tb[0].1["perf/env_steps"] && tb[1].1["perf/learner_updates"] > 0.0);
 
-    // Resumed from the checkpoint at 200: a second file, a restart mark after 200, the rest.
+    // Resumed from the final checkpoint (at the episode count the run ended on, 200 or a
+    // little past it): a second file, a restart mark right after that count, then the rest.
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let ended = summary["train_episodes"].as_i64().unwrap();
     train(&dir, &["--resume", "--set", "protocol.train_episodes=300"]);
     let files = read_dir(&dir).unwrap();
     assert_eq!(files.len(), 2, "a resumed run adds a file: {:?}", files.iter().map(|f| &f.0).collect::<Vec<_>>());
     let second = &files[1].1;
     assert_eq!(second[0].payload, Payload::FileVersion(FILE_VERSION.into()));
-    assert_eq!((second[1].step, &second[1].payload), (201, &Payload::SessionStart));
+    assert_eq!((second[1].step, &second[1].payload), (ended + 1, &Payload::SessionStart));
     let (header, csv) = csv_rows(&dir);
     let all: Vec<_> = files.iter().flat_map(|(_, e)| scalar_steps(e)).collect();
     assert_same(&csv, &all, &header);

@@ -49,7 +49,7 @@ pub struct ActorsArgs {
 #[derive(Debug, thiserror::Error)]
 pub enum JoinError {
     /// No learner answered within the timeout.
-    #[error("no run found at {endpoints:?} within {seconds} s (is the learner started with --role learner --listen ...? remote.connect_timeout_s)")]
+    #[error("no run found at {endpoints:?} within {seconds} s (is the learner started with `./launch.sh --role learner --listen ...`? remote.connect_timeout_s)")]
     NoRun { endpoints: Vec<String>, seconds: u32 },
     /// Several runs answered and no `--run-id` chose one.
     #[error("several runs at {endpoints:?}: {ids:?}; choose one with --run-id")]

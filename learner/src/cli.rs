@@ -181,6 +181,9 @@ pub struct SweepArgs {
     /// No progress bar (one line per run only).
     #[arg(long)]
     pub quiet: bool,
+    /// Seconds between progress lines when stderr is not a terminal (a log file, a pipe).
+    #[arg(long, value_name = "S", default_value_t = 60, value_parser = clap::value_parser!(u64).range(1..))]
+    pub progress_every: u64,
 }
 
 #[derive(Debug, Args)]

@@ -8,7 +8,7 @@
 //!
 //! It ends by writing the report of its folder (TABLE.md, table.csv, REPORT.md, figures/), the
 //! same as `report DIR`, unless no run finished. Without a terminal the progress bar gives way
-//! to a plain progress line every [`HEARTBEAT`].
+//! to a plain progress line every `--progress-every` seconds.
 
 use std::collections::VecDeque;
 use std::fs::File;
@@ -28,8 +28,6 @@ use crate::sweep::grid::{state_of, Grid, Job, RunState};
 /// Lines of a failed child's log shown in the sweep's output.
 const LOG_TAIL: usize = 15;
 const POLL: Duration = Duration::from_millis(200);
-/// How often a sweep without a terminal prints its progress line.
-pub const HEARTBEAT: Duration = Duration::from_secs(60);
 
 struct Running {
     job: Job,
@@ -205,7 +203,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         }
         bar.set_position(finished as u64);
         let message = progress_message(&walls, &previous_walls, &running, queue.len(), parallel, failed.len());
-        if heartbeat && last_beat.elapsed() >= HEARTBEAT {
+        if heartbeat && last_beat.elapsed() >= Duration::from_secs(args.progress_every) {
             say(format!("progress {finished}/{total} runs  {message}"));
             last_beat = Instant::now();
         }
@@ -214,7 +212,8 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     if failed.len() == total {
-        bail!("all {total} runs failed ({}), so there is no report to write; their logs are in {}", failed.join(", "), logs_dir.display());
+        let all = if total == 1 { "the sweep's one run".to_string() } else { format!("all {total} runs") };
+        bail!("{all} failed ({}), so there is no report to write; the logs are in {}", failed.join(", "), logs_dir.display());
     }
     let report = crate::commands::report::write(&out).with_context(|| format!("writing the report of {}", out.display()))?;
     let figures = format!("{} ({} files)", out.join("figures").display(), report.figures);

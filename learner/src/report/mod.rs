@@ -1,4 +1,4 @@
-//! `learner report`: Table I, learning-curve figures, routes and REPORT.md rebuilt from run
+//! `report`: Table I, learning-curve figures, routes and REPORT.md rebuilt from run
 //! folders alone (no training). The pieces are pure where they can be (stats, table layout,
 //! findings) and tested by hand-computed values; drawing is in `figures` and `routes`.
 
