@@ -78,7 +78,7 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
     assert!(cfg.contains(&format!("map = \"{}\"", abs_map.display())), "the map is saved as an absolute path:\n{cfg}");
     assert!(out.join("grid.toml").is_file() && out.join("config.toml").is_file());
     // The sweep ends with its report, and its last line says where it is.
-    let last = first.lines().filter(|l| l.starts_with("sweep done:")).last().unwrap_or_else(|| panic!("no end line:\n{first}"));
+    let last = first.lines().rfind(|l| l.starts_with("sweep done:")).unwrap_or_else(|| panic!("no end line:\n{first}"));
     let o = out.display();
     for want in [format!("sweep done: 4 runs in {o};"), format!("report: {o}/REPORT.md"), format!("figures: {o}/figures (")] {
         assert!(last.contains(&want), "{want} in {last}");

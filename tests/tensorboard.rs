@@ -24,8 +24,11 @@ fn train(out: &Path, extra: &[&str]) {
     assert!(o.status.success(), "training failed:\n{}", String::from_utf8_lossy(&o.stderr));
 }
 
-/// metrics.csv as (step, column → value) rows.
-fn csv_rows(dir: &Path) -> (Vec<String>, Vec<(i64, BTreeMap<String, f64>)>) {
+/// One evaluation: its step and a value per tag.
+type Row<T> = (i64, BTreeMap<String, T>);
+
+/// metrics.csv's header and its rows.
+fn csv_rows(dir: &Path) -> (Vec<String>, Vec<Row<f64>>) {
     let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
@@ -39,7 +42,7 @@ fn csv_rows(dir: &Path) -> (Vec<String>, Vec<(i64, BTreeMap<String, f64>)>) {
 }
 
 /// The scalar events of `events` as (step, tag → value).
-fn scalar_steps(events: &[Event]) -> Vec<(i64, BTreeMap<String, f32>)> {
+fn scalar_steps(events: &[Event]) -> Vec<Row<f32>> {
     events
         .iter()
         .filter_map(|e| match &e.payload {
@@ -49,7 +52,7 @@ fn scalar_steps(events: &[Event]) -> Vec<(i64, BTreeMap<String, f32>)> {
         .collect()
 }
 
-fn assert_same(csv: &[(i64, BTreeMap<String, f64>)], tb: &[(i64, BTreeMap<String, f32>)], header: &[String]) {
+fn assert_same(csv: &[Row<f64>], tb: &[Row<f32>], header: &[String]) {
     assert_eq!(csv.iter().map(|r| r.0).collect::<Vec<_>>(), tb.iter().map(|r| r.0).collect::<Vec<_>>(), "the same steps");
     for ((step, want), (_, got)) in csv.iter().zip(tb) {
         assert_eq!(got.len(), header.len() - 1, "step {step}: one scalar per metrics column");

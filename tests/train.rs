@@ -142,3 +142,22 @@ fn resume_continues_from_the_last_checkpoint() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("already holds a run; pass --resume"));
 }
+
+#[test]
+fn without_a_terminal_progress_comes_as_plain_lines_at_each_evaluation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    // Not --quiet: the bar gives way to log lines by itself when stderr is a pipe.
+    let out = Command::new(env!("CARGO_BIN_EXE_learner"))
+        .args(["train", "--local", "--out", dir.to_str().unwrap(), "--set", "protocol.train_episodes=200"])
+        .args(tiny_args())
+        .env("RUST_LOG", "info")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains('\u{1b}'), "no terminal escapes in a pipe:\n{err:?}");
+    let evals: Vec<&str> = err.lines().filter(|l| l.contains(" INFO evaluation episode=")).collect();
+    assert_eq!(evals.len(), 2, "one line per evaluation:\n{err}");
+    assert!(evals[0].contains("episode=100 eval_success=") && evals[1].contains("episode=200 "), "{evals:?}");
+}

@@ -20,7 +20,8 @@ pub enum Command {
     Train(TrainArgs),
     /// Write every node's view as PNG, an overview picture and the map in the TOML map format.
     RenderMap(RenderMapArgs),
-    /// Train the grid of settings (fusion x exploration x trust region x seeds) as child runs.
+    /// Train the grid of settings (fusion x exploration x trust region x seeds) as child runs,
+    /// then write their report (what `report` writes).
     Sweep(SweepArgs),
     /// Rebuild Table I, figures and REPORT.md from a sweep folder or a run folder (no training).
     Report(ReportArgs),

@@ -20,7 +20,9 @@ pub struct TracingGuard {
 /// [`crate::profile`]; with `NAVRL_TRACE_DIR` set, also writes `trace-<role>-<pid>.json` there.
 pub fn init_tracing(role: &str) -> TracingGuard {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let fmt = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_target(false).with_filter(filter);
+    // Colours for a terminal only: in a log file or a pipe the lines stay plain text.
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let fmt = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_ansi(ansi).with_target(false).with_filter(filter);
     let (chrome, guard) = match std::env::var_os("NAVRL_TRACE_DIR").map(PathBuf::from) {
         Some(dir) if std::fs::create_dir_all(&dir).is_ok() => {
             let file = dir.join(format!("trace-{role}-{}.json", std::process::id()));
