@@ -1,8 +1,9 @@
 //! Drives `sweep` and `report` on a small grid of tiny runs in a temporary folder: every run
 //! completes and the sweep writes its report, `report` rebuilds it with Table I's cells and
 //! decodable figures, a second sweep skips everything, a run that lost its summary is resumed
-//! alone (with plain progress lines, stderr being no terminal), and a sweep whose runs all
-//! fail writes no report.
+//! alone and one that is gone is trained again (with plain progress lines, stderr being no
+//! terminal); failed runs are named, with the report of the others, or no report when none
+//! finished.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -180,18 +181,37 @@ fn bad_grid_files_fail_before_anything_runs() {
 }
 
 #[test]
-fn a_sweep_whose_runs_all_fail_says_so_and_writes_no_report() {
+fn failed_runs_are_named_and_the_report_covers_the_rest_or_is_not_written() {
     let tmp = tempfile::tempdir().unwrap();
-    let grid = tmp.path().join("grid.toml");
-    std::fs::write(&grid, "[sweep]\nfusions = [\"concat\"]\nexplorations = [\"epsilon_categorical\"]\ntrust_region = [true, false]\nseeds = 1\n").unwrap();
-    let out = tmp.path().join("sweep");
-    // The configuration is valid; the map it names is not there, which only the runs find out.
+    let example = root().join("shared/maps/example/map.toml");
+    // The configuration is valid; the map named here is not there, which only the runs find out.
     let missing = tmp.path().join("no-such-map.toml");
-    let o = learner(&["sweep", "--grid", grid.to_str().unwrap(), "--config", "tests/fixtures/configs/tiny.toml", "--map", missing.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()]);
+    let grid = |name: &str, maps: &[&Path]| {
+        let p = tmp.path().join(name);
+        let maps: Vec<String> = maps.iter().map(|m| format!("{:?}", m.display().to_string())).collect();
+        std::fs::write(&p, format!("[sweep]\nfusions = [\"concat\"]\nexplorations = [\"epsilon_categorical\"]\ntrust_region = [true]\nseeds = 1\nmaps = [{}]\n", maps.join(", "))).unwrap();
+        p
+    };
+    let sweep = |grid: &Path, out: &Path| {
+        learner(&["sweep", "--grid", grid.to_str().unwrap(), "--config", "tests/fixtures/configs/tiny.toml", "--set", "protocol.train_episodes=100", "--quiet", "--out", out.to_str().unwrap()])
+    };
+
+    // One of two runs fails: the report of the other is written, and the sweep exits 1.
+    let out = tmp.path().join("some");
+    let o = sweep(&grid("some.toml", &[&example, &missing]), &out);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("error: all 2 runs failed (concat-epsilon_categorical-tr-s1, concat-epsilon_categorical-notr-s1), so there is no report to write"), "{stderr}");
-    assert!(stderr.contains("no-such-map.toml"), "the runs' log tails name the cause:\n{stderr}");
+    assert!(stderr.contains("error: 1 of 2 runs failed: no_such_map-concat-epsilon_categorical-tr-s1;"), "{stderr}");
+    assert!(stderr.contains(&format!("The report of the 1 finished run is {}", out.join("REPORT.md").display())), "{stderr}");
+    assert!(out.join("REPORT.md").is_file() && out.join("TABLE.md").is_file());
+
+    // Every run fails: it says so, and writes no tables.
+    let out = tmp.path().join("none");
+    let o = sweep(&grid("none.toml", &[&missing]), &out);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("error: the sweep's one run failed (no_such_map-concat-epsilon_categorical-tr-s1), so there is no report to write"), "{stderr}");
+    assert!(stderr.contains("no-such-map.toml"), "the run's log tail names the cause:\n{stderr}");
     for f in ["TABLE.md", "table.csv", "REPORT.md", "figures"] {
         assert!(!out.join(f).exists(), "{f} is not written");
     }

@@ -211,7 +211,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         std::thread::sleep(POLL);
     }
     bar.finish_and_clear();
-    if failed.len() == total {
+    if !failed.is_empty() && failed.len() == total {
         let all = if total == 1 { "the sweep's one run".to_string() } else { format!("all {total} runs") };
         bail!("{all} failed ({}), so there is no report to write; the logs are in {}", failed.join(", "), logs_dir.display());
     }
@@ -219,11 +219,12 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     let figures = format!("{} ({} files)", out.join("figures").display(), report.figures);
     if !failed.is_empty() {
         bail!(
-            "{} of {total} runs failed: {}; their logs are in {}. The report of the {} finished runs is {} (figures: {figures}); the same `./launch.sh sweep` command again retries the failed runs",
+            "{} of {total} runs failed: {}; their logs are in {}. The report of the {} finished run{} is {} (figures: {figures}); the same `./launch.sh sweep` command again retries the failed runs",
             failed.len(),
             failed.join(", "),
             logs_dir.display(),
             report.finished,
+            if report.finished == 1 { "" } else { "s" },
             out.join("REPORT.md").display()
         );
     }
