@@ -1,6 +1,9 @@
-//! Drives `learner sweep` and `learner report` on a small grid of tiny runs in a temporary
-//! folder: every run completes, the report has Table I's cells and decodable figures, a second
-//! sweep skips everything, and a run that lost its summary is resumed alone.
+//! Drives `sweep` and `report` on a small grid of tiny runs in a temporary folder: every run
+//! completes and the sweep writes its report, `report` rebuilds it with Table I's cells and
+//! decodable figures, a second sweep skips everything, a run that lost its summary is resumed
+//! alone and one that is gone is trained again (with plain progress lines, stderr being no
+//! terminal); failed runs are named, with the report of the others, or no report when none
+//! finished.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -75,8 +78,21 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
     let abs_map = std::fs::canonicalize(root().join("shared/maps/example/map.toml")).unwrap();
     assert!(cfg.contains(&format!("map = \"{}\"", abs_map.display())), "the map is saved as an absolute path:\n{cfg}");
     assert!(out.join("grid.toml").is_file() && out.join("config.toml").is_file());
+    // The sweep ends with its report, and its last line says where it is.
+    let last = first.lines().rfind(|l| l.starts_with("sweep done:")).unwrap_or_else(|| panic!("no end line:\n{first}"));
+    let o = out.display();
+    for want in [format!("sweep done: 4 runs in {o};"), format!("report: {o}/REPORT.md"), format!("figures: {o}/figures (")] {
+        assert!(last.contains(&want), "{want} in {last}");
+    }
+    assert!(!first.contains("learner report"), "messages name ./launch.sh commands:\n{first}");
+    for f in ["TABLE.md", "table.csv", "REPORT.md", "figures/best_success.png"] {
+        assert!(out.join(f).is_file(), "the sweep wrote {f}");
+        if !f.starts_with("figures") {
+            std::fs::remove_file(out.join(f)).unwrap();
+        }
+    }
 
-    // From another working directory: the report finds the map again for the routes.
+    // `report` rebuilds it, from another working directory: it finds the map again for the routes.
     let said = ok_in(tmp.path(), &["report", out.to_str().unwrap()]);
     assert!(said.contains("report of 4 runs (4 finished)"), "{said}");
     let table = std::fs::read_to_string(out.join("TABLE.md")).unwrap();
@@ -135,6 +151,15 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
     for i in [0, 2, 3] {
         assert_eq!(mtime(&summaries[i]), before[i], "{} untouched", RUNS[i]);
     }
+
+    // A run folder that is gone is trained again; not quiet and without a terminal, the sweep
+    // prints a plain progress line each second meanwhile.
+    std::fs::remove_dir_all(out.join("runs").join(RUNS[3])).unwrap();
+    let loud: Vec<&str> = args.iter().map(|a| if *a == "--quiet" { "--progress-every=1" } else { a }).collect();
+    let fourth = ok(&loud);
+    assert!(fourth.contains("3 already finished (skipped), 0 to resume, 1 to start"), "{fourth}");
+    assert!(fourth.contains("progress 3/4 runs  running 1  failed 0  ETA"), "{fourth}");
+    assert!(summaries[3].is_file());
 }
 
 #[test]
@@ -153,4 +178,41 @@ fn bad_grid_files_fail_before_anything_runs() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--set learner.gamma=2"));
     assert!(!out.exists());
+}
+
+#[test]
+fn failed_runs_are_named_and_the_report_covers_the_rest_or_is_not_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let example = root().join("shared/maps/example/map.toml");
+    // The configuration is valid; the map named here is not there, which only the runs find out.
+    let missing = tmp.path().join("no-such-map.toml");
+    let grid = |name: &str, maps: &[&Path]| {
+        let p = tmp.path().join(name);
+        let maps: Vec<String> = maps.iter().map(|m| format!("{:?}", m.display().to_string())).collect();
+        std::fs::write(&p, format!("[sweep]\nfusions = [\"concat\"]\nexplorations = [\"epsilon_categorical\"]\ntrust_region = [true]\nseeds = 1\nmaps = [{}]\n", maps.join(", "))).unwrap();
+        p
+    };
+    let sweep = |grid: &Path, out: &Path| {
+        learner(&["sweep", "--grid", grid.to_str().unwrap(), "--config", "tests/fixtures/configs/tiny.toml", "--set", "protocol.train_episodes=100", "--quiet", "--out", out.to_str().unwrap()])
+    };
+
+    // One of two runs fails: the report of the other is written, and the sweep exits 1.
+    let out = tmp.path().join("some");
+    let o = sweep(&grid("some.toml", &[&example, &missing]), &out);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("error: 1 of 2 runs failed: no_such_map-concat-epsilon_categorical-tr-s1;"), "{stderr}");
+    assert!(stderr.contains(&format!("The report of the 1 finished run is {}", out.join("REPORT.md").display())), "{stderr}");
+    assert!(out.join("REPORT.md").is_file() && out.join("TABLE.md").is_file());
+
+    // Every run fails: it says so, and writes no tables.
+    let out = tmp.path().join("none");
+    let o = sweep(&grid("none.toml", &[&missing]), &out);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("error: the sweep's one run failed (no_such_map-concat-epsilon_categorical-tr-s1), so there is no report to write"), "{stderr}");
+    assert!(stderr.contains("no-such-map.toml"), "the run's log tail names the cause:\n{stderr}");
+    for f in ["TABLE.md", "table.csv", "REPORT.md", "figures"] {
+        assert!(!out.join(f).exists(), "{f} is not written");
+    }
 }

@@ -62,8 +62,15 @@ fn random_policy_success() -> f64 {
 fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    train(&dir, &["--set", "protocol.train_episodes=600", "--set", "protocol.checkpoint_every=300"]);
+    let out = train(&dir, &["--set", "protocol.train_episodes=600", "--set", "protocol.checkpoint_every=300"]);
     let s = summary(&dir);
+    // The end line says where everything is.
+    let said = String::from_utf8_lossy(&out.stdout);
+    let last = said.lines().last().unwrap_or_default();
+    let d = dir.display();
+    for want in [format!("Run folder: {d};"), format!("summary: {d}/summary.json;"), format!("latest checkpoint: {d}/checkpoints/ep{:07};", s["train_episodes"].as_u64().unwrap()), format!("`tensorboard --logdir {d}`"), format!("`./launch.sh report {d}`")] {
+        assert!(last.contains(&want), "{want} in the end line: {last}");
+    }
     let random = random_policy_success();
     let trained = s["test_success_rate"].as_f64().unwrap();
     eprintln!("random policy success {random:.3}, trained {trained:.3}");
@@ -134,4 +141,23 @@ fn resume_continues_from_the_last_checkpoint() {
     let out = Command::new(env!("CARGO_BIN_EXE_learner")).args(["train", "--local", "--out", dir.to_str().unwrap()]).output().unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("already holds a run; pass --resume"));
+}
+
+#[test]
+fn without_a_terminal_progress_comes_as_plain_lines_at_each_evaluation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    // Not --quiet: the bar gives way to log lines by itself when stderr is a pipe.
+    let out = Command::new(env!("CARGO_BIN_EXE_learner"))
+        .args(["train", "--local", "--out", dir.to_str().unwrap(), "--set", "protocol.train_episodes=200"])
+        .args(tiny_args())
+        .env("RUST_LOG", "info")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains('\u{1b}'), "no terminal escapes in a pipe:\n{err:?}");
+    let evals: Vec<&str> = err.lines().filter(|l| l.contains(" INFO evaluation episode=")).collect();
+    assert_eq!(evals.len(), 2, "one line per evaluation:\n{err}");
+    assert!(evals[0].contains("episode=100 eval_success=") && evals[1].contains("episode=200 "), "{evals:?}");
 }

@@ -55,7 +55,7 @@ pub struct ActorsArgs {
 #[derive(Debug, thiserror::Error)]
 pub enum JoinError {
     /// No learner answered within the timeout.
-    #[error("no run found at {endpoints:?} within {seconds} s (is the learner started with --role learner --listen ...? With TLS: is this host's certificate signed by the run's CA and its tag in the learner host's remote.actor_hosts, and is the endpoint's host one of the learner certificate's names? With a password: is it right? RUST_LOG=zenoh_transport=debug,zenoh_link_tls=debug shows the handshake; remote.connect_timeout_s)")]
+    #[error("no run found at {endpoints:?} within {seconds} s (is the learner started with `./launch.sh --role learner --listen ...`? With TLS: is this host's certificate signed by the run's CA and its tag in the learner host's remote.actor_hosts, and is the endpoint's host one of the learner certificate's names? With a password: is it right? RUST_LOG=zenoh_transport=debug,zenoh_link_tls=debug shows the handshake; remote.connect_timeout_s)")]
     NoRun { endpoints: Vec<String>, seconds: u32 },
     /// Several runs answered and no `--run-id` chose one.
     #[error("several runs at {endpoints:?}: {ids:?}; choose one with --run-id")]
