@@ -8,7 +8,7 @@
 # Where namespaces are not allowed (not root, a container without CAP_SYS_ADMIN), it says so and
 # runs both sides on 127.0.0.1.
 #
-#   scripts/netns-test.sh [--disconnect | --flap | --intruders | --password] [--episodes N] [--keep DIR]
+#   scripts/netns-test.sh [--disconnect | --flap | --intruders | --password | --hostile] [--episodes N] [--keep DIR]
 #     --disconnect  kill the actor host mid-run (SIGKILL), check the learner goes on, start it
 #                   again and check that trajectories resume
 #     --flap        take the veth link down for 12 s (longer than Zenoh's 10 s lease, so both
@@ -21,22 +21,26 @@
 #                   bridge's id check refuse it all
 #     --password    user/password mode on tcp/ endpoints instead of TLS, and one more host with
 #                   a wrong password (refused)
+#     --hostile     one more host, with a valid certificate, whose one "actor" (id 200) sends
+#                   three trajectories breaking each rule the learner checks, and one with an
+#                   actor id outside its range: the learner refuses and counts each
 #     --keep DIR    leave the run folders in DIR (tests/remote.rs reads them)
 # Uses the release binaries (cargo build --release --bins); NAVRL_BIN_DIR overrides.
 # NAVRL_NETNS_TEST_LOOPBACK=1 forces the loopback fallback.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin=${NAVRL_BIN_DIR:-$root/target/release}
-disconnect=0 flap=0 intruders=0 password=0 episodes="" keep=""
+disconnect=0 flap=0 intruders=0 password=0 hostile=0 episodes="" keep=""
 while (($#)); do
   case "$1" in
     --disconnect) disconnect=1; shift ;;
     --flap) flap=1; shift ;;
     --intruders) intruders=1; shift ;;
     --password) password=1; shift ;;
+    --hostile) hostile=1; shift ;;
     --episodes) episodes=${2:?--episodes needs a number}; shift 2 ;;
     --keep) keep=${2:?--keep needs a folder}; shift 2 ;;
-    *) echo "netns-test: unknown flag '$1' (flags: --disconnect, --flap, --intruders, --password, --episodes N, --keep DIR)" >&2; exit 2 ;;
+    *) echo "netns-test: unknown flag '$1' (flags: --disconnect, --flap, --intruders, --password, --hostile, --episodes N, --keep DIR)" >&2; exit 2 ;;
   esac
 done
 [[ -n "$episodes" ]] || episodes=$((flap ? 2000 : disconnect ? 1500 : 500))
@@ -153,6 +157,14 @@ if ((intruders)); then
   pids+=("$intruder")
 fi
 
+if ((hostile)); then
+  wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the hostile host" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
+  "${in_a[@]}" "$bin/navrl-bridge" actors --connect "$endpoint" --config "$certs/actor-host-intruder.toml" --actors 1 \
+    --actor-id-offset 200 --hostile --out "$work/hostile" >"$work/hostile.log" 2>&1 &
+  hostile_host=$!
+  pids+=("$hostile_host")
+fi
+
 if ((disconnect)); then
   wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the disconnect" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
   kill -KILL "$actor_host"
@@ -225,6 +237,15 @@ if ((intruders)); then
   check "no trajectory posing as nt got in (none carries the intruder's version marker)" "$b" "all(a['max_version'] < 0xBAD00000 for a in j['by_actor'].values())"
   check "nt's announcement stood (no token posing as nt got in)" "$b" "'nt' not in j['refused_by_host'] and j['refused_announcements'] == 0"
   if grep -q "intrude: sent" "$work/intruder.log"; then echo "netns-test: ok: the intruder sent its forgeries"; else echo "netns-test: FAIL: the intruder sent nothing" >&2; fail=1; fi
+fi
+if ((hostile)); then
+  h='j["refused"]["by_actor"]["200"]'
+  for r in action mu_invalid mu_sum mu_taken reward flag terminal_not_last episode view_slot sequence layout; do
+    check "the learner refused the hostile actor's 3 trajectories breaking rule $r" "$s" "$h.get('$r') == 3"
+  done
+  check "the hostile actor's honest trajectories were taken in" "$s" "j['actors']['200']['trajectories'] == 12"
+  check "its trajectories claiming an id outside its range were refused by the bridge" "$b" "j['refused_by_host']['intruder']['outside_range'] == 3"
+  check "remote actors 100 and 101 kept training" "$s" "all(j['actors'][k]['trajectories'] > 3 for k in ('100', '101'))"
 fi
 if ((flap && netns)); then check "the learner saw the host leave and rejoin" "$b" "j['hosts_left'] >= 1 and j['hosts_joined'] >= 2"; fi
 residue=$(ls /dev/shm 2>/dev/null | grep -c "$run_id" || true)

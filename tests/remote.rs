@@ -131,3 +131,17 @@ fn user_password_mode_lets_the_right_host_in_and_refuses_a_wrong_password() {
     let log = std::fs::read_to_string(tmp.path().join("wrong-password.log")).unwrap();
     assert!(log.contains("no run found"), "{log}");
 }
+
+#[test]
+fn a_hostile_actor_host_is_refused_rule_by_rule_and_training_goes_on() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (tmp, text) = run_script(&["--hostile"]);
+    assert!(text.contains("PASS"), "{text}");
+    let s = json(&tmp.path().join("learner/summary.json"));
+    // What the hostile actor sent across the link, three of each, refused for its reason.
+    let hostile = &s["refused"]["by_actor"]["200"];
+    for reason in ["action", "mu_invalid", "mu_sum", "mu_taken", "reward", "flag", "terminal_not_last", "episode", "view_slot", "sequence", "layout"] {
+        assert_eq!(hostile[reason].as_u64(), Some(3), "{reason}: {}", s["refused"]);
+    }
+    check_crossed(tmp.path());
+}

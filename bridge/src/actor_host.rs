@@ -49,6 +49,8 @@ pub struct ActorsArgs {
     pub sets: Vec<String>,
     /// Benchmark only: synthetic sources instead of actors.
     pub synthetic: bool,
+    /// Tests only: hostile sources instead of actors (see [`crate::hostile`]).
+    pub hostile: bool,
 }
 
 /// Why the actor host could not join a run.
@@ -255,7 +257,13 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
 
         let args = vec!["--config".into(), config_path.display().to_string(), "--run-id".into(), run_id.clone(), "--domain".into(), domain.clone()];
         let ids: Vec<u32> = (offset..offset + n).collect();
-        let (program, args) = if a.synthetic { crate::bench::source_command(args)? } else { (actor_program()?, args) };
+        let (program, args) = if a.synthetic {
+            crate::bench::source_command(args)?
+        } else if a.hostile {
+            crate::hostile::source_command(args)?
+        } else {
+            (actor_program()?, args)
+        };
         let set = actors.insert(actors::start(program, args, ids.clone(), &secret)?);
         tracing::info!(run = run_id, host = host_tag, actors = ?ids, dir = %out.display(), "actor host joined the run");
 

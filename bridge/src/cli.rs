@@ -67,6 +67,9 @@ pub enum Command {
         /// Benchmark only: run `navrl-bridge bench-source` processes instead of actors.
         #[arg(long, hide = true)]
         synthetic: bool,
+        /// Tests only: run `navrl-bridge hostile-source` processes instead of actors.
+        #[arg(long, hide = true, conflicts_with = "synthetic")]
+        hostile: bool,
         /// Test only: try, as host TAG with its actor id ID, what access control must refuse.
         #[arg(long, hide = true, value_name = "TAG/ID", value_parser = intrude::parse_target)]
         intrude: Option<(String, u32)>,

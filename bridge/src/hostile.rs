@@ -41,6 +41,12 @@ fn steps_breaking(reason: Refusal) -> Vec<StepRecord> {
     s
 }
 
+/// The hostile source's command: this binary's hidden `hostile-source`, then `args`.
+pub fn source_command(args: Vec<String>) -> Result<(std::path::PathBuf, Vec<String>)> {
+    let me = std::env::current_exe()?;
+    Ok((me, std::iter::once("hostile-source".to_string()).chain(args).collect()))
+}
+
 pub fn run(config: &std::path::Path, run_id: &str, domain: Option<&str>, actor_id: u32, count: u32) -> Result<()> {
     let stop = navrl::process::stop_flag()?;
     let mut l = ConfigLoader::new();

@@ -29,8 +29,8 @@ pub(crate) fn weights_len(cfg: &Config) -> usize {
 pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Learner { run_id, config, listen, stats } => learner_host::run(&learner_host::LearnerArgs { run_id, config, listen, stats }),
-        Command::Actors { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets, insecure, synthetic, intrude } => {
-            actor_host::run(&actor_host::ActorsArgs { connect, run_id, actors, actor_id_offset, host_tag, insecure, intrude, out, configs, sets, synthetic })
+        Command::Actors { connect, run_id, actors, actor_id_offset, host_tag, out, configs, sets, insecure, synthetic, hostile, intrude } => {
+            actor_host::run(&actor_host::ActorsArgs { connect, run_id, actors, actor_id_offset, host_tag, insecure, intrude, out, configs, sets, synthetic, hostile })
         }
         Command::Certs(a) => certs::run(&a),
         Command::Bench(a) => bench::run(&a),
