@@ -7,7 +7,7 @@
 #   ./launch.sh report DIR
 #   ./launch.sh eval --checkpoint PATH [--map FILE] [--episodes N] [--out DIR]
 #   ./launch.sh bench [transport|compute|scaling|system|remote|protocol|all]... [--out DIR]
-# Actors on other machines, over Zenoh (README: "Actors on other machines (Zenoh)"; docs/security.md):
+# Actors on other machines, over Zenoh (docs/multi-host.md, docs/security.md):
 #   ./launch.sh certs --out DIR [--learner-host NAME_OR_IP]... [--actor-host TAG]... [--force]
 #   ./launch.sh --role learner --listen tls/0.0.0.0:7447 --config DIR/learner-host.toml [training flags]
 #   ./launch.sh --role actors --connect tls/HOST:7447 --config DIR/actor-host-TAG.toml [--actors N] [--run-id ID] [--actor-id-offset K]

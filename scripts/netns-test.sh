@@ -224,10 +224,14 @@ fi
 s="$work/learner/summary.json" b="$work/learner/bridge.json"
 fail=0
 check() { if [[ "$(json "$2" "$3" 2>/dev/null)" == 1 ]]; then echo "netns-test: ok: $1"; else echo "netns-test: FAIL: $1" >&2; fail=1; fi; }
+if ((${#refused_hosts[@]})); then
+  check "the learner's host counted the refused handshakes" "$b" "j['refused_handshakes'] >= 1"
+fi
 a='j["actors"]'
 check "remote actors 100 and 101 delivered trajectories to the learner" "$s" "all($a[k]['trajectories'] > 3 for k in ('100', '101'))"
 check "remote actors acted with advancing weights (weights crossed)" "$s" "all($a[k]['max_version'] > $a[k]['min_version'] for k in ('100', '101'))"
-check "the learner's bridge carried them (its counters hold the remote ids only)" "$b" "sorted(j['by_actor']) == ['100', '101']"
+remote_ids="['100', '101']"; if ((hostile)); then remote_ids="['100', '101', '200']"; fi
+check "the learner's bridge carried them (its counters hold the remote ids only)" "$b" "sorted(j['by_actor']) == $remote_ids"
 check "the learner's local actor trained too" "$s" "$a['0']['trajectories'] > 0"
 check "the actor host received weights over the link" "$work/actors/bridge.json" "j['weights'] > 1"
 if ((disconnect)); then check "the actor host was seen joining twice" "$b" "j['hosts_joined'] >= 2"; fi

@@ -4,10 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use navrl::config::ConfigLoader;
-use navrl::env::{EnvSettings, NavEnv, Outcome, World};
-use navrl::map::Action;
-use rand::{Rng, SeedableRng};
+#[path = "support/random.rs"]
+mod random;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -34,30 +32,6 @@ fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
 }
 
-/// Success rate of uniformly random actions on the tiny setup, by simulation.
-fn random_policy_success() -> f64 {
-    let mut l = ConfigLoader::new();
-    l.file(&root().join("tests/fixtures/configs/tiny.toml")).unwrap();
-    l.set(&format!("env.map={}", root().join("shared/maps/example/map.toml").display())).unwrap();
-    let cfg = l.finish().unwrap();
-    let world = std::sync::Arc::new(World::from_config(&cfg).unwrap());
-    let mut env = NavEnv::new(world, EnvSettings::from_config(&cfg), 1);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
-    let n = 4000;
-    let mut ok = 0;
-    for _ in 0..n {
-        env.reset(None);
-        loop {
-            let s = env.step(Action::from_index(rng.random_range(0..3)).unwrap());
-            if s.terminated || s.truncated {
-                ok += (s.outcome == Outcome::Goal && env.steps() < cfg.protocol.success_below_actions) as usize;
-                break;
-            }
-        }
-    }
-    ok as f64 / n as f64
-}
-
 #[test]
 fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
     let tmp = tempfile::tempdir().unwrap();
@@ -71,7 +45,7 @@ fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
     for want in [format!("Run folder: {d};"), format!("summary: {d}/summary.json;"), format!("latest checkpoint: {d}/checkpoints/ep{:07};", s["train_episodes"].as_u64().unwrap()), format!("`tensorboard --logdir {d}`"), format!("`./launch.sh report {d}`")] {
         assert!(last.contains(&want), "{want} in the end line: {last}");
     }
-    let random = random_policy_success();
+    let random = random::random_policy_success(&root());
     let trained = s["test_success_rate"].as_f64().unwrap();
     eprintln!("random policy success {random:.3}, trained {trained:.3}");
     assert!(trained >= random + 0.4, "test success {trained} is not clearly above a random policy's {random}");

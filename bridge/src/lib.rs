@@ -7,6 +7,7 @@ mod actors;
 mod bench;
 mod certs;
 pub mod cli;
+pub mod handshakes;
 mod hostile;
 mod intrude;
 mod learner_host;

@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let cli = bridge::cli::parse();
-    let _tracing = navrl::process::init_tracing("bridge");
+    let _tracing = navrl::process::init_tracing_with("bridge", bridge::handshakes::layer());
     match bridge::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -52,6 +52,9 @@ pub struct Stats {
     /// Learner's host only: announcements refused (malformed, or ids overlapping the local
     /// actors' or another host's).
     pub refused_announcements: u64,
+    /// Learner's host only: connections refused in the TLS or authentication handshake (a
+    /// certificate from another CA, a wrong password; see `handshakes.rs`).
+    pub refused_handshakes: u64,
     /// Learner's host only: samples that arrived on keys only the learner host writes
     /// (weights, end), i.e. got past access control; they are dropped.
     pub foreign_writes: u64,
@@ -83,6 +86,7 @@ impl Stats {
             hosts_left: 0,
             refused_by_host: BTreeMap::new(),
             refused_announcements: 0,
+            refused_handshakes: 0,
             foreign_writes: 0,
             hosts: BTreeMap::new(),
             actor_restarts: 0,
@@ -117,6 +121,9 @@ impl Stats {
 
     /// Writes the file, if any (atomically: a reader never sees half of it).
     pub fn write(&mut self) {
+        if self.role == "learner" {
+            self.refused_handshakes = crate::handshakes::refused();
+        }
         self.seconds = self.started.map(|t| t.elapsed().as_secs_f64()).unwrap_or_default();
         let Some(path) = self.path.clone() else { return };
         if let Err(e) = write(&path, self) {

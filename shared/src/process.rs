@@ -19,6 +19,12 @@ pub struct TracingGuard {
 /// Logs to stderr (`RUST_LOG` overriding the default `info`) and times the stage spans of
 /// [`crate::profile`]; with `NAVRL_TRACE_DIR` set, also writes `trace-<role>-<pid>.json` there.
 pub fn init_tracing(role: &str) -> TracingGuard {
+    init_tracing_with(role, tracing_subscriber::layer::Identity::new())
+}
+
+/// [`init_tracing`] with one more layer of the caller's (with its own filter), e.g. one that
+/// counts a library's events.
+pub fn init_tracing_with<L: Layer<tracing_subscriber::Registry> + Send + Sync + 'static>(role: &str, extra: L) -> TracingGuard {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
     // Colours for a terminal only: in a log file or a pipe the lines stay plain text.
     let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
@@ -32,7 +38,7 @@ pub fn init_tracing(role: &str) -> TracingGuard {
         }
         _ => (None, None),
     };
-    let _ = tracing_subscriber::registry().with(fmt).with(StageLayer).with(chrome).try_init();
+    let _ = tracing_subscriber::registry().with(extra).with(fmt).with(StageLayer).with(chrome).try_init();
     TracingGuard { _chrome: guard }
 }
 
