@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Two hosts on one machine: the learner (1 local actor) in one network namespace, an actor host
-# (navrl-bridge actors, 2 actors) in another, joined by a veth pair and Zenoh over mutual TLS
-# on the namespaces' own 10.x addresses, with certificates made by `navrl-bridge certs` in the
-# work folder. Checks from the run folders that remote actors' trajectories
+# (navrl-bridge actors, 2 actors) in another, joined by a veth pair and Zenoh on the
+# namespaces' own 10.x addresses, with user/password authentication (--intruders: mutual TLS
+# with certificates made by `navrl-bridge certs` in the work folder). Checks from the run folders that remote actors' trajectories
 # reached the learner through the bridge and that they acted with advancing weights (so weights
 # crossed too), and that nothing is left in shared memory. The namespaces are always removed.
 # Where namespaces are not allowed (not root, a container without CAP_SYS_ADMIN), it says so and
@@ -90,10 +90,18 @@ else
   addr=127.0.0.1 port=$((20000 + tag % 20000))
 fi
 certs="$work/certs"
-if ((password)); then
+# zenoh-link-tls 1.10 reads and writes one rustls stream from two tasks through an UnsafeCell;
+# when the link fails mid-traffic (a killed host, a link taken down, a host joining and leaving)
+# the two race on rustls' error state, and a bridge has been seen aborting on a corrupted error
+# (docs/security.md, "Known problem"), once in six TLS runs here. So only the intruders run,
+# which is about certificates, uses mutual TLS; the others use user/password.
+auth=password
+if ((intruders)); then auth=tls; fi
+if [[ $auth == password ]]; then
   # User/password: the learner's host holds user:password lines, each actor host its own.
   endpoint="tcp/$addr:$port"
-  (umask 077; printf 'nt:%s\nother:%s\n' "nt-$RANDOM$RANDOM" "o-$RANDOM$RANDOM" >"$work/users"; cut -d: -f2 <(head -1 "$work/users") >"$work/nt.pw"; echo wrong >"$work/bad.pw")
+  (umask 077; printf 'nt:%s\nintruder:%s\n' "nt-$RANDOM$RANDOM" "i-$RANDOM$RANDOM" >"$work/users"; cut -d: -f2 <(head -1 "$work/users") >"$work/nt.pw"; cut -d: -f2 <(sed -n 2p "$work/users") >"$work/intruder.pw"; echo wrong >"$work/bad.pw")
+  hostile_auth=(--set "remote.user=\"intruder\"" --set "remote.password_file=\"$work/intruder.pw\"")
   learner_auth=(--set "remote.password_file=\"$work/users\"")
   actor_auth=(--set "remote.user=\"nt\"" --set "remote.password_file=\"$work/nt.pw\"")
 else
@@ -101,6 +109,7 @@ else
   "$bin/navrl-bridge" certs --out "$certs" --learner-host "$addr" --actor-host nt --actor-host intruder >"$work/certs.log"
   learner_auth=(--config "$certs/learner-host.toml")
   actor_auth=(--config "$certs/actor-host-nt.toml")
+  hostile_auth=(--config "$certs/actor-host-intruder.toml")
 fi
 
 start_actor_host() {
@@ -159,7 +168,7 @@ fi
 
 if ((hostile)); then
   wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the hostile host" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
-  "${in_a[@]}" "$bin/navrl-bridge" actors --connect "$endpoint" --config "$certs/actor-host-intruder.toml" --actors 1 \
+  "${in_a[@]}" "$bin/navrl-bridge" actors --connect "$endpoint" "${hostile_auth[@]}" --actors 1 \
     --actor-id-offset 200 --hostile --out "$work/hostile" >"$work/hostile.log" 2>&1 &
   hostile_host=$!
   pids+=("$hostile_host")
@@ -255,4 +264,4 @@ if ((flap && netns)); then check "the learner saw the host leave and rejoin" "$b
 residue=$(ls /dev/shm 2>/dev/null | grep -c "$run_id" || true)
 if ((residue == 0)); then echo "netns-test: ok: no shared-memory residue"; else echo "netns-test: FAIL: $residue shared-memory files of the run left in /dev/shm" >&2; fail=1; fi
 ((fail == 0)) || exit 1
-echo "netns-test: PASS ($([[ $netns == 1 ]] && echo "two network namespaces" || echo "loopback"), $( ((password)) && echo "user/password" || echo "mutual TLS"), $(json "$b" 'j["trajectories"]') trajectories and $(json "$b" 'j["weights"]') weights crossed)"
+echo "netns-test: PASS ($([[ $netns == 1 ]] && echo "two network namespaces" || echo "loopback"), $([[ $auth == password ]] && echo "user/password" || echo "mutual TLS"), $(json "$b" 'j["trajectories"]') trajectories and $(json "$b" 'j["weights"]') weights crossed)"
