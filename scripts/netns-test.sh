@@ -93,7 +93,7 @@ certs="$work/certs"
 # zenoh-link-tls 1.10 reads and writes one rustls stream from two tasks through an UnsafeCell;
 # when the link fails mid-traffic (a killed host, a link taken down, a host joining and leaving)
 # the two race on rustls' error state, and a bridge has been seen aborting on a corrupted error
-# (docs/security.md, "Known problem"), once in six TLS runs here. So only the intruders run,
+# (docs/security.md, "Known problem"), twice in about a dozen TLS runs here. So only the intruders run,
 # which is about certificates, uses mutual TLS; the others use user/password.
 auth=password
 if ((intruders)); then auth=tls; fi

@@ -264,6 +264,7 @@ fn map_launch(args: &[String]) -> Result<Target, String> {
         Some(r) => return Err(format!("--role '{r}': expected learner or actors")),
     }
     match rest.first().map(String::as_str) {
+        Some("certs") => Ok(Target::Bridge(rest)),
         Some(c) if LEARNER_COMMANDS.contains(&c) => Ok(Target::Learner(rest)),
         None => Ok(Target::Learner(vec!["train".into()])),
         Some(c) if c.starts_with('-') => Ok(Target::Learner(std::iter::once("train".to_string()).chain(rest).collect())),
@@ -362,16 +363,24 @@ fn check_tests_args(args: &[String]) -> Result<(), String> {
 }
 
 /// Layers the config files the line names in the repository and its `--set`s over the
-/// defaults, as the program would.
+/// defaults, as the program would. A line that also names a file of the user's own (certs
+/// made by `./launch.sh certs`, say) cannot be validated whole: its `--set`s are still read.
 fn check_config(args: &[String]) -> Result<(), String> {
     let mut l = ConfigLoader::new();
+    let mut whole = true;
     for f in values(args, "--config") {
-        if let Some(p) = repository_path(f) {
-            l.file(&p).map_err(|e| e.to_string())?;
+        match repository_path(f) {
+            Some(p) => {
+                l.file(&p).map_err(|e| e.to_string())?;
+            }
+            None => whole = false,
         }
     }
     for s in values(args, "--set") {
         l.set(s).map_err(|e| e.to_string())?;
+    }
+    if !whole {
+        return Ok(());
     }
     l.finish().map(|_| ()).map_err(|e| e.to_string())
 }
