@@ -116,16 +116,15 @@ pub fn run(config: &std::path::Path, run_id: &str, domain: Option<&str>, actor_i
 
 /// A one-step payload written byte by byte, as only a foreign program would: for `Layout`
 /// all zeros (no view slot says what it holds), for `ViewSlot` a valid step whose view slots
-/// carry a flag bit the layout does not know. Offsets follow the layout of `messages.rs`:
-/// `max_steps + 2` view slots, then the step records.
+/// carry a flag bit the layout does not know, at the layout's own offsets.
 fn raw_payload(shape: &protocol::TrajectoryShape, reason: Refusal) -> Vec<u8> {
     let mut p = vec![0u8; shape.payload_len().expect("a valid shape")];
     if reason == Refusal::ViewSlot {
         let slot = ViewSlot { hash: 0, flags: 0x10 | protocol::VIEW_PIXELS, _pad: 0 };
         for i in 0..3 {
-            p[i * size_of::<ViewSlot>()..][..size_of::<ViewSlot>()].copy_from_slice(&as_bytes(&slot));
+            p[shape.slot_offset(i)..][..size_of::<ViewSlot>()].copy_from_slice(&as_bytes(&slot));
         }
-        let at = (shape.max_steps + 2) * size_of::<ViewSlot>();
+        let at = shape.records_offset();
         p[at..][..size_of::<StepRecord>()].copy_from_slice(&as_bytes(&good_step()));
     }
     p

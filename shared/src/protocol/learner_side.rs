@@ -141,11 +141,6 @@ impl TrajectorySubscriber {
         self.seq.gaps
     }
 
-    /// Actors seen starting again at sequence number 0.
-    pub fn restarts_seen(&self) -> u64 {
-        self.seq.restarts
-    }
-
     fn validate(&self, sample: &Sample<ipc::Service, [u8], TrajectoryHeader>) -> Result<usize, LayoutError> {
         let h = sample.user_header();
         check_layout(h)?;

@@ -143,10 +143,11 @@ impl TrajectoryShape {
         self.height * self.width
     }
     /// Offset of view slot `i` (0: goal, `1 + t`: state `t`).
-    pub(crate) fn slot_offset(&self, i: usize) -> usize {
+    pub fn slot_offset(&self, i: usize) -> usize {
         i * size_of::<ViewSlot>()
     }
-    pub(crate) fn records_offset(&self) -> usize {
+    /// Offset of the first step record.
+    pub fn records_offset(&self) -> usize {
         (self.max_steps + 2) * size_of::<ViewSlot>()
     }
     pub(crate) fn goal_offset(&self) -> usize {
