@@ -6,6 +6,7 @@
 //! with labelled nodes and action-coloured edges, and [`font::draw_text`] labels pictures with a
 //! built-in 5x7 bitmap font. Everything is deterministic: equal inputs give equal bytes.
 
+pub mod condition;
 pub mod font;
 mod ground;
 mod noise;
@@ -17,7 +18,8 @@ mod shading;
 pub mod view;
 
 pub use overview::{edge_curve, node_pixels, render_overview, OverviewEdge, OverviewNode};
-pub use view::render_views;
+pub use condition::{Condition, Family};
+pub use view::{render_views, Renderer};
 
 /// Settings of the procedural camera renderer.
 #[derive(Clone, Debug, PartialEq)]

@@ -12,6 +12,7 @@ use super::ground;
 use super::roads::Roads;
 use super::scene::{Building, Scene, Tree};
 use super::shading::{self, Wall, TRUNK};
+use super::condition::Condition;
 use super::RenderSettings;
 use crate::map::geometry::{CameraPose, RoadGeometry, Vec2};
 
@@ -23,16 +24,38 @@ const TRUNK_RADIUS_M: f32 = 0.18;
 /// Horizon row as a fraction of the image height (slightly above the middle).
 const HORIZON: f32 = 0.47;
 
-/// Renders the front view of each pose. Same inputs => byte-identical images.
+/// Renders the front view of each pose under the reference condition. Same inputs =>
+/// byte-identical images.
 pub fn render_views(geom: &RoadGeometry, poses: &[CameraPose], s: &RenderSettings) -> Vec<GrayImage> {
     if poses.is_empty() {
         return Vec::new();
     }
-    let roads = Roads::new(geom);
-    let scene = Scene::build(&roads, s.seed);
-    let lens = Lens::new(s);
-    let seed = (s.seed ^ (s.seed >> 32)) as u32;
-    poses.iter().map(|p| View::new(&roads, &scene, &lens, p, seed).render()).collect()
+    let r = Renderer::new(geom, s);
+    let reference = Condition::reference();
+    poses.iter().map(|p| r.render(p, &reference)).collect()
+}
+
+/// A map's town built once (roads, buildings, trees, the lens), for rendering many views of it
+/// under any [`Condition`]: the `per_visit` world renders one at every step.
+pub struct Renderer {
+    roads: Roads,
+    scene: Scene,
+    lens: Lens,
+    seed: u32,
+}
+
+impl Renderer {
+    pub fn new(geom: &RoadGeometry, s: &RenderSettings) -> Renderer {
+        let roads = Roads::new(geom);
+        let scene = Scene::build(&roads, s.seed);
+        Renderer { roads, scene, lens: Lens::new(s), seed: (s.seed ^ (s.seed >> 32)) as u32 }
+    }
+
+    /// The view from `pose` (a node's pose) under `condition`. Same inputs => same bytes.
+    pub fn render(&self, pose: &CameraPose, condition: &Condition) -> GrayImage {
+        let camera = condition.camera(pose);
+        View::new(&self.roads, &self.scene, &self.lens, &camera, self.seed).render()
+    }
 }
 
 /// Image geometry shared by all views of one call.
@@ -267,4 +290,10 @@ fn enter<'a>(b: &'a Building, p: Vec2, d: Vec2) -> Option<Hit<'a>> {
         (ay.scale(-dy.signum()), ax, ox + t * dx + b.half.x, 2.0 * b.half.x)
     };
     Some(Hit { depth: t, wall: Wall { building: b, normal, length }, tangent, u })
+}
+
+impl std::fmt::Debug for Renderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Renderer").field("buildings", &self.scene.buildings.len()).field("trees", &self.scene.trees.len()).finish()
+    }
 }
