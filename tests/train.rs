@@ -135,3 +135,58 @@ fn without_a_terminal_progress_comes_as_plain_lines_at_each_evaluation() {
     assert_eq!(evals.len(), 2, "one line per evaluation:\n{err}");
     assert!(evals[0].contains("episode=100 eval_success=") && evals[1].contains("episode=200 "), "{evals:?}");
 }
+
+/// A held-out split on a real run: the pictures of training never come from the held-out
+/// condition family or seed range, the held-out goals are never training's goals, and the
+/// tests draw exactly what they hold out.
+#[test]
+fn held_out_conditions_and_goals_never_appear_in_training() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let planner = root().join("shared/maps/example/two_blocks_planner.txt").display().to_string();
+    train(&dir, &[
+        "--map", &planner,
+        "--set", "env.appearance=per_visit",
+        "--set", "env.goal_condition=random",
+        "--set", "env.held_out_families=[\"fog\", \"dusk\"]",
+        "--set", "env.held_out_goals=0.25",
+        "--set", "protocol.train_episodes=150",
+        "--set", "protocol.test_episodes=40",
+    ]);
+    let s = summary(&dir);
+    assert_eq!(s["appearance"], "per_visit");
+    let draws = &s["draws"];
+    let held: Vec<u64> = s["held_out_goals"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    assert!(!held.is_empty());
+    let goals = |split: &str| -> Vec<u64> { draws[split]["goals"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect() };
+    let families = |split: &str| -> Vec<String> { draws[split]["families"].as_object().unwrap().keys().cloned().collect() };
+    let seeds = |split: &str| (draws[split]["seed_min"].as_u64().unwrap(), draws[split]["seed_max"].as_u64().unwrap());
+    let unseen_seeds = 1u64 << 32;
+
+    // Training: no held-out goal, no held-out family, every seed below the unseen range.
+    assert!(goals("train").iter().all(|g| !held.contains(g)), "train goals {:?} vs held out {held:?}", goals("train"));
+    let train_families = families("train");
+    assert!(!train_families.iter().any(|f| f == "fog" || f == "dusk"), "{train_families:?}");
+    assert!(train_families.len() >= 3, "training drew its families: {train_families:?}");
+    assert!(seeds("train").1 < unseen_seeds, "{:?}", seeds("train"));
+    // The unseen-condition test: only held-out families, only unseen seeds, training's goals.
+    assert_eq!(families("test_unseen_conditions"), vec!["dusk".to_string(), "fog".to_string()]);
+    assert!(seeds("test_unseen_conditions").0 >= unseen_seeds);
+    assert!(goals("test_unseen_conditions").iter().all(|g| !held.contains(g)));
+    // The unseen-goal test: only held-out goals, training's conditions.
+    assert!(goals("test_unseen_goals").iter().all(|g| held.contains(g)) && !goals("test_unseen_goals").is_empty());
+    assert!(seeds("test_unseen_goals").1 < unseen_seeds);
+    for key in ["test_unseen_conditions", "test_unseen_goals"] {
+        assert_eq!(s[key]["episodes"], 40, "{key}");
+    }
+}
+
+#[test]
+fn adaptive_exploration_trains_and_is_reported_as_such() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    train(&dir, &["--set", "exploration.exploration=adaptive", "--set", "protocol.train_episodes=200"]);
+    let s = summary(&dir);
+    assert_eq!(s["exploration"], "adaptive");
+    assert!(s["learner_updates"].as_u64().unwrap() > 0);
+}

@@ -49,6 +49,7 @@ pub fn run(args: &Args) -> Result<()> {
     }
     tch::manual_seed(cfg.run.seed as i64 + 1000 + args.actor_id as i64);
     let world = Arc::new(World::from_config(&cfg)?);
+    let world_map = world.map.clone();
     let device = tch::Device::Cpu;
     let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, device);
     let weights_len = weights::flat_len(&model.vs);
@@ -65,7 +66,6 @@ pub fn run(args: &Args) -> Result<()> {
         actor_id: args.actor_id,
         envs: cfg.actor.envs,
         rollout_len: cfg.learner.rollout_len,
-        success_below_actions: cfg.protocol.success_below_actions,
         // A restarted actor continues with fresh streams: mix in the start time.
         seed: cfg.run.seed ^ ((args.actor_id as u64 + 1) << 40) ^ std::process::id() as u64,
     };
@@ -129,6 +129,7 @@ pub fn run(args: &Args) -> Result<()> {
             "views_sent_full": full,
             "views_sent_as_hash": hashed,
             "weights_refused": refused_weights,
+            "draws": actor.draws().to_json(&world_map),
         });
         if let Err(e) = navrl::profile::write_with(&path, started.elapsed().as_secs_f64(), measures) {
             tracing::warn!("cannot write {}: {e}", path.display());

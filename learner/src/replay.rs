@@ -108,6 +108,13 @@ impl Replay {
     }
 
     /// Approximate bytes held: pixels plus step records.
+    /// Most bytes the stored views can take with trajectories of at most `rollout_len` steps,
+    /// however rarely views repeat: every trajectory's `rollout_len + 1` states and its goal,
+    /// one pooled view each (the store reuses freed slots, so it never holds more).
+    pub fn view_bytes_bound(&self, rollout_len: usize) -> usize {
+        self.capacity * (rollout_len + 2) * self.store.shape().input_len()
+    }
+
     pub fn memory_bytes(&self) -> usize {
         self.store.bytes() + self.steps * (std::mem::size_of::<StepRecord>() + 4) + self.items.len() * std::mem::size_of::<ReplayTrajectory>()
     }
@@ -149,10 +156,10 @@ mod tests {
         let ok = PartlyHeld(traj(&[2, 1, 5], 9, false), vec![0, 1, usize::MAX]);
         r.insert(&ok).unwrap();
         let newest = r.newest(1)[0].clone();
-        assert_eq!(r.store.get(newest.states[0]), &[2, 2]);
-        assert_eq!(r.store.get(newest.states[1]), &[1, 1]);
-        assert_eq!(r.store.get(newest.states[2]), &[5, 5], "sent in full");
-        assert_eq!(r.store.get(newest.goal), &[9, 9]);
+        assert_eq!(r.store.pooled(newest.states[0]), &[2, 2]);
+        assert_eq!(r.store.pooled(newest.states[1]), &[1, 1]);
+        assert_eq!(r.store.pooled(newest.states[2]), &[5, 5], "sent in full");
+        assert_eq!(r.store.pooled(newest.goal), &[9, 9]);
         let live = r.store.live();
         let unknown = PartlyHeld(traj(&[1, 5], 9, false), vec![1]);
         assert_eq!(r.insert(&unknown), Err(UnknownView { hash: view_hash(&[5, 5]) }), "view 5 was never kept");
@@ -188,5 +195,33 @@ mod tests {
         assert_eq!((r.len(), r.dropped(), r.steps()), (2, 50, 2));
         assert_eq!(r.store.live(), 4, "released views are freed: 2 trajectories of 2 states plus the shared goal, one view shared");
         assert!(r.store.bytes() <= 8 * 2 * (1 + 4), "freed slots are reused, got {} bytes", r.store.bytes());
+    }
+
+    #[test]
+    fn views_that_never_repeat_stay_within_the_stated_bound() {
+        // 64x172 views pooled by 4, as per_visit worlds send at 256x691 / 4 (smaller, same idea).
+        let shape = InputShape::new(64, 172, 4);
+        let (capacity, len) = (10, 5);
+        let mut r = Replay::new(capacity, shape);
+        let mut x = 1u32;
+        let mut view = || {
+            // A different picture every call (a simple LCG over the bytes).
+            (0..shape.pixels()).map(|_| {
+                x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                (x >> 16) as u8
+            }).collect::<Vec<u8>>()
+        };
+        for _ in 0..100 {
+            let mut pixels = Vec::new();
+            for _ in 0..=len {
+                pixels.extend(view());
+            }
+            pixels.extend(view());
+            let steps = vec![StepRecord { mu: [1.0 / 3.0; 3], reward: 0.0, action: 0, terminated: 0, _pad: [0; 2] }; len];
+            r.insert(&Trajectory { meta: TrajectoryMeta::default(), steps, pixels, pixels_per_view: shape.pixels() }).unwrap();
+        }
+        assert_eq!(r.store.live(), capacity * (len + 2), "nothing shared, nothing leaked");
+        assert_eq!(r.store.bytes(), r.view_bytes_bound(len), "full, and exactly at the bound");
+        assert_eq!(r.view_bytes_bound(len) * 16, capacity * (len + 2) * shape.pixels(), "a 16th of the pixels");
     }
 }

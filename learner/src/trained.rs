@@ -74,7 +74,7 @@ pub fn test_settings(cfg: &Config, episodes: Option<u32>) -> EvalSettings {
     EvalSettings {
         episodes: episodes.unwrap_or(cfg.protocol.test_episodes),
         greedy: cfg.protocol.eval_greedy,
-        success_below_actions: cfg.protocol.success_below_actions,
         seed: cfg.run.seed.wrapping_mul(7919).wrapping_add(u64::MAX / 2),
+        split: navrl::env::Split::TRAIN,
     }
 }

@@ -12,9 +12,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind};
 
-use crate::env::{EnvSettings, NavEnv, Observation, Outcome, World};
+use crate::env::{DrawLog, EnvSettings, NavEnv, Observation, Shown, World};
 use crate::map::Action;
-use crate::model::cache::PartCache;
+use crate::model::cache::{PartCache, PartKey};
+use crate::model::input::preprocess;
 use crate::model::NodeInputs;
 use crate::model::{weights, Model};
 use crate::policy::{ExplorationPolicy, Probs};
@@ -26,7 +27,6 @@ pub struct ActorSettings {
     pub actor_id: u32,
     pub envs: u32,
     pub rollout_len: u32,
-    pub success_below_actions: u32,
     pub seed: u64,
 }
 
@@ -96,6 +96,9 @@ impl TrajectorySink for LocalSink {
 struct Slot<B> {
     env: NavEnv,
     obs: Observation,
+    /// Network inputs of the observation's fresh pictures (`per_visit`), made once per picture.
+    state_input: Option<Vec<f32>>,
+    goal_input: Option<Vec<f32>>,
     buffer: Option<B>,
     steps: u32,
     episode_return: f32,
@@ -106,16 +109,36 @@ pub struct Actor<B> {
     slots: Vec<Slot<B>>,
     policy: ExplorationPolicy,
     model: Model,
-    /// Network inputs of the map's views, computed once.
+    /// Network inputs of the world's stored views, computed once.
     inputs: NodeInputs,
-    /// The streams' parts per node under the current weights.
+    /// The streams' parts per stored view under the current weights.
     parts: PartCache,
-    /// Content hash of each node's view, computed once.
+    /// Content hash of each stored view, computed once.
     hashes: Vec<u64>,
     version: u64,
     seq: u64,
     rng: ChaCha8Rng,
     device: Device,
+}
+
+/// The network input of a fresh picture; `None` for a stored one.
+fn fresh_input(inputs: &NodeInputs, shown: &Shown, pixels: &[u8]) -> Option<Vec<f32>> {
+    match shown {
+        Shown::Stored(_) => None,
+        Shown::Fresh(_) => {
+            let mut out = vec![0.0; inputs.shape().input_len()];
+            preprocess(inputs.shape(), pixels, &mut out);
+            Some(out)
+        }
+    }
+}
+
+fn key<'a>(shown: &Shown, fresh: &'a Option<Vec<f32>>) -> PartKey<'a> {
+    match (shown, fresh) {
+        (Shown::Stored(i), _) => PartKey::Stored(*i),
+        (Shown::Fresh(_), Some(x)) => PartKey::Fresh(x),
+        (Shown::Fresh(_), None) => unreachable!("fresh pictures get their input when shown"),
+    }
 }
 
 impl<B: TrajectoryBuffer> Actor<B> {
@@ -125,10 +148,14 @@ impl<B: TrajectoryBuffer> Actor<B> {
             // Distinct, reproducible streams per actor and environment copy.
             let mut e = NavEnv::new(world.clone(), env, settings.seed ^ ((settings.actor_id as u64) << 32) ^ ((i + 1) * 0x9E37_79B9));
             let obs = e.reset(None);
-            slots.push(Slot { env: e, obs, buffer: None, steps: 0, episode_return: 0.0 });
+            slots.push(Slot { env: e, obs, state_input: None, goal_input: None, buffer: None, steps: 0, episode_return: 0.0 });
         }
         let rng = ChaCha8Rng::seed_from_u64(settings.seed.wrapping_add(0xA5A5 + settings.actor_id as u64));
         let inputs = NodeInputs::new(&world.views, model.net.input_shape().downsample);
+        for slot in &mut slots {
+            slot.state_input = fresh_input(&inputs, &slot.obs.state, slot.obs.state_view());
+            slot.goal_input = fresh_input(&inputs, &slot.obs.goal_shown, slot.obs.goal_view());
+        }
         let hashes = (0..world.views.len()).map(|n| crate::viewstore::view_hash(world.views.view(n))).collect();
         let parts = PartCache::new(world.views.len());
         Actor { settings, slots, policy, model, inputs, parts, hashes, version: 0, seq: 0, rng, device }
@@ -154,44 +181,69 @@ impl<B: TrajectoryBuffer> Actor<B> {
         self.version = version;
     }
 
+    /// What this actor's environment copies have drawn (conditions, goals).
+    pub fn draws(&self) -> DrawLog {
+        let mut log = DrawLog::default();
+        for s in &self.slots {
+            log.merge(s.env.log());
+        }
+        log
+    }
+
+    /// The current ε of the exploration (the adaptive one moves with recent successes).
+    pub fn epsilon(&self, episodes: u64) -> f32 {
+        self.policy.epsilon(episodes)
+    }
+
     /// π(·|s,g) for each environment's current observation.
     fn policy_probs(&mut self) -> Vec<Probs> {
-        let pairs: Vec<(usize, usize)> = self.slots.iter().map(|s| (s.obs.node, s.obs.goal)).collect();
-        let probs = self.parts.probs(&self.model.net, &self.inputs, &pairs, self.device).to_kind(Kind::Float).to_device(Device::Cpu);
+        let pairs: Vec<(PartKey, PartKey)> =
+            self.slots.iter().map(|s| (key(&s.obs.state, &s.state_input), key(&s.obs.goal_shown, &s.goal_input))).collect();
+        let probs = self.parts.probs_of(&self.model.net, &self.inputs, &pairs, self.device).to_kind(Kind::Float).to_device(Device::Cpu);
         let flat = Vec::<f32>::try_from(probs.flatten(0, -1)).expect("probabilities are f32");
         flat.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()
+    }
+
+    fn hash(&self, shown: &Shown, pixels: &[u8]) -> u64 {
+        match shown {
+            Shown::Stored(i) => self.hashes[*i],
+            Shown::Fresh(_) => crate::viewstore::view_hash(pixels),
+        }
     }
 
     /// One step of every environment, writing into buffers from `sink`; returns how many
     /// trajectories this step completed. `episodes` (training episodes so far) drives ε schedules.
     pub fn step<S: TrajectorySink<Buffer = B, Error = B::Error>>(&mut self, episodes: u64, sink: &mut S) -> Result<usize, B::Error> {
-        for slot in &mut self.slots {
-            if slot.buffer.is_none() {
+        for i in 0..self.slots.len() {
+            if self.slots[i].buffer.is_none() {
                 let mut b = sink.begin()?;
-                b.set_goal_view(slot.obs.goal_view(), self.hashes[slot.obs.goal])?;
-                b.push_state_view(slot.obs.state_view(), self.hashes[slot.obs.node])?;
-                slot.buffer = Some(b);
+                let obs = &self.slots[i].obs;
+                b.set_goal_view(obs.goal_view(), self.hash(&obs.goal_shown, obs.goal_view()))?;
+                b.push_state_view(obs.state_view(), self.hash(&obs.state, obs.state_view()))?;
+                self.slots[i].buffer = Some(b);
             }
         }
         let probs = crate::stage!("inference", self.policy_probs());
         let mut finished = 0;
         for (i, pi) in probs.iter().enumerate() {
             let b = self.policy.act(pi, episodes, &mut self.rng);
+            let step = crate::stage!("env_step", self.slots[i].env.step(Action::from_index(b.action).expect("policies return 0..3")));
+            let state_hash = self.hash(&step.obs.state, step.obs.state_view());
+            let state_input = crate::stage!("preprocess", fresh_input(&self.inputs, &step.obs.state, step.obs.state_view()));
             let slot = &mut self.slots[i];
-            let step = crate::stage!("env_step", slot.env.step(Action::from_index(b.action).expect("policies return 0..3")));
             slot.episode_return += step.reward;
             slot.steps += 1;
             let buffer = slot.buffer.as_mut().expect("every slot got a buffer above");
             crate::stage!("trajectory_write", {
                 buffer.push_step(StepRecord { mu: b.mu, reward: step.reward, action: b.action as u8, terminated: step.terminated as u8, _pad: [0; 2] })?;
-                buffer.push_state_view(step.obs.state_view(), self.hashes[step.obs.node])?;
+                buffer.push_state_view(step.obs.state_view(), state_hash)?;
             });
             let ended = step.terminated || step.truncated;
             if ended || slot.steps >= self.settings.rollout_len {
                 let episode = if ended {
                     EpisodeEnd {
                         ended: 1,
-                        success: (step.outcome == Outcome::Goal && slot.env.steps() < self.settings.success_below_actions) as u8,
+                        success: step.success as u8,
                         _pad: [0; 2],
                         length: slot.env.steps(),
                         episode_return: slot.episode_return,
@@ -204,14 +256,20 @@ impl<B: TrajectoryBuffer> Actor<B> {
                 crate::stage!("publish", sink.finish(slot.buffer.take().expect("checked above"), meta))?;
                 finished += 1;
                 slot.steps = 0;
-                slot.obs = if ended {
+                if ended {
                     slot.episode_return = 0.0;
-                    slot.env.reset(None)
+                    self.policy.record_episode(step.success);
+                    let obs = crate::stage!("env_step", slot.env.reset(None));
+                    slot.state_input = fresh_input(&self.inputs, &obs.state, obs.state_view());
+                    slot.goal_input = fresh_input(&self.inputs, &obs.goal_shown, obs.goal_view());
+                    slot.obs = obs;
                 } else {
-                    step.obs
-                };
+                    slot.obs = step.obs;
+                    slot.state_input = state_input;
+                }
             } else {
                 slot.obs = step.obs;
+                slot.state_input = state_input;
             }
         }
         Ok(finished)

@@ -8,9 +8,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind};
 
-use crate::env::{EnvSettings, NavEnv, Outcome, World};
+use crate::env::{DrawLog, EnvSettings, NavEnv, Outcome, Shown, Split, World};
 use crate::map::Action;
 use crate::model::batch::ViewBatchBuilder;
+use crate::model::input::preprocess;
 use crate::model::NodeInputs;
 use crate::model::Network;
 use crate::policy::{argmax, sample, Probs};
@@ -35,14 +36,17 @@ pub struct EvalResult {
     pub mean_length: f64,
     /// Mean policy entropy over every step taken, nats.
     pub mean_entropy: f64,
+    /// What the episodes drew (conditions, goals).
+    pub draws: DrawLog,
 }
 
 #[derive(Clone, Copy, Debug)]
 pub struct EvalSettings {
     pub episodes: u32,
     pub greedy: bool,
-    pub success_below_actions: u32,
     pub seed: u64,
+    /// The conditions and goals the episodes draw from.
+    pub split: Split,
 }
 
 pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSettings, device: Device) -> EvalResult {
@@ -51,7 +55,7 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
     let mut records: Vec<EpisodeRecord> = Vec::new();
     let mut obs = Vec::new();
     for i in 0..s.episodes as u64 {
-        let mut e = NavEnv::new(world.clone(), env, s.seed.wrapping_mul(1_000_003).wrapping_add(i));
+        let mut e = NavEnv::with_split(world.clone(), env, s.seed.wrapping_mul(1_000_003).wrapping_add(i), s.split);
         let o = e.reset(None);
         records.push(EpisodeRecord { start: o.node, goal: o.goal, path: Vec::new(), outcome: Outcome::Moved, episode_return: 0.0, success: false });
         obs.push(o);
@@ -62,8 +66,26 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
     let inputs = NodeInputs::new(&world.views, net.input_shape().downsample);
     while !active.is_empty() {
         let mut b = ViewBatchBuilder::new(inputs.shape(), true);
+        let mut fresh_key = u64::MAX;
+        let mut fresh = vec![0.0f32; inputs.shape().input_len()];
+        let mut fresh_goal = vec![0.0f32; inputs.shape().input_len()];
         for &i in &active {
-            b.push(obs[i].node as u64, inputs.get(obs[i].node), obs[i].goal as u64, inputs.get(obs[i].goal));
+            // Stored pictures are keyed by their index; a fresh one gets a key of its own.
+            let mut keyed = |shown: &Shown, pixels: &[u8], buf: &mut Vec<f32>| -> (u64, bool) {
+                match shown {
+                    Shown::Stored(v) => (*v as u64, false),
+                    Shown::Fresh(_) => {
+                        preprocess(inputs.shape(), pixels, buf);
+                        fresh_key -= 1;
+                        (fresh_key, true)
+                    }
+                }
+            };
+            let (sk, s_fresh) = keyed(&obs[i].state, obs[i].state_view(), &mut fresh);
+            let (gk, g_fresh) = keyed(&obs[i].goal_shown, obs[i].goal_view(), &mut fresh_goal);
+            let si: &[f32] = if s_fresh { &fresh } else { inputs.get(sk as usize) };
+            let gi: &[f32] = if g_fresh { &fresh_goal } else { inputs.get(gk as usize) };
+            b.push(sk, si, gk, gi);
         }
         let probs = tch::no_grad(|| net.forward(&b.build(device)).probs().to_kind(Kind::Float).to_device(Device::Cpu));
         let flat = Vec::<f32>::try_from(probs.flatten(0, -1)).expect("probabilities are f32");
@@ -81,7 +103,7 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
             }
             if st.terminated || st.truncated {
                 r.outcome = st.outcome;
-                r.success = st.outcome == Outcome::Goal && envs[i].steps() < s.success_below_actions;
+                r.success = st.success;
             } else {
                 still.push(i);
             }
@@ -95,6 +117,10 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
         mean_return: records.iter().map(|r| r.episode_return as f64).sum::<f64>() / n,
         mean_length: records.iter().map(|r| r.path.len() as f64 + (r.outcome == Outcome::Offroad) as u8 as f64).sum::<f64>() / n,
         mean_entropy: entropy_sum / steps.max(1) as f64,
+        draws: envs.iter().fold(DrawLog::default(), |mut d, e| {
+            d.merge(e.log());
+            d
+        }),
         episodes: records,
     }
 }

@@ -1,6 +1,8 @@
 //! Exploration policies. Each returns the action and the exact behaviour distribution μ(·|s)
 //! it was drawn from, which the learner's importance weights need.
 
+use std::collections::VecDeque;
+
 use rand::Rng;
 
 use crate::config::{Exploration, ExplorationConfig};
@@ -70,15 +72,37 @@ pub fn epsilon_categorical(pi: &Probs, eps: f32, rng: &mut impl Rng) -> Behaviou
     Behaviour { action, mu: mix(eps, pi) }
 }
 
-/// The configured exploration, with ε-greedy's linear decay over training episodes.
+/// The configured exploration, with ε-greedy's linear decay over training episodes and the
+/// adaptive ε's window of recent outcomes.
 #[derive(Clone, Debug)]
 pub struct ExplorationPolicy {
     cfg: ExplorationConfig,
+    /// Outcomes of this actor's last `adaptive_window` training episodes, oldest first.
+    recent: VecDeque<bool>,
+    successes: usize,
 }
 
 impl ExplorationPolicy {
     pub fn new(cfg: ExplorationConfig) -> Self {
-        ExplorationPolicy { cfg }
+        ExplorationPolicy { cfg, recent: VecDeque::new(), successes: 0 }
+    }
+
+    /// Notes a finished training episode (the adaptive ε follows these).
+    pub fn record_episode(&mut self, success: bool) {
+        self.recent.push_back(success);
+        self.successes += success as usize;
+        if self.recent.len() > self.cfg.adaptive_window.max(1) as usize {
+            self.successes -= self.recent.pop_front().expect("longer than the window") as usize;
+        }
+    }
+
+    /// Success rate of the recorded window; 0 before any episode.
+    pub fn recent_success(&self) -> f64 {
+        if self.recent.is_empty() {
+            0.0
+        } else {
+            self.successes as f64 / self.recent.len() as f64
+        }
     }
 
     /// ε after `episodes` training episodes (the kind's own ε; 0 for categorical).
@@ -91,6 +115,7 @@ impl ExplorationPolicy {
             }
             Exploration::Categorical => 0.0,
             Exploration::EpsilonCategorical => c.epsilon as f32,
+            Exploration::Adaptive => adaptive_epsilon(c.adaptive_eps_min, c.adaptive_eps_max, self.recent_success()) as f32,
         }
     }
 
@@ -99,9 +124,16 @@ impl ExplorationPolicy {
         match self.cfg.exploration {
             Exploration::EpsilonGreedy => epsilon_greedy(pi, eps, rng),
             Exploration::Categorical => categorical(pi, rng),
-            Exploration::EpsilonCategorical => epsilon_categorical(pi, eps, rng),
+            Exploration::EpsilonCategorical | Exploration::Adaptive => epsilon_categorical(pi, eps, rng),
         }
     }
+}
+
+/// The adaptive rule: ε falls linearly from `max` (no success) to `min` (every episode a
+/// success) with the recent success rate, so exploration stays high until the policy works and
+/// comes back when it stops working (new goals, new conditions).
+pub fn adaptive_epsilon(min: f64, max: f64, success_rate: f64) -> f64 {
+    min + (max - min) * (1.0 - success_rate.clamp(0.0, 1.0))
 }
 
 #[cfg(test)]
@@ -167,5 +199,33 @@ mod tests {
         assert!((p.epsilon(50) - 0.55).abs() < 1e-6);
         assert!((p.epsilon(100) - 0.1).abs() < 1e-6);
         assert!((p.epsilon(10_000) - 0.1).abs() < 1e-6);
+    }
+
+    #[test]
+    fn adaptive_epsilon_follows_the_recent_success_rate() {
+        assert!((adaptive_epsilon(0.02, 0.5, 0.0) - 0.5).abs() < 1e-12);
+        assert!((adaptive_epsilon(0.02, 0.5, 1.0) - 0.02).abs() < 1e-12);
+        assert!((adaptive_epsilon(0.02, 0.5, 0.25) - (0.02 + 0.48 * 0.75)).abs() < 1e-12);
+        assert!((adaptive_epsilon(0.1, 0.3, 7.0) - 0.1).abs() < 1e-12, "rates are clamped");
+
+        let mut c = Config::default_config().exploration;
+        c.exploration = Exploration::Adaptive;
+        c.adaptive_window = 4;
+        let mut p = ExplorationPolicy::new(c);
+        assert!((p.epsilon(0) - 0.5).abs() < 1e-6, "no episode yet: the max");
+        for s in [true, true, false, true] {
+            p.record_episode(s);
+        }
+        assert!((p.recent_success() - 0.75).abs() < 1e-12);
+        assert!((p.epsilon(0) as f64 - (0.02 + 0.48 * 0.25)).abs() < 1e-6);
+        // Two failures push the two oldest successes out of the window of 4: 1 of 4 left.
+        p.record_episode(false);
+        p.record_episode(false);
+        assert!((p.recent_success() - 0.25).abs() < 1e-12, "{}", p.recent_success());
+        // The behaviour is ε-categorical with that ε.
+        let pi = [0.7, 0.2, 0.1];
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let eps = p.epsilon(0);
+        assert_eq!(p.act(&pi, 0, &mut rng).mu, mix(eps, &pi));
     }
 }

@@ -1,8 +1,10 @@
 //! Distinct views stored once, found by content hash. A topological map shows only a few
 //! distinct images while a replay buffer holds hundreds of thousands of steps: steps keep a
-//! `u32` view id, and the pixels live here once, reference-counted so memory stays bounded
-//! by what the live trajectories use. Each view's network input ([`crate::model::input`]) is
-//! computed once, when the view is first stored.
+//! `u32` view id, and each distinct view lives here once, reference-counted so memory stays
+//! bounded by what the live trajectories use. What is stored is what the network needs: the
+//! pooled view ([`crate::model::input::pool`], one byte per network input, 1/16 of the pixels at
+//! the default `model.downsample = 4`), made once when the view is first stored. The full pixels
+//! are never needed again, which matters where views never repeat (`per_visit`).
 //!
 //! Views can be *kept*: given a reference that is never released, so that their hashes can
 //! be announced to actors, which then send such a view as its hash only
@@ -16,16 +18,17 @@ pub fn view_hash(pixels: &[u8]) -> u64 {
     xxhash_rust::xxh3::xxh3_64(pixels)
 }
 
-use crate::model::input::{preprocess, InputShape};
+use crate::model::input::{pool, InputShape};
 
 /// Pixel storage with content-addressed ids.
 #[derive(Debug, Clone)]
 pub struct ViewStore {
     shape: InputShape,
     pixels_per_view: usize,
-    data: Vec<u8>,
-    /// The network input of each slot, `shape.input_len()` values per slot.
-    inputs: Vec<f32>,
+    /// The pooled view of each slot, `shape.input_len()` bytes per slot.
+    pooled: Vec<u8>,
+    /// Scratch for the pooled view of a view being interned.
+    scratch: Vec<u8>,
     refs: Vec<u32>,
     /// Content hash of each slot.
     hashes: Vec<u64>,
@@ -44,8 +47,8 @@ impl ViewStore {
         ViewStore {
             shape,
             pixels_per_view: shape.pixels(),
-            data: Vec::new(),
-            inputs: Vec::new(),
+            pooled: Vec::new(),
+            scratch: vec![0; shape.input_len()],
             refs: Vec::new(),
             hashes: Vec::new(),
             free: Vec::new(),
@@ -112,22 +115,23 @@ impl ViewStore {
     pub fn intern(&mut self, pixels: &[u8]) -> u32 {
         assert_eq!(pixels.len(), self.pixels_per_view, "view size differs from the store's");
         let h = view_hash(pixels);
+        pool(self.shape, pixels, &mut self.scratch);
         if let Some(ids) = self.by_hash.get(&h) {
-            // Compare bytes too: a hash collision must not merge two different views.
-            if let Some(&id) = ids.iter().find(|&&id| self.get(id) == pixels) {
+            // Compare the stored bytes too: a hash collision must not merge two views the
+            // network would see differently.
+            if let Some(&id) = ids.iter().find(|&&id| self.pooled(id) == self.scratch.as_slice()) {
                 self.refs[id as usize] += 1;
                 return id;
             }
         }
+        let m = self.shape.input_len();
         let id = match self.free.pop() {
             Some(id) => {
-                let n = self.pixels_per_view;
-                self.data[id as usize * n..(id as usize + 1) * n].copy_from_slice(pixels);
+                self.pooled[id as usize * m..(id as usize + 1) * m].copy_from_slice(&self.scratch);
                 id
             }
             None => {
-                self.data.extend_from_slice(pixels);
-                self.inputs.resize(self.inputs.len() + self.shape.input_len(), 0.0);
+                self.pooled.extend_from_slice(&self.scratch);
                 self.refs.push(0);
                 self.hashes.push(0);
                 (self.refs.len() - 1) as u32
@@ -137,8 +141,6 @@ impl ViewStore {
         if self.kept.len() < self.keep {
             self.fresh.push(id);
         }
-        let m = self.shape.input_len();
-        preprocess(self.shape, pixels, &mut self.inputs[id as usize * m..(id as usize + 1) * m]);
         self.refs[id as usize] = 1;
         self.by_hash.entry(h).or_default().push(id);
         id
@@ -161,15 +163,11 @@ impl ViewStore {
         }
     }
 
-    pub fn get(&self, id: u32) -> &[u8] {
-        let n = self.pixels_per_view;
-        &self.data[id as usize * n..(id as usize + 1) * n]
-    }
-
-    /// The network input of view `id`.
-    pub fn input(&self, id: u32) -> &[f32] {
+    /// The pooled view of view `id`: the network input as grey levels
+    /// ([`crate::model::input::dequantize`] gives the network's values).
+    pub fn pooled(&self, id: u32) -> &[u8] {
         let m = self.shape.input_len();
-        &self.inputs[id as usize * m..(id as usize + 1) * m]
+        &self.pooled[id as usize * m..(id as usize + 1) * m]
     }
 
     /// Views with at least one reference.
@@ -177,19 +175,15 @@ impl ViewStore {
         self.refs.len() - self.free.len()
     }
 
-    /// Bytes of pixel and input storage held (including freed slots awaiting reuse).
+    /// Bytes of view storage held (including freed slots awaiting reuse).
     pub fn bytes(&self) -> usize {
-        self.data.len() + self.inputs.len() * std::mem::size_of::<f32>()
+        self.pooled.len()
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn close(a: &[f32], b: &[f32]) {
-        assert!(a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-7), "{a:?} vs {b:?}");
-    }
 
     #[test]
     fn equal_pixels_share_an_id_and_slots_are_reused() {
@@ -198,17 +192,16 @@ mod tests {
         let b = s.intern(&[4, 5, 6]);
         assert_ne!(a, b);
         assert_eq!(s.intern(&[1, 2, 3]), a);
-        assert_eq!((s.live(), s.bytes()), (2, 6 + 6 * 4));
-        close(s.input(b), &[4.0 / 255.0, 5.0 / 255.0, 6.0 / 255.0]);
+        assert_eq!((s.live(), s.bytes()), (2, 6), "a byte per network input");
+        assert_eq!(s.pooled(b), &[4, 5, 6]);
         s.release(a);
         assert_eq!(s.live(), 2, "a still has one reference");
         s.release(a);
         assert_eq!(s.live(), 1);
         let c = s.intern(&[7, 8, 9]);
         assert_eq!(c, a, "the freed slot is reused");
-        assert_eq!(s.get(c), &[7, 8, 9]);
-        close(s.input(c), &[7.0 / 255.0, 8.0 / 255.0, 9.0 / 255.0]); // the reused slot's input is recomputed
-        assert_eq!(s.bytes(), 6 + 6 * 4, "no growth when a slot is free");
+        assert_eq!(s.pooled(c), &[7, 8, 9], "the reused slot holds the new view");
+        assert_eq!(s.bytes(), 6, "no growth when a slot is free");
         assert_ne!(s.intern(&[1, 2, 3]), b);
     }
 
@@ -243,5 +236,19 @@ mod tests {
         s.intern(&[1, 2, 3]);
         assert_eq!((s.keep_new(), s.kept().len()), (0, 0));
         assert!(s.fresh.is_empty());
+    }
+
+    #[test]
+    fn pooled_views_are_stored_instead_of_pixels() {
+        // 2x4 views pooled by 2: a byte per 2x2 block.
+        let mut s = ViewStore::new(InputShape::new(2, 4, 2));
+        let a = s.intern(&[0, 255, 10, 20, 255, 0, 30, 40]);
+        assert_eq!(s.pooled(a), &[128, 25]);
+        assert_eq!(s.bytes(), 2, "8 pixels kept as 2 bytes");
+        // Different pixels, same pooled view: still two views (the hash is of the pixels), each
+        // stored as what the network sees.
+        let b = s.intern(&[255, 0, 10, 20, 0, 255, 30, 40]);
+        assert_ne!(a, b);
+        assert_eq!(s.pooled(b), s.pooled(a));
     }
 }

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use navrl::config::ConfigLoader;
-use navrl::env::{EnvSettings, NavEnv, Outcome, World};
+use navrl::env::{EnvSettings, NavEnv, World};
 use navrl::map::Action;
 use rand::{Rng, SeedableRng};
 
@@ -23,7 +23,7 @@ pub fn random_policy_success(root: &Path) -> f64 {
         loop {
             let s = env.step(Action::from_index(rng.random_range(0..3)).unwrap());
             if s.terminated || s.truncated {
-                ok += (s.outcome == Outcome::Goal && env.steps() < cfg.protocol.success_below_actions) as usize;
+                ok += s.success as usize;
                 break;
             }
         }

@@ -73,7 +73,7 @@ impl Acer {
         let mut mu = Vec::new();
         for t in batch {
             for (i, s) in t.steps.iter().enumerate() {
-                b.push(t.states[i] as u64, store.input(t.states[i]), t.goal as u64, store.input(t.goal));
+                b.push_pooled(t.states[i] as u64, store.pooled(t.states[i]), t.goal as u64, store.pooled(t.goal));
                 actions.push(s.action as i64);
                 mu.extend_from_slice(&s.mu);
             }
@@ -82,7 +82,7 @@ impl Acer {
         // Bootstrap rows after the step rows, one per trajectory that was cut before its end.
         for t in batch.iter().filter(|t| t.bootstrap) {
             let last = *t.states.last().expect("states has len + 1 entries");
-            b.push(last as u64, store.input(last), t.goal as u64, store.input(t.goal));
+            b.push_pooled(last as u64, store.pooled(last), t.goal as u64, store.pooled(t.goal));
         }
         let vb = b.build(self.device);
         drop(batch_span);

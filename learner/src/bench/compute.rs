@@ -38,7 +38,7 @@ pub struct ComputeResult {
 /// A replay buffer of real Town 02 trajectories from an untrained actor.
 fn filled_replay(cfg: &Config, world: &Arc<World>, acer: &Acer, trajectories: usize) -> Replay {
     let mut replay = Replay::new(cfg.learner.replay_capacity as usize, acer.model.net.input_shape());
-    let settings = ActorSettings { actor_id: 0, envs: cfg.actor.envs, rollout_len: cfg.learner.rollout_len, success_below_actions: cfg.protocol.success_below_actions, seed: cfg.run.seed };
+    let settings = ActorSettings { actor_id: 0, envs: cfg.actor.envs, rollout_len: cfg.learner.rollout_len, seed: cfg.run.seed };
     let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, Device::Cpu);
     let mut actor: Actor<OwnedBuffer> = Actor::new(world.clone(), EnvSettings::from_config(cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), model, Device::Cpu);
     let mut sink = LocalSink::default();

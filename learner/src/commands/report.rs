@@ -141,6 +141,7 @@ fn exploration_color(e: Exploration) -> RGBColor {
         Exploration::EpsilonGreedy => RGBColor(31, 119, 180),
         Exploration::Categorical => RGBColor(255, 127, 14),
         Exploration::EpsilonCategorical => RGBColor(44, 160, 44),
+        Exploration::Adaptive => RGBColor(148, 103, 189),
     }
 }
 

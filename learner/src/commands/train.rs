@@ -136,7 +136,6 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
         actor_id: 0,
         envs: cfg.actor.envs,
         rollout_len: cfg.learner.rollout_len,
-        success_below_actions: cfg.protocol.success_below_actions,
         seed: cfg.run.seed ^ trainer.progress.episodes,
     };
     let mut actor: Actor<OwnedBuffer> = Actor::new(world, EnvSettings::from_config(cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), actor_model, device);
@@ -164,5 +163,6 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
     }
     bar.finish_and_clear();
     tracing::info!(seconds = format!("{:.1}", started.elapsed().as_secs_f64()), "training done; running the test episodes");
+    trainer.train_draws = Some(actor.draws());
     trainer.finish()
 }

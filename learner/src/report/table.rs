@@ -44,6 +44,7 @@ pub fn exploration_title(e: Exploration) -> &'static str {
         Exploration::EpsilonGreedy => "ε-greedy",
         Exploration::Categorical => "categorical",
         Exploration::EpsilonCategorical => "ε-categorical",
+        Exploration::Adaptive => "adaptive ε",
     }
 }
 

@@ -17,8 +17,8 @@ use rand_distr::{Distribution, Poisson};
 use serde::Serialize;
 use tch::Device;
 
-use navrl::config::Config;
-use navrl::env::{EnvSettings, World};
+use navrl::config::{AppearanceMode, Config};
+use navrl::env::{EnvSettings, Split, World};
 use navrl::eval::{evaluate, EvalResult, EvalSettings};
 use navrl::trajectory::TrajectoryView;
 
@@ -117,6 +117,29 @@ pub struct Summary {
     pub replay_memory_mb: f64,
     /// The learner process's peak resident memory (VmHWM), MB; 0 where /proc is missing.
     pub peak_rss_mb: f64,
+    /// `env.appearance` of the run.
+    pub appearance: String,
+    /// How success was judged.
+    pub success_rule: String,
+    /// The test on held-out conditions (a world whose pictures vary), beside the main test on
+    /// training's conditions and goals.
+    pub test_unseen_conditions: Option<SplitResult>,
+    /// The test on held-out goals (when `env.held_out_goals` holds some out).
+    pub test_unseen_goals: Option<SplitResult>,
+    /// Map-file ids of the nodes never a goal in training.
+    pub held_out_goals: Vec<u32>,
+    /// What training and each test drew: condition families, seed range, goals (training's
+    /// only in the single-process mode; the actors' profiles hold theirs).
+    pub draws: std::collections::BTreeMap<String, serde_json::Value>,
+}
+
+/// The result of one test split.
+#[derive(Clone, Debug, Serialize)]
+pub struct SplitResult {
+    pub success_rate: f64,
+    pub mean_return: f64,
+    pub mean_length: f64,
+    pub episodes: usize,
 }
 
 /// This process's peak resident set size in MB, from /proc/self/status.
@@ -158,6 +181,8 @@ pub struct Trainer {
     actors: std::collections::BTreeMap<u32, ActorStats>,
     lag_total: (f64, f64),
     device: Device,
+    /// What the training environments drew, when the trainer can see them (single process).
+    pub train_draws: Option<navrl::env::DrawLog>,
 }
 
 impl Trainer {
@@ -200,6 +225,7 @@ impl Trainer {
             actors: Default::default(),
             lag_total: (0.0, 0.0),
             device,
+            train_draws: None,
             cfg,
         })
     }
@@ -305,18 +331,18 @@ impl Trainer {
         self.progress.version = self.acer.version;
     }
 
-    fn eval_settings(&self, episodes: u32, salt: u64) -> EvalSettings {
-        EvalSettings {
-            episodes,
-            greedy: self.cfg.protocol.eval_greedy,
-            success_below_actions: self.cfg.protocol.success_below_actions,
-            seed: self.cfg.run.seed.wrapping_mul(7919).wrapping_add(salt),
-        }
+    fn eval_settings(&self, episodes: u32, salt: u64, split: Split) -> EvalSettings {
+        EvalSettings { episodes, greedy: self.cfg.protocol.eval_greedy, seed: self.cfg.run.seed.wrapping_mul(7919).wrapping_add(salt), split }
     }
 
+    /// Evaluation on training's conditions and goals.
     pub fn evaluate(&self, episodes: u32, salt: u64) -> EvalResult {
+        self.evaluate_split(episodes, salt, Split::TRAIN)
+    }
+
+    pub fn evaluate_split(&self, episodes: u32, salt: u64, split: Split) -> EvalResult {
         let env = EnvSettings::from_config(&self.cfg);
-        navrl::stage!("evaluation", evaluate(&self.acer.model.net, &self.world, env, self.eval_settings(episodes, salt), self.device))
+        navrl::stage!("evaluation", evaluate(&self.acer.model.net, &self.world, env, self.eval_settings(episodes, salt, split), self.device))
     }
 
     /// Runs the evaluations and checkpoints that are due.
@@ -399,7 +425,28 @@ impl Trainer {
 
     /// The final test episodes, the last checkpoint and `summary.json`.
     pub fn finish(&mut self) -> Result<Summary> {
-        let r = self.evaluate(self.cfg.protocol.test_episodes, u64::MAX / 2);
+        let tests = self.cfg.protocol.test_episodes;
+        let r = self.evaluate(tests, u64::MAX / 2);
+        let split = |t: &Trainer, split: Split| {
+            let r = t.evaluate_split(tests, u64::MAX / 2, split);
+            let result = SplitResult { success_rate: r.success_rate, mean_return: r.mean_return, mean_length: r.mean_length, episodes: r.episodes.len() };
+            (result, r.draws)
+        };
+        let unseen_conditions = (self.world.appearance.mode != AppearanceMode::Fixed).then(|| split(self, Split::UNSEEN_CONDITIONS));
+        let unseen_goals = self.world.holds_out_goals().then(|| split(self, Split::UNSEEN_GOALS));
+        let world = self.world.clone();
+        let map = &world.map;
+        let mut draws = std::collections::BTreeMap::new();
+        if let Some(d) = &self.train_draws {
+            draws.insert("train".to_string(), d.to_json(map));
+        }
+        draws.insert("test_seen".to_string(), r.draws.to_json(map));
+        if let Some((_, d)) = &unseen_conditions {
+            draws.insert("test_unseen_conditions".to_string(), d.to_json(map));
+        }
+        if let Some((_, d)) = &unseen_goals {
+            draws.insert("test_unseen_goals".to_string(), d.to_json(map));
+        }
         self.checkpoint()?;
         let c = &self.cfg;
         let summary = Summary {
@@ -424,6 +471,12 @@ impl Trainer {
             policy_lag_mean: if self.lag_total.1 > 0.0 { self.lag_total.0 / self.lag_total.1 } else { 0.0 },
             replay_memory_mb: self.replay.memory_bytes() as f64 / 1e6,
             peak_rss_mb: peak_rss_mb(),
+            appearance: c.env.appearance.name().into(),
+            success_rule: navrl::env::SuccessRule::from_config(c).describe(),
+            test_unseen_conditions: unseen_conditions.map(|x| x.0),
+            test_unseen_goals: unseen_goals.map(|x| x.0),
+            held_out_goals: (0..map.len()).filter(|&n| world.held_out_goals[n]).map(|n| map.nodes[n].id).collect(),
+            draws,
         };
         let path = self.run_dir.join("summary.json");
         navrl::fsutil::write_atomic(&path, &serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;

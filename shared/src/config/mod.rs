@@ -51,6 +51,58 @@ pub struct EnvConfig {
     pub goal_reward: f32,
     /// Actions after which an episode is truncated.
     pub max_episode_steps: u32,
+    /// How a place looks from visit to visit.
+    pub appearance: AppearanceMode,
+    /// Conditions per node with `variants`.
+    pub variants: u32,
+    /// The goal's picture.
+    pub goal_condition: GoalCondition,
+    /// Condition families never shown in training.
+    pub held_out_families: Vec<String>,
+    /// Fraction of the nodes never a goal in training.
+    pub held_out_goals: f64,
+}
+
+/// How a place looks from visit to visit (`env.appearance`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AppearanceMode {
+    /// One picture per node.
+    Fixed,
+    /// `env.variants` conditions per node, rendered at start; each visit draws one.
+    Variants,
+    /// A fresh condition rendered at every step.
+    PerVisit,
+}
+
+impl AppearanceMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            AppearanceMode::Fixed => "fixed",
+            AppearanceMode::Variants => "variants",
+            AppearanceMode::PerVisit => "per_visit",
+        }
+    }
+}
+
+/// The goal's picture (`env.goal_condition`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalCondition {
+    /// The fixed world's view of the goal node.
+    Reference,
+    /// A condition drawn like the states'.
+    Random,
+}
+
+/// How success is judged (`protocol.success`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SuccessKind {
+    /// The goal in fewer than `success_below_actions` actions (the paper's rule).
+    BelowActions,
+    /// The goal in at most shortest path + `success_slack` actions.
+    ShortestPlus,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -102,15 +154,18 @@ pub enum Exploration {
     EpsilonGreedy,
     Categorical,
     EpsilonCategorical,
+    /// ε-categorical whose ε follows the actor's recent success rate.
+    Adaptive,
 }
 
 impl Exploration {
-    pub const ALL: [Exploration; 3] = [Exploration::EpsilonGreedy, Exploration::Categorical, Exploration::EpsilonCategorical];
+    pub const ALL: [Exploration; 4] = [Exploration::EpsilonGreedy, Exploration::Categorical, Exploration::EpsilonCategorical, Exploration::Adaptive];
     pub fn name(self) -> &'static str {
         match self {
             Exploration::EpsilonGreedy => "epsilon_greedy",
             Exploration::Categorical => "categorical",
             Exploration::EpsilonCategorical => "epsilon_categorical",
+            Exploration::Adaptive => "adaptive",
         }
     }
 }
@@ -123,6 +178,12 @@ pub struct ExplorationConfig {
     pub eps_start: f64,
     pub eps_end: f64,
     pub eps_decay_episodes: u64,
+    /// adaptive: ε with no recent success.
+    pub adaptive_eps_max: f64,
+    /// adaptive: ε with only recent successes.
+    pub adaptive_eps_min: f64,
+    /// adaptive: training episodes the success rate is taken over.
+    pub adaptive_window: u32,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -208,7 +269,11 @@ pub struct ProtocolConfig {
     pub eval_every: u64,
     pub eval_episodes: u32,
     pub test_episodes: u32,
+    /// How success is judged.
+    pub success: SuccessKind,
     pub success_below_actions: u32,
+    /// Extra actions over the shortest path with `shortest_plus`.
+    pub success_slack: u32,
     pub eval_greedy: bool,
     pub checkpoint_every: u64,
 }

@@ -29,6 +29,12 @@ pub(super) fn validate(c: &Config) -> Check {
     for (key, v) in [("env.step_reward", e.step_reward), ("env.offroad_reward", e.offroad_reward), ("env.goal_reward", e.goal_reward)] {
         ensure(v.is_finite(), key, "must be a finite number")?;
     }
+    ensure((1..=256).contains(&e.variants), "env.variants", format!("must be 1..=256 conditions per node, got {}", e.variants))?;
+    for f in &e.held_out_families {
+        ensure(crate::render::Family::from_name(f).is_some(), "env.held_out_families", format!("`{f}` is not a condition family (expected clear, overcast, fog, rain or dusk)"))?;
+    }
+    ensure(e.held_out_families.len() < crate::render::Family::ALL.len(), "env.held_out_families", "must leave at least one family for training")?;
+    ensure((0.0..1.0).contains(&e.held_out_goals), "env.held_out_goals", format!("must be a fraction in [0, 1), got {}", e.held_out_goals))?;
     ensure(c.render.fov_deg > 1.0 && c.render.fov_deg < 179.0, "render.fov_deg", format!("must be between 1 and 179 degrees, got {}", c.render.fov_deg))?;
     positive(c.render.camera_height_m as f64, "render.camera_height_m")?;
 
@@ -55,6 +61,10 @@ pub(super) fn validate(c: &Config) -> Check {
     unit(x.epsilon, "exploration.epsilon")?;
     unit(x.eps_start, "exploration.eps_start")?;
     unit(x.eps_end, "exploration.eps_end")?;
+    unit(x.adaptive_eps_max, "exploration.adaptive_eps_max")?;
+    unit(x.adaptive_eps_min, "exploration.adaptive_eps_min")?;
+    ensure(x.adaptive_eps_min <= x.adaptive_eps_max, "exploration.adaptive_eps_min", format!("must not exceed exploration.adaptive_eps_max ({}), got {}", x.adaptive_eps_max, x.adaptive_eps_min))?;
+    ensure(x.adaptive_window >= 1, "exploration.adaptive_window", "must be at least 1")?;
 
     let l = &c.learner;
     ensure(l.gamma > 0.0 && l.gamma <= 1.0, "learner.gamma", format!("must be in (0, 1], got {}", l.gamma))?;

@@ -1,8 +1,11 @@
 //! The topological navigation environment, Gymnasium-like: `reset` gives the first observation,
 //! `step` gives observation, reward, `terminated` and `truncated`.
 //!
-//! A [`World`] (map, views, distances) is loaded once and shared by every environment copy.
+//! A [`World`] (map, views, distances, appearance) is loaded once and shared by every
+//! environment copy. What a copy shows depends on the world's [`appearance`] and on the copy's
+//! [`Split`]: training's conditions and goals, or the held-out ones of a test.
 
+pub mod appearance;
 pub mod views;
 
 use std::sync::Arc;
@@ -10,10 +13,45 @@ use std::sync::Arc;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::Config;
+use crate::config::{Config, SuccessKind};
 use crate::map::graph::Distances;
 use crate::map::{Action, Map, MapError, Target};
+pub use appearance::{Appearance, Conditions, Drawn, Goals, Shown, Split};
 pub use views::ViewSet;
+
+/// When an episode that reached its goal counts as a success.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SuccessRule {
+    /// In fewer than this many actions (the paper's rule; 10 is Town 02's diameter).
+    BelowActions(u32),
+    /// In at most the pair's shortest path plus this many actions.
+    ShortestPlus(u32),
+}
+
+impl SuccessRule {
+    pub fn from_config(cfg: &Config) -> SuccessRule {
+        match cfg.protocol.success {
+            SuccessKind::BelowActions => SuccessRule::BelowActions(cfg.protocol.success_below_actions),
+            SuccessKind::ShortestPlus => SuccessRule::ShortestPlus(cfg.protocol.success_slack),
+        }
+    }
+
+    /// Whether reaching the goal after `actions` actions, on a pair `shortest` actions apart, succeeds.
+    pub fn success(self, actions: u32, shortest: u32) -> bool {
+        match self {
+            SuccessRule::BelowActions(n) => actions < n,
+            SuccessRule::ShortestPlus(k) => actions <= shortest + k,
+        }
+    }
+
+    /// How the README and reports state the rule.
+    pub fn describe(self) -> String {
+        match self {
+            SuccessRule::BelowActions(n) => format!("goal in fewer than {n} actions"),
+            SuccessRule::ShortestPlus(k) => format!("goal within shortest path + {k} actions"),
+        }
+    }
+}
 
 /// Rewards and limits of an episode.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,6 +60,7 @@ pub struct EnvSettings {
     pub offroad_reward: f32,
     pub goal_reward: f32,
     pub max_episode_steps: u32,
+    pub success: SuccessRule,
 }
 
 impl EnvSettings {
@@ -31,6 +70,7 @@ impl EnvSettings {
             offroad_reward: cfg.env.offroad_reward,
             goal_reward: cfg.env.goal_reward,
             max_episode_steps: cfg.env.max_episode_steps,
+            success: SuccessRule::from_config(cfg),
         }
     }
 }
@@ -39,27 +79,69 @@ impl EnvSettings {
 #[derive(Debug)]
 pub struct World {
     pub map: Map,
+    /// Every stored picture (see [`appearance`] for the layout); the first `map.len()` are the
+    /// nodes' reference views.
     pub views: ViewSet,
     pub distances: Distances,
-    /// The (start, goal) pairs episodes are drawn from: distinct and reachable.
+    /// Every distinct, reachable (start, goal) pair.
     pub pairs: Vec<(u32, u32)>,
+    pub appearance: Appearance,
+    /// Nodes that are never a goal in training.
+    pub held_out_goals: Vec<bool>,
+    /// The pairs each [`Goals`] draws from.
+    seen_goal_pairs: Vec<(u32, u32)>,
+    unseen_goal_pairs: Vec<(u32, u32)>,
 }
 
 impl World {
+    /// A `fixed` world with every node a possible goal.
     pub fn new(map: Map, views: ViewSet) -> Result<World, MapError> {
+        let n = map.len();
+        World::with(map, views, Appearance::fixed(n), vec![false; n])
+    }
+
+    fn with(map: Map, views: ViewSet, appearance: Appearance, held_out_goals: Vec<bool>) -> Result<World, MapError> {
         let distances = Distances::of(&map);
         let pairs = distances.reachable_pairs();
         if pairs.is_empty() {
             return Err(MapError::NoReachablePair { file: map.source.clone() });
         }
-        Ok(World { map, views, distances, pairs })
+        let (unseen_goal_pairs, seen_goal_pairs) = pairs.iter().partition(|p| held_out_goals[p.1 as usize]);
+        Ok(World { map, views, distances, pairs, appearance, held_out_goals, seen_goal_pairs, unseen_goal_pairs })
     }
 
-    /// Loads the configured map and its views.
+    /// Loads the configured map, its views and its appearance.
     pub fn from_config(cfg: &Config) -> Result<World, MapError> {
         let map = Map::load(&cfg.env.map)?;
-        let views = ViewSet::load(&map, cfg.env.image_height, cfg.env.image_width, &views::render_settings(cfg))?;
-        World::new(map, views)
+        let settings = views::render_settings(cfg);
+        let mut views = ViewSet::load(&map, cfg.env.image_height, cfg.env.image_width, &settings)?;
+        let renderer = map.geometry.as_ref().map(|g| crate::render::Renderer::new(g, &settings));
+        let appearance = Appearance::new(cfg, &map, renderer);
+        let plan = appearance.variant_plan();
+        if !plan.is_empty() {
+            let geometry = map.geometry.as_ref();
+            let renderer = geometry.map(|g| crate::render::Renderer::new(g, &settings));
+            views = views.with_variants(&plan, |node, cond| {
+                let r = renderer.as_ref().expect("a condition is planned only for rendered nodes");
+                r.render(&map.nodes[node].pose.expect("rendered nodes have poses"), cond)
+            });
+        }
+        let held = appearance::held_out_goals(map.len(), cfg.env.held_out_goals, cfg.run.seed);
+        World::with(map, views, appearance, held)
+    }
+
+    /// The pairs episodes of `goals` draw from; all pairs when none is held out.
+    pub fn pairs_for(&self, goals: Goals) -> &[(u32, u32)] {
+        match goals {
+            Goals::Seen => &self.seen_goal_pairs,
+            Goals::Unseen if self.unseen_goal_pairs.is_empty() => &self.pairs,
+            Goals::Unseen => &self.unseen_goal_pairs,
+        }
+    }
+
+    /// Whether some goals are held out of training.
+    pub fn holds_out_goals(&self) -> bool {
+        !self.unseen_goal_pairs.is_empty()
     }
 
     /// One line for the log when a map loads.
@@ -85,15 +167,23 @@ impl World {
 pub struct Observation {
     pub node: usize,
     pub goal: usize,
+    pub state: Shown,
+    pub goal_shown: Shown,
     world: Arc<World>,
 }
 
 impl Observation {
     pub fn state_view(&self) -> &[u8] {
-        self.world.views.view(self.node)
+        self.pixels(&self.state)
     }
     pub fn goal_view(&self) -> &[u8] {
-        self.world.views.view(self.goal)
+        self.pixels(&self.goal_shown)
+    }
+    fn pixels<'a>(&'a self, s: &'a Shown) -> &'a [u8] {
+        match s {
+            Shown::Stored(i) => self.world.views.view(*i),
+            Shown::Fresh(p) => p,
+        }
     }
 }
 
@@ -114,34 +204,107 @@ pub struct Step {
     /// The step limit cut the episode.
     pub truncated: bool,
     pub outcome: Outcome,
+    /// The goal was reached within the success rule.
+    pub success: bool,
+}
+
+/// What an environment copy has drawn: condition families and seeds, and goals. The held-out
+/// split is checked against these on real runs.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DrawLog {
+    /// Pictures per family name (`reference` for the reference condition).
+    pub families: std::collections::BTreeMap<String, u64>,
+    /// Smallest and largest condition seed drawn (reference pictures not counted).
+    pub seeds: Option<(u64, u64)>,
+    /// Goal nodes (indices) of the episodes started.
+    pub goals: std::collections::BTreeSet<usize>,
+}
+
+impl DrawLog {
+    fn note(&mut self, d: Drawn) {
+        let name = d.family.map_or("reference", |f| f.name());
+        *self.families.entry(name.to_string()).or_default() += 1;
+        if d.family.is_some() {
+            self.seeds = Some(self.seeds.map_or((d.seed, d.seed), |(lo, hi)| (lo.min(d.seed), hi.max(d.seed))));
+        }
+    }
+
+    /// Adds another log's draws.
+    pub fn merge(&mut self, o: &DrawLog) {
+        for (k, v) in &o.families {
+            *self.families.entry(k.clone()).or_default() += v;
+        }
+        if let Some((lo, hi)) = o.seeds {
+            self.seeds = Some(self.seeds.map_or((lo, hi), |(a, b)| (a.min(lo), b.max(hi))));
+        }
+        self.goals.extend(&o.goals);
+    }
+
+    /// As `summary.json` and the actors' profiles hold it (goals as map-file ids).
+    pub fn to_json(&self, map: &Map) -> serde_json::Value {
+        serde_json::json!({
+            "families": self.families,
+            "seed_min": self.seeds.map(|s| s.0),
+            "seed_max": self.seeds.map(|s| s.1),
+            "goals": self.goals.iter().map(|&g| map.nodes[g].id).collect::<Vec<_>>(),
+        })
+    }
 }
 
 /// One environment copy.
 pub struct NavEnv {
     world: Arc<World>,
     settings: EnvSettings,
+    split: Split,
     rng: ChaCha8Rng,
     node: usize,
     goal: usize,
+    shortest: u32,
+    goal_shown: Shown,
     steps: u32,
     done: bool,
+    log: DrawLog,
 }
 
 impl NavEnv {
+    /// A training copy ([`Split::TRAIN`]).
     pub fn new(world: Arc<World>, settings: EnvSettings, seed: u64) -> Self {
-        NavEnv { world, settings, rng: ChaCha8Rng::seed_from_u64(seed), node: 0, goal: 1, steps: 0, done: true }
+        NavEnv::with_split(world, settings, seed, Split::TRAIN)
+    }
+
+    /// A copy drawing the conditions and goals of `split`.
+    pub fn with_split(world: Arc<World>, settings: EnvSettings, seed: u64, split: Split) -> Self {
+        NavEnv {
+            world,
+            settings,
+            split,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            node: 0,
+            goal: 1,
+            shortest: 0,
+            goal_shown: Shown::Stored(1),
+            steps: 0,
+            done: true,
+            log: DrawLog::default(),
+        }
     }
 
     pub fn world(&self) -> &Arc<World> {
         &self.world
     }
 
-    /// Starts an episode at a uniformly drawn (start, goal) pair; a seed re-seeds the draw.
+    /// What this copy has drawn so far.
+    pub fn log(&self) -> &DrawLog {
+        &self.log
+    }
+
+    /// Starts an episode at a uniformly drawn (start, goal) pair of the split; a seed re-seeds the draw.
     pub fn reset(&mut self, seed: Option<u64>) -> Observation {
         if let Some(s) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
-        let (s, g) = self.world.pairs[self.rng.random_range(0..self.world.pairs.len())];
+        let pairs = self.world.pairs_for(self.split.goals);
+        let (s, g) = pairs[self.rng.random_range(0..pairs.len())];
         self.reset_to(s as usize, g as usize)
     }
 
@@ -150,8 +313,14 @@ impl NavEnv {
         assert!(start != goal && start < self.world.map.len() && goal < self.world.map.len(), "reset_to needs two distinct node indices");
         self.node = start;
         self.goal = goal;
+        self.shortest = self.world.distances.get(start, goal).unwrap_or(u32::MAX / 2);
         self.steps = 0;
         self.done = false;
+        let world = self.world.clone();
+        let (shown, drawn) = world.appearance.show_goal(goal, self.split.conditions, &mut self.rng);
+        self.goal_shown = shown;
+        self.log.note(drawn);
+        self.log.goals.insert(goal);
         self.observation()
     }
 
@@ -173,7 +342,8 @@ impl NavEnv {
         };
         let truncated = !terminated && self.steps >= s.max_episode_steps;
         self.done = terminated || truncated;
-        Step { obs: self.observation(), reward, terminated, truncated, outcome }
+        let success = outcome == Outcome::Goal && s.success.success(self.steps, self.shortest);
+        Step { obs: self.observation(), reward, terminated, truncated, outcome, success }
     }
 
     /// Actions taken in the current episode.
@@ -181,8 +351,16 @@ impl NavEnv {
         self.steps
     }
 
-    fn observation(&self) -> Observation {
-        Observation { node: self.node, goal: self.goal, world: self.world.clone() }
+    /// Actions on the shortest route of the current episode's pair.
+    pub fn shortest(&self) -> u32 {
+        self.shortest
+    }
+
+    fn observation(&mut self) -> Observation {
+        let world = self.world.clone();
+        let (state, drawn) = world.appearance.show(self.node, self.split.conditions, &mut self.rng);
+        self.log.note(drawn);
+        Observation { node: self.node, goal: self.goal, state, goal_shown: self.goal_shown.clone(), world }
     }
 }
 

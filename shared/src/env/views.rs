@@ -5,7 +5,7 @@ use image::GrayImage;
 
 use crate::config::Config;
 use crate::map::{Map, MapError, ViewSource};
-use crate::render::{render_views, RenderSettings};
+use crate::render::{render_views, Condition, RenderSettings};
 
 /// One `height x width` u8 image per node, row-major, node after node.
 #[derive(Clone, Debug, PartialEq)]
@@ -63,6 +63,36 @@ impl ViewSet {
         }
         let images: Vec<GrayImage> = images.into_iter().map(|i| i.expect("every node got a view")).collect();
         Ok(ViewSet::from_images(height, width, &images))
+    }
+
+    /// These views followed by one view per `plan` entry: `(node, Some(condition))` rendered
+    /// by `render`, `(node, None)` a copy of the node's view (an image file's node). Renders run
+    /// on every core; the result does not depend on how many.
+    pub fn with_variants<F>(mut self, plan: &[(usize, Option<Condition>)], render: F) -> ViewSet
+    where
+        F: Fn(usize, &Condition) -> GrayImage + Sync,
+    {
+        let n = self.pixels_per_view();
+        let start = self.data.len();
+        self.data.resize(start + plan.len() * n, 0);
+        let threads = std::thread::available_parallelism().map_or(1, |t| t.get()).min(plan.len().max(1));
+        let per = plan.len().div_ceil(threads);
+        let (base, out) = self.data.split_at_mut(start);
+        let base: &[u8] = base;
+        std::thread::scope(|scope| {
+            for (chunk, dst) in plan.chunks(per.max(1)).zip(out.chunks_mut(per.max(1) * n)) {
+                let render = &render;
+                scope.spawn(move || {
+                    for ((node, cond), px) in chunk.iter().zip(dst.chunks_exact_mut(n)) {
+                        match cond {
+                            Some(c) => px.copy_from_slice(render(*node, c).as_raw()),
+                            None => px.copy_from_slice(&base[node * n..(node + 1) * n]),
+                        }
+                    }
+                });
+            }
+        });
+        self
     }
 
     /// Pairs of nodes whose views are byte-identical (the agent cannot tell them apart).

@@ -7,7 +7,16 @@ use std::collections::HashMap;
 
 use tch::{Device, Tensor};
 
-use super::input::InputShape;
+use super::input::{dequantize, InputShape};
+
+/// One sample's view as the builder takes it.
+#[derive(Clone, Copy)]
+enum Input<'a> {
+    /// Network input values.
+    Values(&'a [f32]),
+    /// A pooled view (grey levels), as the replay stores it.
+    Pooled(&'a [u8]),
+}
 
 #[derive(Debug)]
 pub struct ViewBatch {
@@ -39,11 +48,14 @@ struct Column {
 }
 
 impl Column {
-    fn push(&mut self, key: u64, input: &[f32], dedup: bool) {
+    fn push(&mut self, key: u64, input: Input, dedup: bool) {
         let row = match self.rows.get(&key) {
             Some(&row) if dedup => row,
             _ => {
-                self.inputs.extend_from_slice(input);
+                match input {
+                    Input::Values(x) => self.inputs.extend_from_slice(x),
+                    Input::Pooled(q) => self.inputs.extend(q.iter().map(|&v| dequantize(v))),
+                }
                 self.rows.insert(key, self.n_rows);
                 self.n_rows += 1;
                 self.n_rows - 1
@@ -68,8 +80,16 @@ impl ViewBatchBuilder {
     pub fn push(&mut self, state_key: u64, state: &[f32], goal_key: u64, goal: &[f32]) {
         debug_assert_eq!(state.len(), self.shape.input_len());
         debug_assert_eq!(goal.len(), self.shape.input_len());
-        self.state.push(state_key, state, self.dedup);
-        self.goal.push(goal_key, goal, self.dedup);
+        self.state.push(state_key, Input::Values(state), self.dedup);
+        self.goal.push(goal_key, Input::Values(goal), self.dedup);
+    }
+
+    /// Adds one sample given as pooled views ([`crate::viewstore::ViewStore::pooled`]).
+    pub fn push_pooled(&mut self, state_key: u64, state: &[u8], goal_key: u64, goal: &[u8]) {
+        debug_assert_eq!(state.len(), self.shape.input_len());
+        debug_assert_eq!(goal.len(), self.shape.input_len());
+        self.state.push(state_key, Input::Pooled(state), self.dedup);
+        self.goal.push(goal_key, Input::Pooled(goal), self.dedup);
     }
 
     pub fn len(&self) -> usize {

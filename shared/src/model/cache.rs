@@ -29,9 +29,16 @@ impl PartCache {
     /// π(·|s,g) `[B, 3]` for `(state node, goal node)` pairs, the same values as
     /// `net.forward` on those views.
     pub fn probs(&mut self, net: &Network, inputs: &NodeInputs, pairs: &[(usize, usize)], device: Device) -> Tensor {
+        let keyed: Vec<(PartKey, PartKey)> = pairs.iter().map(|&(s, g)| (PartKey::Stored(s), PartKey::Stored(g))).collect();
+        self.probs_of(net, inputs, &keyed, device)
+    }
+
+    /// π(·|s,g) `[B, 3]` for pairs of stored views (cached) or fresh inputs (computed now,
+    /// not kept: a picture rendered for one visit is never seen again).
+    pub fn probs_of(&mut self, net: &Network, inputs: &NodeInputs, pairs: &[(PartKey, PartKey)], device: Device) -> Tensor {
         tch::no_grad(|| {
-            let states: Vec<usize> = pairs.iter().map(|p| p.0).collect();
-            let goals: Vec<usize> = pairs.iter().map(|p| p.1).collect();
+            let states: Vec<PartKey> = pairs.iter().map(|p| p.0).collect();
+            let goals: Vec<PartKey> = pairs.iter().map(|p| p.1).collect();
             let s = rows(&mut self.state, &states, inputs, device, |v| net.state_part(v));
             let g = rows(&mut self.goal, &goals, inputs, device, |v| net.goal_part(v));
             net.head(&s, &g).probs()
@@ -39,23 +46,52 @@ impl PartCache {
     }
 }
 
-/// The parts of `nodes` stacked in order, computing the missing ones in one batch.
-fn rows(cache: &mut [Option<Tensor>], nodes: &[usize], inputs: &NodeInputs, device: Device, part: impl Fn(&Tensor) -> Tensor) -> Tensor {
-    let mut missing: Vec<usize> = nodes.iter().copied().filter(|&n| cache[n].is_none()).collect();
+/// A view a part is wanted for.
+#[derive(Clone, Copy, Debug)]
+pub enum PartKey<'a> {
+    /// A stored view (index into the [`NodeInputs`]), whose part is cached.
+    Stored(usize),
+    /// A fresh view's network input.
+    Fresh(&'a [f32]),
+}
+
+/// The parts of `keys` stacked in order, computing the missing ones in one batch.
+fn rows(cache: &mut [Option<Tensor>], keys: &[PartKey], inputs: &NodeInputs, device: Device, part: impl Fn(&Tensor) -> Tensor) -> Tensor {
+    let mut missing: Vec<usize> = keys.iter().filter_map(|k| match k {
+        PartKey::Stored(n) if cache[*n].is_none() => Some(*n),
+        _ => None,
+    }).collect();
     missing.sort_unstable();
     missing.dedup();
-    if !missing.is_empty() {
+    let fresh: Vec<&[f32]> = keys.iter().filter_map(|k| match k {
+        PartKey::Fresh(x) => Some(*x),
+        PartKey::Stored(_) => None,
+    }).collect();
+    let total = missing.len() + fresh.len();
+    let mut fresh_parts = Vec::with_capacity(fresh.len());
+    if total > 0 {
         let shape = inputs.shape();
-        let mut data = Vec::with_capacity(missing.len() * shape.input_len());
+        let mut data = Vec::with_capacity(total * shape.input_len());
         for &n in &missing {
             data.extend_from_slice(inputs.get(n));
         }
-        let views = Tensor::from_slice(&data).view([missing.len() as i64, 1, shape.net_height() as i64, shape.net_width() as i64]).to_device(device);
+        for x in &fresh {
+            data.extend_from_slice(x);
+        }
+        let views = Tensor::from_slice(&data).view([total as i64, 1, shape.net_height() as i64, shape.net_width() as i64]).to_device(device);
         let out = part(&views);
         for (i, &n) in missing.iter().enumerate() {
             cache[n] = Some(out.get(i as i64));
         }
+        fresh_parts.extend((missing.len()..total).map(|i| out.get(i as i64)));
     }
-    let parts: Vec<&Tensor> = nodes.iter().map(|&n| cache[n].as_ref().expect("filled above")).collect();
+    let mut next_fresh = fresh_parts.iter();
+    let parts: Vec<&Tensor> = keys
+        .iter()
+        .map(|k| match k {
+            PartKey::Stored(n) => cache[*n].as_ref().expect("filled above"),
+            PartKey::Fresh(_) => next_fresh.next().expect("one part per fresh view"),
+        })
+        .collect();
     Tensor::stack(&parts, 0)
 }

@@ -39,14 +39,22 @@ impl InputShape {
     }
 }
 
-/// Writes the network input of `pixels` (a `height x width` view, row-major) into `out`.
-pub fn preprocess(shape: InputShape, pixels: &[u8], out: &mut [f32]) {
+/// Writes the pooled view of `pixels` (a `height x width` view, row-major) into `out`: each
+/// `downsample x downsample` block's mean, rounded to the nearest grey level. This is what the
+/// network sees (as `value / 255`), and what the replay stores: a byte per network input.
+pub fn pool(shape: InputShape, pixels: &[u8], out: &mut [u8]) {
     assert_eq!(pixels.len(), shape.pixels(), "view size differs from the input shape");
     assert_eq!(out.len(), shape.input_len(), "output size differs from the input shape");
     let (k, w) = (shape.downsample as usize, shape.width as usize);
     let (oh, ow) = (shape.net_height(), shape.net_width());
-    let scale = 1.0 / (255.0 * (k * k) as f32);
-    // Integer sums are exact, so the only rounding is the final scaling.
+    if k == 1 {
+        for (o, row) in out.chunks_exact_mut(ow).zip(pixels.chunks_exact(w)) {
+            o.copy_from_slice(&row[..ow]);
+        }
+        return;
+    }
+    let area = (k * k) as u32;
+    // Integer sums and round-half-up division are exact: the same bytes on every machine.
     let mut sums = vec![0u32; ow];
     for oy in 0..oh {
         sums.iter_mut().for_each(|s| *s = 0);
@@ -57,8 +65,24 @@ pub fn preprocess(shape: InputShape, pixels: &[u8], out: &mut [f32]) {
             }
         }
         for (o, &s) in out[oy * ow..(oy + 1) * ow].iter_mut().zip(&sums) {
-            *o = s as f32 * scale;
+            *o = ((s + area / 2) / area) as u8;
         }
+    }
+}
+
+/// The network's value of a pooled grey level.
+#[inline]
+pub fn dequantize(q: u8) -> f32 {
+    q as f32 / 255.0
+}
+
+/// Writes the network input of `pixels` into `out`: the [`pool`]ed view scaled to [0, 1].
+pub fn preprocess(shape: InputShape, pixels: &[u8], out: &mut [f32]) {
+    let mut pooled = vec![0u8; shape.input_len()];
+    pool(shape, pixels, &mut pooled);
+    assert_eq!(out.len(), pooled.len(), "output size differs from the input shape");
+    for (o, &q) in out.iter_mut().zip(&pooled) {
+        *o = dequantize(q);
     }
 }
 
@@ -104,8 +128,14 @@ mod tests {
         let px = [0u8, 255, 10, 20, 99, 255, 0, 30, 40, 99];
         let mut out = [0.0f32; 2];
         preprocess(InputShape::new(2, 5, 2), &px, &mut out);
-        assert!((out[0] - 0.5).abs() < 1e-7, "{out:?}");
-        assert!((out[1] - 100.0 / 4.0 / 255.0).abs() < 1e-7, "{out:?}");
+        // (0 + 255 + 255 + 0) / 4 = 127.5 rounds up to 128 grey levels.
+        assert!((out[0] - 128.0 / 255.0).abs() < 1e-7, "{out:?}");
+        // (10 + 20 + 30 + 40) / 4 = 25 grey levels.
+        assert!((out[1] - 25.0 / 255.0).abs() < 1e-7, "{out:?}");
+        // Rounding: (1 + 2 + 2 + 2) / 4 = 1.75 rounds to 2; (1 + 1 + 1 + 2) / 4 = 1.25 to 1.
+        let mut q = [0u8; 2];
+        pool(InputShape::new(2, 4, 2), &[1, 2, 1, 1, 2, 2, 1, 2], &mut q);
+        assert_eq!(q, [2, 1]);
     }
 
     #[test]
@@ -121,8 +151,9 @@ mod tests {
             let want = x.avg_pool2d([k, k], [k, k], [0, 0], false, true, None);
             assert_eq!(want.size(), vec![1, 1, shape.net_height() as i64, shape.net_width() as i64]);
             let want = Vec::<f32>::try_from(want.flatten(0, -1)).unwrap();
+            // Within half a grey level: the pooled view is rounded to whole grey levels.
             for (a, b) in out.iter().zip(&want) {
-                assert!((a - b).abs() < 1e-6, "factor {k}: {a} vs {b}");
+                assert!((a - b).abs() <= 0.5 / 255.0 + 1e-6, "factor {k}: {a} vs {b}");
             }
         }
     }
