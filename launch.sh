@@ -3,6 +3,7 @@
 # ./launch.sh --help lists the training flags and the commands; each command takes --help.
 #   ./launch.sh [train] [--local] [--config FILE] [--set section.key=value]... [--map FILE] [--out DIR]
 #   ./launch.sh render-map [--map FILE] --out DIR
+#   ./launch.sh town --map generate:NxM[:seed=S] --out FILE
 #   ./launch.sh sweep [--grid FILE] [--seeds N] [--parallel P] [--out DIR] [--config FILE]... [--set k=v]...
 #   ./launch.sh report DIR
 #   ./launch.sh eval --checkpoint PATH [--map FILE] [--episodes N] [--out DIR]
@@ -51,8 +52,8 @@ case "$role" in
 esac
 # tests/readme.rs maps README command lines the same way; keep the two in step.
 case "${1:-}" in
-  train|render-map|sweep|report|eval|bench|help) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
+  train|render-map|town|sweep|report|eval|bench|help) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
   certs) shift; exec target/release/navrl-bridge certs "$@" ;;
   ""|-*) exec "$bin" train "$@" ;;
-  *) echo "launch.sh: unknown command '$1' (commands: render-map, sweep, report, eval, bench, certs; or training flags such as --local, --config FILE; ./launch.sh --help lists them)" >&2; exit 2 ;;
+  *) echo "launch.sh: unknown command '$1' (commands: render-map, town, sweep, report, eval, bench, certs; or training flags such as --local, --config FILE; ./launch.sh --help lists them)" >&2; exit 2 ;;
 esac

@@ -117,3 +117,48 @@ fn the_example_dataset_map_loads() {
     let v = image::open(tmp.path().join("views/node000.png")).unwrap();
     assert_eq!((v.width(), v.height()), (173, 64), "dataset images are resized to the configured size");
 }
+
+#[test]
+fn town_writes_a_planner_file_that_loads_back_as_the_generated_map() {
+    use navrl::map::generate::{generate, TownSpec};
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("towns/town.txt");
+    let ok = learner(&["town", "--map", "generate:6x4:seed=3", "--out", file.to_str().unwrap()]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let made = generate(&TownSpec::parse("generate:6x4:seed=3").unwrap()).unwrap();
+    let stdout = String::from_utf8_lossy(&ok.stdout);
+    assert!(stdout.contains(&format!("generate:6x4:seed=3: {} nodes, diameter ", made.len())), "{stdout}");
+    assert!(stdout.contains(&format!("wrote {}", file.display())), "{stdout}");
+    let back = navrl::map::Map::load(file.to_str().unwrap()).unwrap();
+    assert_eq!(back.geometry, made.geometry);
+    assert_eq!(back.nodes, made.nodes);
+
+    // The environment takes the file, and the spec itself, as --map.
+    let tiny = fixture("configs/tiny.toml");
+    for map in [file.to_str().unwrap(), "generate:6x4:seed=3"] {
+        let out = tmp.path().join(format!("rendered-{}", map.len()));
+        let ok = learner(&["render-map", "--config", tiny.to_str().unwrap(), "--map", map, "--out", out.to_str().unwrap()]);
+        assert!(ok.status.success(), "{map}: {}", String::from_utf8_lossy(&ok.stderr));
+        assert_eq!(std::fs::read_dir(out.join("views")).unwrap().count(), made.len(), "{map}");
+    }
+}
+
+#[test]
+fn town_refuses_bad_specs_and_other_maps_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("town.txt");
+    let cases = [
+        ("generate:0x3", "generate:0x3: blocks across must be in 2..=16, got 0"),
+        ("generate:8", "generate:8: expected the town's size as NxM blocks, got `8`"),
+        ("generate:8x8:seed=x", "the seed must be a whole number"),
+        ("builtin:town02", "--map builtin:town02: `town` writes generated towns only; expected generate:NxM"),
+        ("maps/town.txt", "--map maps/town.txt: `town` writes generated towns only"),
+    ];
+    for (spec, want) in cases {
+        let e = fails(&["town", "--map", spec, "--out", file.to_str().unwrap()]);
+        assert!(e.contains(want), "{spec}: stderr was:\n{e}");
+        assert!(!file.exists(), "{spec}: nothing may be written");
+    }
+    let e = render_map(&["--map", "generate:8x8:foo=1"], &tmp.path().join("rendered"));
+    assert!(e.contains("`env.map`: generate:8x8:foo=1: unknown option `foo=1`"), "{e}");
+}

@@ -2,7 +2,7 @@
 //! of their fenced code blocks is mapped to a program the way launch.sh maps it and parsed
 //! with that program's own parser (the learner's, or navrl-bridge's for `--role actors`); its
 //! `--set`s and the config files it names in the repository are resolved as a configuration.
-//! The cheap ones then run for real on the tiny map in a temporary folder: `render-map`,
+//! The cheap ones then run for real on the tiny map in a temporary folder: `render-map`, `town`,
 //! `report` (on a run folder from a tiny training run), `eval` (2 episodes) and every `--help`
 //! of the learner (the bridge's `--help` is rendered by its parser while parsing).
 //! Training, `sweep`, `bench` and `--role` lines are only parsed, and `./test.sh` lines are
@@ -227,7 +227,7 @@ enum Target {
 }
 
 /// The commands launch.sh passes on to the learner; anything else that is not a flag is refused.
-const LEARNER_COMMANDS: [&str; 7] = ["train", "render-map", "sweep", "report", "eval", "bench", "help"];
+const LEARNER_COMMANDS: [&str; 8] = ["train", "render-map", "town", "sweep", "report", "eval", "bench", "help"];
 
 /// launch.sh's argument handling: `--role` and `--listen` taken out anywhere, then the command.
 fn map_launch(args: &[String]) -> Result<Target, String> {
@@ -524,6 +524,7 @@ fn run_cheap(target: &Target, k: usize, tmp: &Path, trained: &mut Option<PathBuf
                 a.extend(["--config".into(), root().join("tests/fixtures/configs/tiny.toml").display().to_string()]);
                 with_flag(&a, "--map", &example_map)
             }
+            "town" => with_flag(&args, "--out", out.join("town.txt").to_str().unwrap()),
             "report" => {
                 let run = trained.get_or_insert_with(|| tiny_run(tmp)).clone();
                 vec!["report".into(), run.display().to_string()]

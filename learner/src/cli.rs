@@ -20,6 +20,8 @@ pub enum Command {
     Train(TrainArgs),
     /// Write every node's view as PNG, an overview picture and the map in the TOML map format.
     RenderMap(RenderMapArgs),
+    /// Write a generated town (--map generate:NxM[:seed=S]) as a CARLA planner file.
+    Town(TownArgs),
     /// Train the grid of settings (fusion x exploration x trust region x seeds) as child runs,
     /// then write their report (what `report` writes).
     Sweep(SweepArgs),
@@ -68,7 +70,8 @@ pub struct ConfigArgs {
     /// Override one key, e.g. --set learner.trust_region=false (repeatable, applied last).
     #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
     pub sets: Vec<String>,
-    /// The map: builtin:town02 (default), a .toml map file, or a CARLA planner file.
+    /// The map: builtin:town02 (default), a .toml map file, a CARLA planner file, or a generated
+    /// town, generate:NxM[:seed=S].
     #[arg(long, value_name = "FILE")]
     pub map: Option<String>,
 }
@@ -152,6 +155,17 @@ pub struct RenderMapArgs {
     pub out: PathBuf,
 }
 
+#[derive(Debug, Args)]
+pub struct TownArgs {
+    /// The town: generate:NxM or generate:NxM:seed=S, N x M blocks with N and M in 2..=16
+    /// (seed 1 when not given).
+    #[arg(long, value_name = "SPEC")]
+    pub map: String,
+    /// The planner file to write (replaced whole if it exists).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+}
+
 /// Run ids name files in /dev/shm: letters, digits and `-` only, at most 40 characters.
 fn parse_run_id(s: &str) -> Result<String, String> {
     if !s.is_empty() && s.len() <= 40 && s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
@@ -199,7 +213,8 @@ pub struct EvalArgs {
     /// A run folder (its latest checkpoint) or a checkpoint folder (checkpoints/epNNNNNNN).
     #[arg(long, value_name = "PATH")]
     pub checkpoint: PathBuf,
-    /// The map to evaluate on (default: the run's); views are built at the run's image size.
+    /// The map to evaluate on (default: the run's; a file, builtin:town02 or generate:NxM[:seed=S]);
+    /// views are built at the run's image size.
     #[arg(long, value_name = "FILE")]
     pub map: Option<String>,
     /// Episodes (default: the run's protocol.test_episodes, with the test's seed).
@@ -262,7 +277,7 @@ mod tests {
         for want in ["./launch.sh [train] [OPTIONS]", "--local", "--config", "--set", "--map", "--resume", "--out", "--actors", "--run-id", "--quiet"] {
             assert!(help.contains(want), "{want}:\n{help}");
         }
-        for want in ["./launch.sh render-map", "./launch.sh sweep", "./launch.sh report", "./launch.sh eval", "./launch.sh bench", "--role learner", "--role actors"] {
+        for want in ["./launch.sh render-map", "./launch.sh town", "./launch.sh sweep", "./launch.sh report", "./launch.sh eval", "./launch.sh bench", "--role learner", "--role actors"] {
             assert!(help.contains(want), "{want}:\n{help}");
         }
         assert!(!help.contains("bench-peer"), "hidden commands stay hidden:\n{help}");

@@ -1,5 +1,6 @@
 //! The learner: ACER updates over trajectories from actors, the paper's evaluation protocol,
-//! and the commands around them (`train`, `render-map`, `sweep`, `report`, `eval`, `bench`).
+//! and the commands around them (`train`, `render-map`, `town`, `sweep`, `report`, `eval`,
+//! `bench`).
 
 pub mod cli;
 pub mod acer;
@@ -20,6 +21,7 @@ pub fn run(cli: cli::Cli) -> Result<()> {
     match cli.command {
         cli::Command::Train(args) => commands::train::run(&args),
         cli::Command::RenderMap(args) => commands::render_map::run(&args),
+        cli::Command::Town(args) => commands::town::run(&args),
         cli::Command::Sweep(args) => commands::sweep::run(&args),
         cli::Command::Report(args) => commands::report::run(&args),
         cli::Command::Eval(args) => commands::eval::run(&args),

@@ -4,4 +4,5 @@ pub mod eval;
 pub mod render_map;
 pub mod report;
 pub mod sweep;
+pub mod town;
 pub mod train;

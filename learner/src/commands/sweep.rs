@@ -71,9 +71,10 @@ fn check_job(config: &ConfigArgs, job: &Job) -> Result<()> {
 }
 
 /// A map file as an absolute path, so that the runs' saved configs still find it from another
-/// working directory (`report` and `eval` load the map again); built-in maps stay as they are.
+/// working directory (`report` and `eval` load the map again); built-in maps and generated
+/// towns name no file and stay as they are.
 fn absolute_map(spec: String) -> String {
-    if spec.starts_with("builtin:") {
+    if spec.starts_with("builtin:") || navrl::map::generate::is_spec(&spec) {
         return spec;
     }
     std::path::absolute(&spec).map_or(spec, |p| p.display().to_string())
@@ -291,5 +292,12 @@ mod tests {
         );
         let job = Job { map: Some("builtin:town02".into()), ..job };
         assert_eq!(child_args(&config, &job, 1).last().map(String::as_str), Some("builtin:town02"), "the grid's map wins");
+    }
+
+    #[test]
+    fn only_map_files_are_made_absolute() {
+        assert_eq!(absolute_map("builtin:town02".into()), "builtin:town02");
+        assert_eq!(absolute_map("generate:8x8:seed=3".into()), "generate:8x8:seed=3");
+        assert!(std::path::Path::new(&absolute_map("maps/m.toml".into())).is_absolute());
     }
 }

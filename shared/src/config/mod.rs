@@ -42,7 +42,8 @@ pub struct RunConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvConfig {
-    /// `builtin:town02`, a `.toml` map or a CARLA planner file.
+    /// `builtin:town02`, `generate:NxM[:seed=S]` (a generated town), a `.toml` map or a CARLA
+    /// planner file.
     pub map: String,
     pub image_height: u32,
     pub image_width: u32,

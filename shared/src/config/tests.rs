@@ -58,6 +58,17 @@ fn bad_set_arguments_are_refused() {
 }
 
 #[test]
+fn generated_town_specs_are_checked_as_env_map() {
+    let mut l = ConfigLoader::new();
+    l.set("env.map=generate:6x4:seed=2").unwrap();
+    assert_eq!(l.finish().unwrap().env.map, "generate:6x4:seed=2");
+    let e = ConfigLoader::new().set("env.map=generate:6x40").unwrap().finish().unwrap_err().to_string();
+    assert!(e.starts_with("--set env.map=generate:6x40: `env.map`: generate:6x40: blocks down must be in 2..=16, got 40"), "{e}");
+    let e = err_of("[env]\nmap = \"generate:6x4:sed=2\"");
+    assert!(e.starts_with("my.toml: `env.map`: generate:6x4:sed=2: unknown option `sed=2`"), "{e}");
+}
+
+#[test]
 fn missing_file_is_an_error_naming_it() {
     let e = ConfigLoader::new().file(std::path::Path::new("/nonexistent/cfg.toml")).err().unwrap().to_string();
     assert!(e.starts_with("/nonexistent/cfg.toml: cannot read config file"), "{e}");

@@ -1,6 +1,7 @@
 //! Range checks that types alone cannot express. Each failure names the dotted key.
 
 use super::{Config, DeviceKind, LinkMode, RemoteConfig};
+use crate::map::generate;
 
 type Check = Result<(), (&'static str, String)>;
 
@@ -22,7 +23,11 @@ fn positive(x: f64, key: &'static str) -> Check {
 
 pub(super) fn validate(c: &Config) -> Check {
     let e = &c.env;
-    ensure(!e.map.is_empty(), "env.map", "must name a map (builtin:town02 or a file)")?;
+    ensure(!e.map.is_empty(), "env.map", "must name a map (builtin:town02, generate:NxM[:seed=S] or a file)")?;
+    if generate::is_spec(&e.map) {
+        // Refused here, with the key, rather than when the environment loads the map.
+        generate::TownSpec::parse(&e.map).map_err(|err| ("env.map", err.to_string()))?;
+    }
     ensure((16..=4096).contains(&e.image_height), "env.image_height", format!("must be 16..=4096 pixels, got {}", e.image_height))?;
     ensure((16..=4096).contains(&e.image_width), "env.image_width", format!("must be 16..=4096 pixels, got {}", e.image_width))?;
     ensure(e.max_episode_steps >= 1, "env.max_episode_steps", "must be at least 1")?;

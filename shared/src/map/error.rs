@@ -35,6 +35,9 @@ pub enum MapError {
     /// No start node can reach any other node, so no episode can be sampled.
     #[error("{file}: no (start, goal) pair is reachable; nothing to train on")]
     NoReachablePair { file: String },
+    /// A `generate:` spec is not `generate:NxM[:seed=S]` with sizes in range.
+    #[error("{spec}: {message}")]
+    TownSpec { spec: String, message: String },
     /// No built-in map has that name.
     #[error("builtin:{name}: no such built-in map (available: town02)")]
     UnknownBuiltin { name: String },

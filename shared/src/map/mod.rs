@@ -2,12 +2,13 @@
 //! the three relative turns leads to another node or off the road.
 //!
 //! Maps come from CARLA planner files ([`planner`]), from the project's own TOML format
-//! ([`dataset`], which also describes image datasets captured elsewhere), or from the built-in
-//! Town 02 ([`builtin`]).
+//! ([`dataset`], which also describes image datasets captured elsewhere), from the built-in
+//! Town 02 ([`builtin`]), or from the seeded town generator ([`generate`]).
 
 pub mod builtin;
 pub mod dataset;
 pub mod error;
+pub mod generate;
 pub mod geometry;
 pub mod graph;
 pub mod picture;
@@ -103,11 +104,14 @@ impl Map {
         self.nodes.iter().position(|n| n.id == id)
     }
 
-    /// Loads `builtin:town02` (or `town02`) or a file: `.toml` is the project's map format, any
-    /// other extension a CARLA planner file.
+    /// Loads `builtin:town02`, a generated town (`generate:NxM[:seed=S]`, see [`generate`]) or
+    /// a file: `.toml` is the project's map format, any other extension a CARLA planner file.
     pub fn load(spec: &str) -> Result<Map, MapError> {
         if let Some(name) = spec.strip_prefix("builtin:") {
             return builtin::load(name);
+        }
+        if generate::is_spec(spec) {
+            return generate::generate(&generate::TownSpec::parse(spec)?);
         }
         let path = Path::new(spec);
         if path.extension().is_some_and(|e| e == "toml") {

@@ -137,3 +137,11 @@ fn round_trip_through_toml_keeps_the_graph() {
         assert_eq!(b.view, ViewSource::Image(format!("/d/views/node{i:02}.png").into()));
     }
 }
+
+#[test]
+fn planner_refuses_two_roads_that_count_as_the_same_turn() {
+    // Arriving eastwards at (10,0), both roads on are within the straight-on angle.
+    let text = "h\nh\nh\nh\n25, 25\n0,0 10,0 10\n10,0 20,1 10\n10,0 20,-1 10\n20,1 0,0 20\n20,-1 0,0 20\n";
+    let e = planner::parse(text, "t", "fork.txt").unwrap_err().to_string();
+    assert_eq!(e, "fork.txt: node 0: roads to nodes 1 and 2 both count as `straight`; the planner graph is ambiguous here");
+}
