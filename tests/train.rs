@@ -52,7 +52,7 @@ fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
     for key in ["test_mean_return", "env_steps", "learner_updates", "wall_seconds"] {
         assert!(s[key].as_f64().unwrap() > 0.0 || key == "test_mean_return", "{key} in summary.json");
     }
-    assert!(s["train_episodes"].as_u64().unwrap() >= 600);
+    assert_eq!(s["train_episodes"].as_u64().unwrap(), 600, "exactly the protocol's episodes");
 
     let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     let rows: Vec<&str> = metrics.lines().collect();

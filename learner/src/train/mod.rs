@@ -117,6 +117,8 @@ pub struct Summary {
     pub replay_memory_mb: f64,
     /// The learner process's peak resident memory (VmHWM), MB; 0 where /proc is missing.
     pub peak_rss_mb: f64,
+    /// Trajectories that arrived after `train_episodes` were done, left out of training.
+    pub trajectories_after_end: u64,
     /// `env.appearance` of the run.
     pub appearance: String,
     /// How success was judged.
@@ -183,6 +185,8 @@ pub struct Trainer {
     device: Device,
     /// What the training environments drew, when the trainer can see them (single process).
     pub train_draws: Option<navrl::env::DrawLog>,
+    /// Trajectories that arrived after the protocol's episodes were done.
+    after_end: u64,
 }
 
 impl Trainer {
@@ -226,6 +230,7 @@ impl Trainer {
             lag_total: (0.0, 0.0),
             device,
             train_draws: None,
+            after_end: 0,
             cfg,
         })
     }
@@ -248,8 +253,15 @@ impl Trainer {
     }
 
     /// Takes one trajectory from an actor.
+    /// Takes in one trajectory. Once `protocol.train_episodes` episodes have ended, the
+    /// protocol's count is met exactly: trajectories still in flight (episodes the actors were
+    /// in the middle of) are neither counted nor trained on, only tallied.
     pub fn ingest(&mut self, t: &impl TrajectoryView) {
         let meta = t.meta();
+        if self.done() {
+            self.after_end += 1;
+            return;
+        }
         tracing::debug!(actor = meta.actor_id, seq = meta.seq, version = meta.policy_version, steps = t.len(), "received trajectory");
         if let Err(e) = navrl::stage!("replay_insert", self.replay.insert(t)) {
             // Cannot happen with this binary's actors (they name only views the learner
@@ -471,6 +483,7 @@ impl Trainer {
             policy_lag_mean: if self.lag_total.1 > 0.0 { self.lag_total.0 / self.lag_total.1 } else { 0.0 },
             replay_memory_mb: self.replay.memory_bytes() as f64 / 1e6,
             peak_rss_mb: peak_rss_mb(),
+            trajectories_after_end: self.after_end,
             appearance: c.env.appearance.name().into(),
             success_rule: navrl::env::SuccessRule::from_config(c).describe(),
             test_unseen_conditions: unseen_conditions.map(|x| x.0),

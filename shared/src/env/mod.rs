@@ -117,6 +117,16 @@ impl World {
         let mut views = ViewSet::load(&map, cfg.env.image_height, cfg.env.image_width, &settings)?;
         let renderer = map.geometry.as_ref().map(|g| crate::render::Renderer::new(g, &settings));
         let appearance = Appearance::new(cfg, &map, renderer);
+        let rendered = map.nodes.iter().filter(|n| matches!(n.view, crate::map::ViewSource::Rendered)).count();
+        if appearance.mode != crate::config::AppearanceMode::Fixed && rendered < map.len() {
+            tracing::warn!(
+                "env.appearance = {}: {} of the {} nodes of {} have image files, which look the same in every condition",
+                appearance.mode.name(),
+                map.len() - rendered,
+                map.len(),
+                map.source
+            );
+        }
         let plan = appearance.variant_plan();
         if !plan.is_empty() {
             let geometry = map.geometry.as_ref();

@@ -13,6 +13,8 @@ pub struct ViewSet {
     pub height: u32,
     pub width: u32,
     data: Vec<u8>,
+    /// Views before any [`with_variants`](Self::with_variants): one per node.
+    references: usize,
 }
 
 impl ViewSet {
@@ -40,7 +42,7 @@ impl ViewSet {
             assert_eq!(img.dimensions(), (width, height), "ViewSet::from_images needs equal sizes");
             data.extend_from_slice(img.as_raw());
         }
-        ViewSet { height, width, data }
+        ViewSet { height, width, data, references: images.len() }
     }
 
     /// Loads image files (grayscale, resized to the configured size) and renders the rest.
@@ -95,11 +97,11 @@ impl ViewSet {
         self
     }
 
-    /// Pairs of nodes whose views are byte-identical (the agent cannot tell them apart).
+    /// Pairs of nodes whose reference views are byte-identical (the agent cannot tell them apart).
     pub fn identical_pairs(&self) -> Vec<(usize, usize)> {
         let mut out = Vec::new();
-        for a in 0..self.len() {
-            for b in a + 1..self.len() {
+        for a in 0..self.references {
+            for b in a + 1..self.references {
                 if self.view(a) == self.view(b) {
                     out.push((a, b));
                 }
