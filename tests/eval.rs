@@ -67,6 +67,20 @@ fn a_trained_run_is_reported_and_evaluated() {
     let e = json(&ev2.join("eval.json"));
     assert_eq!((e["episodes"].as_u64(), e["map"].as_str(), e["image_width"].as_u64()), (Some(10), Some("builtin:town02"), Some(86)));
     assert!(ev2.join("routes/route_010.png").is_file() || ev2.join("routes/route_008.png").is_file());
+
+    // The same agent in a world whose pictures change at every visit, on held-out conditions.
+    let planner = root().join("shared/maps/example/two_blocks_planner.txt");
+    let ev3 = tmp.path().join("eval-per-visit");
+    let said = ok(&["eval", "--checkpoint", r, "--map", planner.to_str().unwrap(), "--set", "env.appearance=per_visit", "--split", "unseen_conditions", "--episodes", "10", "--out", ev3.to_str().unwrap()]);
+    assert!(said.contains("(per_visit, unseen_conditions)"), "{said}");
+    let e = json(&ev3.join("eval.json"));
+    assert_eq!((e["appearance"].as_str(), e["split"].as_str(), e["episodes"].as_u64()), (Some("per_visit"), Some("unseen_conditions"), Some(10)));
+    // The network is the run's: its keys cannot be changed, and nothing is written.
+    let ev4 = tmp.path().join("eval-refused");
+    let out = learner(&["eval", "--checkpoint", r, "--set", "model.fusion=concat", "--out", ev4.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("--set model.fusion=concat") && err.contains("the network is the run's"), "{err}");
+    assert!(!ev4.exists());
 }
 
 #[test]

@@ -220,6 +220,15 @@ pub struct EvalArgs {
     /// Episodes (default: the run's protocol.test_episodes, with the test's seed).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
     pub episodes: Option<u32>,
+    /// Change the world the agent is tested in, e.g. --set env.appearance=per_visit
+    /// (repeatable; [env] except the image size, [render] and [protocol] keys: the network
+    /// stays the run's).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Which test: seen (training's conditions and goals), unseen_conditions (held-out
+    /// conditions) or unseen_goals (the goals held out of training).
+    #[arg(long, value_name = "SPLIT", value_parser = ["seen", "unseen_conditions", "unseen_goals"], default_value = "seen")]
+    pub split: String,
     /// Folder for eval.json and routes/ (default: <run folder>/eval).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,

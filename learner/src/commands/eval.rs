@@ -11,8 +11,9 @@ use std::sync::Arc;
 use anyhow::{Context, Result};
 use serde::Serialize;
 
-use navrl::env::{EnvSettings, Outcome, World};
-use navrl::eval::evaluate;
+use navrl::config::{Config, ConfigLoader};
+use navrl::env::{EnvSettings, Outcome, Split, World};
+use navrl::eval::{evaluate, EvalSettings};
 
 use crate::cli::EvalArgs;
 use crate::report::routes::{encode_png, RoutePainter};
@@ -47,12 +48,45 @@ struct EvalJson {
     mean_return: f64,
     mean_length: f64,
     mean_entropy: f64,
+    appearance: &'static str,
+    split: String,
     per_episode: Vec<EpisodeJson>,
+}
+
+/// Keys `--set` may change: the world and the protocol, not the network (whose layers are
+/// sized by the image size and the model keys).
+fn settable(key: &str) -> bool {
+    (key.starts_with("env.") || key.starts_with("render.") || key.starts_with("protocol.")) && !key.starts_with("env.image_")
+}
+
+/// The run's configuration with `sets` layered on top, validated.
+fn with_sets(run: &Config, sets: &[String]) -> Result<Config> {
+    if sets.is_empty() {
+        return Ok(run.clone());
+    }
+    let mut l = ConfigLoader::new();
+    l.text(&run.to_toml(), "the run's config.toml")?;
+    for s in sets {
+        let key = s.split_once('=').map_or(s.as_str(), |(k, _)| k.trim());
+        if !settable(key) {
+            anyhow::bail!("--set {s}: eval changes only [env] (not env.image_*), [render] and [protocol] keys; the network is the run's");
+        }
+        l.set(s)?;
+    }
+    Ok(l.finish()?)
+}
+
+fn split_named(name: &str) -> Split {
+    match name {
+        "unseen_conditions" => Split::UNSEEN_CONDITIONS,
+        "unseen_goals" => Split::UNSEEN_GOALS,
+        _ => Split::TRAIN,
+    }
 }
 
 pub fn run(args: &EvalArgs) -> Result<()> {
     let agent = TrainedAgent::load(&args.checkpoint)?;
-    let mut cfg = agent.config.clone();
+    let mut cfg = with_sets(&agent.config, &args.sets)?;
     if let Some(map) = &args.map {
         cfg.env.map = map.clone();
     }
@@ -61,7 +95,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     }
     let world = Arc::new(World::from_config(&cfg).with_context(|| format!("loading map {} for {}", cfg.env.map, agent.checkpoint.display()))?);
     tracing::info!("{}", world.summary());
-    let settings = test_settings(&cfg, args.episodes);
+    let settings = EvalSettings { split: split_named(&args.split), ..test_settings(&cfg, args.episodes) };
     let r = evaluate(&agent.model.net, &world, EnvSettings::from_config(&cfg), settings, agent.device);
 
     let id = |i: usize| world.map.nodes[i].id;
@@ -94,6 +128,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         mean_return: r.mean_return,
         mean_length: r.mean_length,
         mean_entropy: r.mean_entropy,
+        appearance: cfg.env.appearance.name(),
+        split: args.split.clone(),
         per_episode,
     };
     let mut files: Vec<(PathBuf, Vec<u8>)> = vec![("eval.json".into(), serde_json::to_vec_pretty(&json)?)];
@@ -112,9 +148,11 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         navrl::fsutil::write_atomic(&path, bytes)?;
     }
     println!(
-        "{} on {}: success {:.1}%, return {:.2}, length {:.2} over {} episodes — {}",
+        "{} on {} ({}, {}): success {:.1}%, return {:.2}, length {:.2} over {} episodes — {}",
         agent.checkpoint.display(),
         cfg.env.map,
+        cfg.env.appearance.name(),
+        args.split,
         100.0 * r.success_rate,
         r.mean_return,
         r.mean_length,
