@@ -3,7 +3,8 @@
 //! decodable figures, a second sweep skips everything, a run that lost its summary is resumed
 //! alone and one that is gone is trained again (with plain progress lines, stderr being no
 //! terminal); failed runs are named, with the report of the others, or no report when none
-//! finished.
+//! finished. A sweep beyond the paper's world (changing appearance, held-out goals, an
+//! exploration the paper did not have) gets its columns and held-out tables.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -160,6 +161,41 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
     assert!(fourth.contains("3 already finished (skipped), 0 to resume, 1 to start"), "{fourth}");
     assert!(fourth.contains("progress 3/4 runs  running 1  failed 0  ETA"), "{fourth}");
     assert!(summaries[3].is_file());
+}
+
+#[test]
+fn a_sweep_beyond_the_papers_world_reports_its_columns_and_held_out_tests() {
+    let tmp = tempfile::tempdir().unwrap();
+    let grid = tmp.path().join("grid.toml");
+    std::fs::write(&grid, "[sweep]\nfusions = [\"hadamard\"]\nexplorations = [\"categorical\", \"adaptive\"]\ntrust_region = [true]\nseeds = 1\n").unwrap();
+    let out = tmp.path().join("sweep");
+    ok(&[
+        "sweep", "--grid", grid.to_str().unwrap(),
+        "--config", "tests/fixtures/configs/tiny.toml",
+        "--map", "shared/maps/example/two_blocks_planner.txt",
+        "--set", "env.appearance=per_visit",
+        "--set", "env.held_out_goals=0.25",
+        "--set", "protocol.train_episodes=100",
+        "--set", "protocol.eval_episodes=10",
+        "--set", "protocol.test_episodes=20",
+        "--parallel", "2", "--quiet", "--out", out.to_str().unwrap(),
+    ]);
+    let table = std::fs::read_to_string(out.join("TABLE.md")).unwrap();
+    assert!(table.contains("Appearance `per_visit` · success rule: "), "{table}");
+    assert!(table.contains("Test success on training's conditions and goals (%)"), "{table}");
+    assert!(table.contains("| fusion | categorical TRPO | adaptive ε TRPO |\n"), "{table}");
+    let row = table.lines().find(|l| l.starts_with("| hadamard |")).unwrap_or_else(|| panic!("no hadamard row in:\n{table}"));
+    assert!(row.contains("(n=1) · paper 85 |") && row.ends_with("(n=1) · paper — |"), "{row}");
+    for title in ["Test success on unseen conditions (%)", "Test success on unseen goals (%)"] {
+        let at = table.find(title).unwrap_or_else(|| panic!("no `{title}` in:\n{table}"));
+        let hadamard = table[at..].lines().find(|l| l.starts_with("| hadamard |")).unwrap();
+        assert_eq!(hadamard.matches("(n=1)").count(), 2, "{title}: {hadamard}");
+    }
+    let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
+    assert!(csv.contains(",test_unseen_conditions_pct,hadamard,") && csv.contains(",test_unseen_goals_pct,hadamard,"), "{csv}");
+    let report = std::fs::read_to_string(out.join("REPORT.md")).unwrap();
+    assert!(report.contains("Test success on unseen conditions averages") && report.contains("Test success on unseen goals averages"), "{report}");
+    assert!(report.contains("figures/return_hadamard.png"), "{report}");
 }
 
 #[test]

@@ -19,7 +19,7 @@ use crate::report::findings::findings;
 use crate::report::routes::{encode_png, pick, RoutePainter};
 use crate::report::runs::{discover, map_label, EvalRow, Run, Setting};
 use crate::report::stats::{mean_curve, CurvePoint};
-use crate::report::table::{column_title, fmt_seconds, fusion_title, Table, COLUMNS};
+use crate::report::table::{column_title, columns, fmt_seconds, fusion_title, Column, Table};
 use crate::trained::{test_settings, TrainedAgent};
 
 /// Routes drawn per map in the report.
@@ -80,6 +80,8 @@ pub fn write(dir: &Path) -> Result<Written> {
     let mut table_md = String::new();
     let mut csv = String::new();
     let mut report = String::new();
+    // One set of columns for every map, so that the maps' tables (and table.csv's rows) line up.
+    let columns = columns(&runs.iter().collect::<Vec<&Run>>());
     let finished = runs.iter().filter(|r| r.summary.is_some()).count();
     let _ = writeln!(report, "# Report: {}\n", dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned()));
     let _ = writeln!(
@@ -93,7 +95,7 @@ pub fn write(dir: &Path) -> Result<Written> {
         dir.display()
     );
     for g in &groups {
-        let table = Table::build(&g.runs);
+        let table = Table::build_with(&g.runs, columns.clone());
         let heading = if several { format!("## Map `{}`\n\n", g.map) } else { String::new() };
         let _ = write!(table_md, "{heading}{}", table.markdown());
         let table_csv = table.csv(&g.map);
@@ -164,13 +166,13 @@ fn curve(g: &Group, s: &Setting, metric: impl Fn(&EvalRow) -> f64) -> Vec<CurveP
 fn best_settings(table: &Table) -> Vec<(Setting, f64)> {
     let mut out = Vec::new();
     for row in &table.rows {
-        let best = row.cells.iter().enumerate().filter_map(|(c, cell)| cell.success.map(|s| (c, s.mean))).fold(None, |b: Option<(usize, f64)>, x| match b {
+        let measured = table.columns.iter().zip(&row.cells).filter_map(|(column, cell)| cell.success.map(|s| (*column, s.mean)));
+        let best = measured.fold(None, |b: Option<(Column, f64)>, x| match b {
             Some(b) if b.1 >= x.1 => Some(b),
             _ => Some(x),
         });
-        if let Some((c, mean)) = best {
-            let (exploration, trust_region) = COLUMNS[c];
-            out.push((Setting { fusion: row.fusion, exploration, trust_region }, mean));
+        if let Some((column, mean)) = best {
+            out.push((column.setting(row.fusion), mean));
         }
     }
     out
@@ -191,14 +193,16 @@ fn chart(title: String, y_label: &str, series: Vec<Series>, y_range: Option<(f64
     Chart { title, x_label: "training episodes".into(), y_label: y_label.into(), series, y_range, legend }
 }
 
-/// Figures (a)–(c): return per fusion for its six settings, and the best setting of each fusion.
+/// Figures (a)–(c): return per fusion for each of the table's columns, and the best setting of
+/// each fusion.
 fn curve_figures(g: &Group, table: &Table, h: &str, files: &mut Files) -> Result<String> {
     let mut md = format!("{h} Learning curves\n\nMean over seeds with a ±std band; solid lines with the trust region (TRPO), dashed without.\n\n");
     let fusions: Vec<Fusion> = table.rows.iter().filter(|r| r.cells.iter().any(|c| c.success.is_some())).map(|r| r.fusion).collect();
     for &f in &fusions {
-        let series: Vec<Series> = COLUMNS
+        let series: Vec<Series> = table
+            .columns
             .iter()
-            .map(|&(e, tr)| Series { label: column_title(e, tr), color: exploration_color(e), dashed: !tr, points: curve(g, &Setting { fusion: f, exploration: e, trust_region: tr }, |x| x.eval_return) })
+            .map(|&c| Series { label: c.title(), color: exploration_color(c.exploration), dashed: !c.trust_region, points: curve(g, &c.setting(f), |x| x.eval_return) })
             .filter(|s| !s.points.is_empty())
             .collect();
         let stem = format!("return_{}{}", f.name(), g.suffix);

@@ -5,15 +5,42 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use navrl::config::{Config, ConfigLoader, Exploration, Fusion};
+use navrl::env::SuccessRule;
 use serde::Deserialize;
 
-/// The fields of `summary.json` the report uses (the file has more).
-#[derive(Clone, Debug, Deserialize)]
+/// The fields of `summary.json` the report uses (the file has more). The fields after
+/// `wall_seconds` came with the appearance and held-out splits; summaries written before them
+/// lack them, so they default to "not there".
+#[derive(Clone, Debug, Default, Deserialize)]
 pub struct RunSummary {
     pub test_success_rate: f64,
     pub test_mean_return: f64,
     pub train_episodes: u64,
     pub wall_seconds: f64,
+    /// `env.appearance` of the run: fixed | variants | per_visit.
+    #[serde(default)]
+    pub appearance: Option<String>,
+    /// How success was judged, in words.
+    #[serde(default)]
+    pub success_rule: Option<String>,
+    /// The test on held-out rendering conditions; null when the world's pictures never vary.
+    #[serde(default)]
+    pub test_unseen_conditions: Option<SplitSummary>,
+    /// The test on held-out goals; null when no goal was held out.
+    #[serde(default)]
+    pub test_unseen_goals: Option<SplitSummary>,
+}
+
+/// One held-out test split of `summary.json`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
+pub struct SplitSummary {
+    pub success_rate: f64,
+    #[serde(default)]
+    pub mean_return: f64,
+    #[serde(default)]
+    pub mean_length: f64,
+    #[serde(default)]
+    pub episodes: usize,
 }
 
 /// One evaluation row of `metrics.csv`.
@@ -89,6 +116,16 @@ impl Run {
     /// The last evaluation's mean return (the "final evaluation return" of the tables).
     pub fn final_eval_return(&self) -> Option<f64> {
         self.rows.last().map(|r| r.eval_return)
+    }
+
+    /// The run's appearance mode: its summary's, else (a summary from before the field) its config's.
+    pub fn appearance(&self) -> String {
+        self.summary.as_ref().and_then(|s| s.appearance.clone()).unwrap_or_else(|| self.config.env.appearance.name().to_string())
+    }
+
+    /// The run's success rule in words: its summary's, else its config's.
+    pub fn success_rule(&self) -> String {
+        self.summary.as_ref().and_then(|s| s.success_rule.clone()).unwrap_or_else(|| SuccessRule::from_config(&self.config).describe())
     }
 }
 
@@ -176,6 +213,50 @@ mod tests {
         assert!(format!("{e:#}").contains("no `charts/eval_success` column"), "{e:#}");
         let e = parse_metrics("train_episode,charts/eval_return,charts/eval_success,charts/policy_entropy\n100,x,1,1\n").unwrap_err();
         assert!(format!("{e:#}").contains("line 2: `x` is not a number"), "{e:#}");
+    }
+
+    #[test]
+    fn summaries_with_and_without_the_split_fields_parse() {
+        // A summary.json from before the appearance and held-out splits, with fields the report ignores.
+        let old = r#"{"test_success_rate": 0.5, "test_mean_return": 1.5, "test_mean_length": 7.0, "test_episodes": 100,
+            "train_episodes": 300, "wall_seconds": 12.0, "fusion": "concat", "actors": {}}"#;
+        let s: RunSummary = serde_json::from_str(old).unwrap();
+        assert_eq!((s.test_success_rate, s.train_episodes), (0.5, 300));
+        assert!(s.appearance.is_none() && s.success_rule.is_none() && s.test_unseen_conditions.is_none() && s.test_unseen_goals.is_none());
+        let new = r#"{"test_success_rate": 0.5, "test_mean_return": 1.5, "train_episodes": 300, "wall_seconds": 12.0,
+            "appearance": "per_visit", "success_rule": "goal within shortest path + 2 actions",
+            "test_unseen_conditions": {"success_rate": 0.25, "mean_return": -1.0, "mean_length": 9.5, "episodes": 40},
+            "test_unseen_goals": null, "held_out_goals": [3, 7], "draws": {"train": {}}}"#;
+        let s: RunSummary = serde_json::from_str(new).unwrap();
+        assert_eq!(s.appearance.as_deref(), Some("per_visit"));
+        assert_eq!(s.test_unseen_conditions, Some(SplitSummary { success_rate: 0.25, mean_return: -1.0, mean_length: 9.5, episodes: 40 }));
+        assert!(s.test_unseen_goals.is_none());
+        assert!(serde_json::from_str::<RunSummary>(r#"{"test_success_rate": "high"}"#).is_err(), "a wrong type is an error, not a panic");
+    }
+
+    #[test]
+    fn a_run_folder_with_an_older_summary_loads() {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(tmp.path().join("config.toml"), Config::default_config().to_toml()).unwrap();
+        std::fs::write(tmp.path().join("summary.json"), r#"{"test_success_rate": 0.25, "test_mean_return": 0.0, "train_episodes": 100, "wall_seconds": 3.0}"#).unwrap();
+        let run = Run::load(tmp.path()).unwrap();
+        let s = run.summary.as_ref().unwrap();
+        assert_eq!(s.test_success_rate, 0.25);
+        assert!(s.test_unseen_conditions.is_none() && s.test_unseen_goals.is_none());
+        assert_eq!(run.appearance(), "fixed");
+        std::fs::write(tmp.path().join("summary.json"), "{\"test_success_rate\": ").unwrap();
+        let e = Run::load(tmp.path()).unwrap_err();
+        assert!(format!("{e:#}").contains("not a summary.json of a run"), "{e:#}");
+    }
+
+    #[test]
+    fn appearance_and_rule_fall_back_to_the_config() {
+        let config = Config::default_config();
+        let setting = Setting { fusion: config.model.fusion, exploration: config.exploration.exploration, trust_region: config.learner.trust_region };
+        let mut run = Run { dir: "x".into(), name: "x".into(), config, setting, summary: Some(RunSummary::default()), rows: vec![] };
+        assert_eq!((run.appearance().as_str(), run.success_rule().as_str()), ("fixed", "goal in fewer than 10 actions"));
+        run.summary = Some(RunSummary { appearance: Some("variants".into()), success_rule: Some("goal within shortest path + 2 actions".into()), ..Default::default() });
+        assert_eq!((run.appearance().as_str(), run.success_rule().as_str()), ("variants", "goal within shortest path + 2 actions"));
     }
 
     #[test]

@@ -1,33 +1,85 @@
 //! Table I of the paper: test success per fusion (rows) and exploration × trust region
 //! (columns), here as mean ± std over seeds beside the paper's single-run figure; plus the same
-//! layout for the final evaluation return and the wall time per run.
+//! layout for the tests on held-out conditions and goals (when runs have them), the final
+//! evaluation return and the wall time per run.
+//!
+//! Runs within the paper's explorations keep the paper's six columns, so that a partial
+//! reproduction still sits beside every figure of the paper. Runs with an exploration the paper
+//! did not have get their columns from the runs: the explorations present (in
+//! `Exploration::ALL` order), each with the trust-region values present (on before off).
 
-use navrl::config::{Exploration, Fusion};
+use std::collections::BTreeSet;
 
-use super::runs::{Run, Setting};
+use navrl::config::{AppearanceMode, Exploration, Fusion};
+use navrl::env::SuccessRule;
+
+use super::runs::{Run, RunSummary, Setting, SplitSummary};
 use super::stats::Spread;
 
+/// A column of the table: an exploration with the trust region on or off.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Column {
+    pub exploration: Exploration,
+    pub trust_region: bool,
+}
+
+impl Column {
+    const fn new(exploration: Exploration, trust_region: bool) -> Column {
+        Column { exploration, trust_region }
+    }
+
+    pub fn title(self) -> String {
+        column_title(self.exploration, self.trust_region)
+    }
+
+    pub fn slug(self) -> String {
+        column_slug(self.exploration, self.trust_region)
+    }
+
+    /// The setting of this column in the row of `fusion`.
+    pub fn setting(self, fusion: Fusion) -> Setting {
+        Setting { fusion, exploration: self.exploration, trust_region: self.trust_region }
+    }
+}
+
 /// Table I's columns, in the paper's order.
-pub const COLUMNS: [(Exploration, bool); 6] = [
-    (Exploration::EpsilonGreedy, true),
-    (Exploration::EpsilonGreedy, false),
-    (Exploration::Categorical, true),
-    (Exploration::Categorical, false),
-    (Exploration::EpsilonCategorical, true),
-    (Exploration::EpsilonCategorical, false),
+pub const PAPER_COLUMNS: [Column; 6] = [
+    Column::new(Exploration::EpsilonGreedy, true),
+    Column::new(Exploration::EpsilonGreedy, false),
+    Column::new(Exploration::Categorical, true),
+    Column::new(Exploration::Categorical, false),
+    Column::new(Exploration::EpsilonCategorical, true),
+    Column::new(Exploration::EpsilonCategorical, false),
 ];
 
 /// The paper's rows; FiLM is this project's addition and gets a row only when it was run.
 const PAPER_ROWS: [Fusion; 3] = [Fusion::Concat, Fusion::Hadamard, Fusion::GatedAttention];
 
-/// Table I of the paper: test success in percent, one run per cell, in [`COLUMNS`] order.
-pub fn paper_success(fusion: Fusion) -> Option<[f64; 6]> {
+/// Table I of the paper: test success in percent, one run per cell, in [`PAPER_COLUMNS`] order.
+fn paper_row(fusion: Fusion) -> Option<[f64; 6]> {
     match fusion {
         Fusion::Concat => Some([38.0, 62.0, 47.0, 66.0, 65.0, 43.0]),
         Fusion::Hadamard => Some([80.0, 63.0, 85.0, 4.0, 94.0, 68.0]),
         Fusion::GatedAttention => Some([64.0, 1.0, 5.0, 98.0, 99.0, 14.0]),
         Fusion::Film => None,
     }
+}
+
+/// The paper's test success (percent) of a setting; `None` for settings it did not run.
+pub fn paper_success(fusion: Fusion, column: Column) -> Option<f64> {
+    let c = PAPER_COLUMNS.iter().position(|&x| x == column)?;
+    paper_row(fusion).map(|row| row[c])
+}
+
+/// The columns of a table of these runs (see the module's documentation).
+pub fn columns(runs: &[&Run]) -> Vec<Column> {
+    let within_paper = runs.iter().all(|r| PAPER_COLUMNS.iter().any(|c| c.exploration == r.setting.exploration));
+    if within_paper {
+        return PAPER_COLUMNS.to_vec();
+    }
+    let explorations = Exploration::ALL.into_iter().filter(|&e| runs.iter().any(|r| r.setting.exploration == e));
+    let trust: Vec<bool> = [true, false].into_iter().filter(|&tr| runs.iter().any(|r| r.setting.trust_region == tr)).collect();
+    explorations.flat_map(|e| trust.iter().map(move |&tr| Column::new(e, tr))).collect()
 }
 
 pub fn fusion_title(f: Fusion) -> &'static str {
@@ -58,11 +110,80 @@ pub fn column_slug(e: Exploration, trust_region: bool) -> String {
     format!("{}_{}", e.name(), if trust_region { "trpo" } else { "no_trpo" })
 }
 
+/// A test split held out of training, which `summary.json` reports beside the main test.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HeldOut {
+    Conditions,
+    Goals,
+}
+
+impl HeldOut {
+    pub const ALL: [HeldOut; 2] = [HeldOut::Conditions, HeldOut::Goals];
+
+    /// `unseen conditions`, as in the tables' titles.
+    pub fn title(self) -> &'static str {
+        match self {
+            HeldOut::Conditions => "unseen conditions",
+            HeldOut::Goals => "unseen goals",
+        }
+    }
+
+    /// The metric's name in table.csv.
+    fn metric(self) -> &'static str {
+        match self {
+            HeldOut::Conditions => "test_unseen_conditions_pct",
+            HeldOut::Goals => "test_unseen_goals_pct",
+        }
+    }
+
+    fn of(self, s: &RunSummary) -> Option<SplitSummary> {
+        match self {
+            HeldOut::Conditions => s.test_unseen_conditions,
+            HeldOut::Goals => s.test_unseen_goals,
+        }
+    }
+
+    pub fn cell(self, c: &Cell) -> HeldOutCell {
+        match self {
+            HeldOut::Conditions => c.unseen_conditions,
+            HeldOut::Goals => c.unseen_goals,
+        }
+    }
+
+    pub fn gap(self, t: &Table) -> Option<Gap> {
+        match self {
+            HeldOut::Conditions => t.conditions_gap,
+            HeldOut::Goals => t.goals_gap,
+        }
+    }
+}
+
+/// What the finished runs of one setting give on a held-out test split.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HeldOutCell {
+    /// Test success on the split, percent.
+    pub success: Option<Spread>,
+    /// Test success on training's conditions and goals minus on the split, percentage points,
+    /// over the runs tested on both.
+    pub drop: Option<Spread>,
+}
+
+/// Test success over all finished runs tested on training's conditions and goals and on a
+/// held-out split, percent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gap {
+    pub runs: usize,
+    pub seen: f64,
+    pub unseen: f64,
+}
+
 /// What the finished runs of one setting give.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Cell {
     /// Test success, percent.
     pub success: Option<Spread>,
+    pub unseen_conditions: HeldOutCell,
+    pub unseen_goals: HeldOutCell,
     pub final_return: Option<Spread>,
     pub wall_seconds: Option<Spread>,
     /// The paper's test success, percent.
@@ -72,17 +193,33 @@ pub struct Cell {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
     pub fusion: Fusion,
-    pub cells: [Cell; 6],
+    /// One per column of the table, in its order.
+    pub cells: Vec<Cell>,
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Table {
+    pub columns: Vec<Column>,
     pub rows: Vec<Row>,
+    /// The distinct appearance modes of the finished runs, sorted.
+    pub appearances: Vec<String>,
+    /// The distinct success rules (in words) of the finished runs, sorted.
+    pub success_rules: Vec<String>,
+    pub conditions_gap: Option<Gap>,
+    pub goals_gap: Option<Gap>,
 }
+
+/// A finished run with its summary.
+type Done<'a> = (&'a Run, &'a RunSummary);
 
 impl Table {
     /// Cells from the finished runs (those with `summary.json`); unfinished runs are left out.
     pub fn build(runs: &[&Run]) -> Table {
+        Table::build_with(runs, columns(runs))
+    }
+
+    /// The same with the columns given, so that the tables of several maps line up.
+    pub fn build_with(runs: &[&Run], columns: Vec<Column>) -> Table {
         let mut fusions: Vec<Fusion> = PAPER_ROWS.to_vec();
         for r in runs {
             if !fusions.contains(&r.setting.fusion) {
@@ -90,36 +227,42 @@ impl Table {
             }
         }
         fusions.sort_by_key(|f| Fusion::ALL.iter().position(|x| x == f));
-        let rows = fusions
-            .into_iter()
-            .map(|fusion| {
-                let paper = paper_success(fusion);
-                let cells = std::array::from_fn(|c| {
-                    let (exploration, trust_region) = COLUMNS[c];
-                    let setting = Setting { fusion, exploration, trust_region };
-                    let done: Vec<&&Run> = runs.iter().filter(|r| r.setting == setting && r.summary.is_some()).collect();
-                    let of = |f: &dyn Fn(&Run) -> Option<f64>| Spread::of(&done.iter().filter_map(|r| f(r)).collect::<Vec<f64>>());
-                    Cell {
-                        success: of(&|r| r.summary.as_ref().map(|s| s.test_success_rate)).map(|s| s.scaled(100.0)),
-                        final_return: of(&|r| r.final_eval_return()),
-                        wall_seconds: of(&|r| r.summary.as_ref().map(|s| s.wall_seconds)),
-                        paper: paper.map(|p| p[c]),
-                    }
-                });
-                Row { fusion, cells }
-            })
-            .collect();
-        Table { rows }
+        let done: Vec<Done> = runs.iter().filter_map(|r| r.summary.as_ref().map(|s| (*r, s))).collect();
+        let rows = fusions.into_iter().map(|fusion| Row { fusion, cells: columns.iter().map(|&c| cell(&done, fusion, c)).collect() }).collect();
+        let distinct = |f: fn(&Run) -> String| done.iter().map(|(r, _)| f(r)).collect::<BTreeSet<String>>().into_iter().collect();
+        Table {
+            columns,
+            rows,
+            appearances: distinct(Run::appearance),
+            success_rules: distinct(Run::success_rule),
+            conditions_gap: gap(&done, HeldOut::Conditions),
+            goals_gap: gap(&done, HeldOut::Goals),
+        }
     }
 
-    /// The three tables in Markdown.
+    /// Whether some finished run was tested on the held-out split.
+    pub fn has(&self, h: HeldOut) -> bool {
+        self.rows.iter().any(|r| r.cells.iter().any(|c| h.cell(c).success.is_some()))
+    }
+
+    fn held_out(&self) -> Vec<HeldOut> {
+        HeldOut::ALL.into_iter().filter(|&h| self.has(h)).collect()
+    }
+
+    /// The tables in Markdown, after a line on the runs' world when it is not the paper's.
     pub fn markdown(&self) -> String {
-        let mut out = String::new();
-        out.push_str("Test success (%), mean ± std over seeds (n = finished runs) · the paper's single run:\n\n");
+        let mut out = self.world_line();
+        let held_out = self.held_out();
+        let what = if held_out.is_empty() { "Test success (%)" } else { "Test success on training's conditions and goals (%)" };
+        out.push_str(&format!("{what}, mean ± std over seeds (n = finished runs) · the paper's single run:\n\n"));
         out.push_str(&self.grid(|c| {
             let paper = c.paper.map_or("—".to_string(), |p| format!("{p:.0}"));
             format!("{} · paper {paper}", fmt_spread(c.success, 1))
         }));
+        for h in held_out {
+            out.push_str(&format!("\nTest success on {} (%), mean ± std over seeds:\n\n", h.title()));
+            out.push_str(&self.grid(|c| fmt_spread(h.cell(c).success, 1)));
+        }
         out.push_str("\nFinal evaluation return (the last evaluation of training), mean ± std over seeds:\n\n");
         out.push_str(&self.grid(|c| fmt_spread(c.final_return, 2)));
         out.push_str("\nWall time per run, mean ± std:\n\n");
@@ -127,13 +270,33 @@ impl Table {
         out
     }
 
+    /// The appearance and success rule of the runs, when they are not the paper's (a fixed
+    /// picture per place, the goal in fewer than 10 actions); empty otherwise.
+    pub fn world_line(&self) -> String {
+        let paper_appearance = AppearanceMode::Fixed.name();
+        let paper_rule = SuccessRule::BelowActions(10).describe();
+        let papers = self.appearances.iter().all(|a| a == paper_appearance) && self.success_rules.iter().all(|r| *r == paper_rule);
+        if papers {
+            return String::new();
+        }
+        let differ = |n: usize| if n > 1 { " (the runs differ)" } else { "" };
+        let appearances: Vec<String> = self.appearances.iter().map(|a| format!("`{a}`")).collect();
+        format!(
+            "Appearance {}{} · success rule: {}{} (the paper's: `{paper_appearance}` · {paper_rule}).\n\n",
+            appearances.join(", "),
+            differ(appearances.len()),
+            self.success_rules.join("; "),
+            differ(self.success_rules.len())
+        )
+    }
+
     fn grid(&self, cell: impl Fn(&Cell) -> String) -> String {
         let mut out = String::from("| fusion |");
-        for (e, tr) in COLUMNS {
-            out.push_str(&format!(" {} |", column_title(e, tr)));
+        for c in &self.columns {
+            out.push_str(&format!(" {} |", c.title()));
         }
         out.push_str("\n| --- |");
-        out.push_str(&" --- |".repeat(COLUMNS.len()));
+        out.push_str(&" --- |".repeat(self.columns.len()));
         out.push('\n');
         for row in &self.rows {
             out.push_str(&format!("| {} |", fusion_title(row.fusion)));
@@ -145,21 +308,26 @@ impl Table {
         out
     }
 
-    /// Table I's layout as CSV: a row per (metric, fusion), four fields per column (mean, std,
-    /// n, the paper's value); empty where there is nothing.
+    /// The tables' layout as CSV: a row per (metric, fusion), four fields per column (mean,
+    /// std, n, the paper's value); empty where there is nothing.
     pub fn csv(&self, map: &str) -> String {
         let mut out = String::from("map,metric,fusion");
-        for (e, tr) in COLUMNS {
-            let c = column_slug(e, tr);
+        for c in &self.columns {
+            let c = c.slug();
             out.push_str(&format!(",{c}_mean,{c}_std,{c}_n,{c}_paper"));
         }
         out.push('\n');
         type Metric = (&'static str, fn(&Cell) -> Option<Spread>, bool);
-        let metrics: [Metric; 3] = [
-            ("test_success_pct", |c| c.success, true),
-            ("final_eval_return", |c| c.final_return, false),
-            ("wall_seconds", |c| c.wall_seconds, false),
-        ];
+        let mut metrics: Vec<Metric> = vec![("test_success_pct", |c| c.success, true)];
+        for h in self.held_out() {
+            let get: fn(&Cell) -> Option<Spread> = match h {
+                HeldOut::Conditions => |c| c.unseen_conditions.success,
+                HeldOut::Goals => |c| c.unseen_goals.success,
+            };
+            metrics.push((h.metric(), get, false));
+        }
+        metrics.push(("final_eval_return", |c| c.final_return, false));
+        metrics.push(("wall_seconds", |c| c.wall_seconds, false));
         for (metric, get, with_paper) in metrics {
             for row in &self.rows {
                 out.push_str(&format!("{},{metric},{}", csv_field(map), row.fusion.name()));
@@ -174,6 +342,37 @@ impl Table {
         }
         out
     }
+}
+
+/// The cell of `column` in the row of `fusion`, from the finished runs of that setting.
+fn cell(done: &[Done], fusion: Fusion, column: Column) -> Cell {
+    let setting = column.setting(fusion);
+    let mine: Vec<Done> = done.iter().copied().filter(|(r, _)| r.setting == setting).collect();
+    let of = |f: &dyn Fn(&Run, &RunSummary) -> Option<f64>| Spread::of(&mine.iter().filter_map(|(r, s)| f(r, s)).collect::<Vec<f64>>());
+    Cell {
+        success: of(&|_, s| Some(s.test_success_rate)).map(|s| s.scaled(100.0)),
+        unseen_conditions: held_out_cell(&mine, HeldOut::Conditions),
+        unseen_goals: held_out_cell(&mine, HeldOut::Goals),
+        final_return: of(&|r, _| r.final_eval_return()),
+        wall_seconds: of(&|_, s| Some(s.wall_seconds)),
+        paper: paper_success(fusion, column),
+    }
+}
+
+fn held_out_cell(done: &[Done], h: HeldOut) -> HeldOutCell {
+    let of = |f: &dyn Fn(&RunSummary, SplitSummary) -> f64| Spread::of(&done.iter().filter_map(|(_, s)| h.of(s).map(|x| f(s, x))).collect::<Vec<f64>>()).map(|s| s.scaled(100.0));
+    HeldOutCell { success: of(&|_, x| x.success_rate), drop: of(&|s, x| s.test_success_rate - x.success_rate) }
+}
+
+/// Mean test success (percent) on training's conditions and goals and on the held-out split,
+/// over the finished runs with finite values for both.
+fn gap(done: &[Done], h: HeldOut) -> Option<Gap> {
+    let both: Vec<(f64, f64)> = done.iter().filter_map(|(_, s)| h.of(s).map(|x| (s.test_success_rate, x.success_rate))).filter(|(a, b)| a.is_finite() && b.is_finite()).collect();
+    if both.is_empty() {
+        return None;
+    }
+    let n = both.len() as f64;
+    Some(Gap { runs: both.len(), seen: 100.0 * both.iter().map(|x| x.0).sum::<f64>() / n, unseen: 100.0 * both.iter().map(|x| x.1).sum::<f64>() / n })
 }
 
 /// `52.0 ± 3.1 (n=3)`; one seed has no spread: `52.0 (n=1)`; no run: `—`.
@@ -223,11 +422,11 @@ fn csv_field(s: &str) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::report::runs::{EvalRow, RunSummary};
 
-    fn run(fusion: Fusion, exploration: Exploration, trust_region: bool, success: Option<f64>, final_return: f64) -> Run {
+    pub(crate) fn run(fusion: Fusion, exploration: Exploration, trust_region: bool, success: Option<f64>, final_return: f64) -> Run {
         let mut config = navrl::config::Config::default_config();
         config.model.fusion = fusion;
         config.exploration.exploration = exploration;
@@ -237,9 +436,153 @@ mod tests {
             name: "x".into(),
             config,
             setting: Setting { fusion, exploration, trust_region },
-            summary: success.map(|s| RunSummary { test_success_rate: s, test_mean_return: 0.0, train_episodes: 300, wall_seconds: 60.0 * s }),
+            summary: success.map(|s| RunSummary { test_success_rate: s, test_mean_return: 0.0, train_episodes: 300, wall_seconds: 60.0 * s, ..Default::default() }),
             rows: vec![EvalRow { episode: 100, eval_return: -5.0, eval_success: 0.0, policy_entropy: 1.0 }, EvalRow { episode: 200, eval_return: final_return, eval_success: 0.5, policy_entropy: 0.5 }],
         }
+    }
+
+    /// A finished run tested on held-out conditions and/or goals, in a world that is not the paper's.
+    fn split_run(fusion: Fusion, exploration: Exploration, trust_region: bool, seen: f64, conditions: Option<f64>, goals: Option<f64>) -> Run {
+        let mut r = run(fusion, exploration, trust_region, Some(seen), 1.0);
+        let split = |x: Option<f64>| x.map(|success_rate| SplitSummary { success_rate, mean_return: 0.0, mean_length: 8.0, episodes: 40 });
+        if let Some(s) = r.summary.as_mut() {
+            s.appearance = Some("per_visit".into());
+            s.success_rule = Some("goal within shortest path + 2 actions".into());
+            s.test_unseen_conditions = split(conditions);
+            s.test_unseen_goals = split(goals);
+        }
+        r
+    }
+
+    /// Every setting of the paper, two seeds each, with made-up results that differ by cell.
+    pub(crate) fn paper_grid() -> Vec<Run> {
+        let mut runs = Vec::new();
+        let mut k = 0.0;
+        for f in PAPER_ROWS {
+            for c in PAPER_COLUMNS {
+                for seed in 0..2 {
+                    k += 1.0;
+                    let mut r = run(f, c.exploration, c.trust_region, Some(((k * 0.037) % 1.0) + 0.001 * seed as f64), k * 0.5 - 3.0);
+                    if let Some(s) = r.summary.as_mut() {
+                        s.wall_seconds = 50.0 * k + seed as f64 * 7.0;
+                    }
+                    runs.push(r);
+                }
+            }
+        }
+        runs
+    }
+
+    #[test]
+    fn the_papers_grid_keeps_the_papers_tables_to_the_byte() {
+        let runs = paper_grid();
+        let t = Table::build(&runs.iter().collect::<Vec<&Run>>());
+        assert_eq!(t.columns, PAPER_COLUMNS.to_vec());
+        assert_eq!((t.appearances.as_slice(), t.success_rules.as_slice()), (&["fixed".to_string()][..], &["goal in fewer than 10 actions".to_string()][..]));
+        assert!(t.world_line().is_empty() && !t.has(HeldOut::Conditions) && !t.has(HeldOut::Goals));
+        // Written by the table code before columns followed the runs.
+        assert_eq!(t.markdown(), include_str!("testdata/paper_grid_table.md"));
+        assert_eq!(t.csv("builtin:town02"), include_str!("testdata/paper_grid_table.csv"));
+        // A partial run of the paper's explorations still shows all of the paper's columns.
+        let some: Vec<&Run> = runs.iter().filter(|r| r.setting.exploration == Exploration::Categorical && r.setting.trust_region).collect();
+        assert_eq!(columns(&some), PAPER_COLUMNS.to_vec());
+        assert_eq!(columns(&[]), PAPER_COLUMNS.to_vec());
+    }
+
+    #[test]
+    fn explorations_beyond_the_papers_take_their_columns_from_the_runs() {
+        // Listed out of order, and without ε-greedy: the columns follow Exploration::ALL.
+        let mut runs = Vec::new();
+        for e in [Exploration::Adaptive, Exploration::EpsilonCategorical, Exploration::Categorical] {
+            for tr in [false, true] {
+                runs.push(run(Fusion::Hadamard, e, tr, Some(0.5), 1.0));
+            }
+        }
+        runs.push(run(Fusion::GatedAttention, Exploration::Adaptive, true, None, 1.0));
+        let refs: Vec<&Run> = runs.iter().collect();
+        let t = Table::build(&refs);
+        let want: Vec<Column> = [Exploration::Categorical, Exploration::EpsilonCategorical, Exploration::Adaptive].into_iter().flat_map(|e| [Column::new(e, true), Column::new(e, false)]).collect();
+        assert_eq!(t.columns, want);
+        assert!(t.rows.iter().all(|r| r.cells.len() == 6));
+        let md = t.markdown();
+        assert!(md.starts_with("Test success (%), mean ± std"), "{md}");
+        assert!(md.contains("| fusion | categorical TRPO | categorical no TRPO | ε-categorical TRPO | ε-categorical no TRPO | adaptive ε TRPO | adaptive ε no TRPO |\n| --- | --- | --- | --- | --- | --- | --- |\n"), "{md}");
+        assert!(md.contains("| hadamard | 50.0 (n=1) · paper 85 | 50.0 (n=1) · paper 4 | 50.0 (n=1) · paper 94 | 50.0 (n=1) · paper 68 | 50.0 (n=1) · paper — | 50.0 (n=1) · paper — |"), "{md}");
+        assert!(md.contains("| gated attention | — · paper 5 | — · paper 98 | — · paper 99 | — · paper 14 | — · paper — | — · paper — |"), "{md}");
+        let csv = t.csv("m");
+        assert!(csv.starts_with("map,metric,fusion,categorical_trpo_mean,categorical_trpo_std,categorical_trpo_n,categorical_trpo_paper,"), "{csv}");
+        assert!(csv.lines().next().unwrap().ends_with(",adaptive_no_trpo_mean,adaptive_no_trpo_std,adaptive_no_trpo_n,adaptive_no_trpo_paper"), "{csv}");
+        assert!(csv.contains("\nm,test_success_pct,hadamard,50.0000,,1,85.0000,50.0000,,1,4.0000,50.0000,,1,94.0000,50.0000,,1,68.0000,50.0000,,1,,50.0000,,1,\n"), "{csv}");
+
+        // Only the trust-region values that were run.
+        let on: Vec<&Run> = refs.iter().copied().filter(|r| r.setting.trust_region).collect();
+        assert_eq!(columns(&on), vec![Column::new(Exploration::Categorical, true), Column::new(Exploration::EpsilonCategorical, true), Column::new(Exploration::Adaptive, true)]);
+        assert_eq!(paper_success(Fusion::Concat, Column::new(Exploration::Adaptive, true)), None);
+        assert_eq!(paper_success(Fusion::Film, Column::new(Exploration::Categorical, true)), None);
+        assert_eq!(paper_success(Fusion::GatedAttention, Column::new(Exploration::Categorical, false)), Some(98.0));
+    }
+
+    #[test]
+    fn held_out_tables_appear_only_when_a_summary_has_them() {
+        let plain = [run(Fusion::Hadamard, Exploration::Adaptive, true, Some(0.8), 1.0)];
+        let t = Table::build(&plain.iter().collect::<Vec<&Run>>());
+        let (md, csv) = (t.markdown(), t.csv("m"));
+        assert!(!md.contains("unseen") && !csv.contains("unseen") && md.starts_with("Test success (%)"), "{md}");
+        assert_eq!(t.conditions_gap, None);
+
+        let runs = [
+            // Two seeds on unseen conditions: 50 and 30 → 40 ± 14.1; drops 30 and 20 → 25 ± 7.1.
+            split_run(Fusion::Hadamard, Exploration::Adaptive, true, 0.8, Some(0.5), None),
+            split_run(Fusion::Hadamard, Exploration::Adaptive, true, 0.5, Some(0.3), Some(0.2)),
+            split_run(Fusion::Concat, Exploration::Categorical, false, 0.9, Some(0.9), None),
+            // Unfinished: left out.
+            run(Fusion::Concat, Exploration::Categorical, false, None, 1.0),
+        ];
+        let t = Table::build(&runs.iter().collect::<Vec<&Run>>());
+        assert!(t.has(HeldOut::Conditions) && t.has(HeldOut::Goals));
+        let c = t.rows[1].cells[2];
+        assert_eq!(t.columns[2], Column::new(Exploration::Adaptive, true));
+        let u = c.unseen_conditions.success.unwrap();
+        assert_eq!(u.n, 2);
+        assert!((u.mean - 40.0).abs() < 1e-9 && (u.std.unwrap() - 200f64.sqrt()).abs() < 1e-9, "{u:?}");
+        let d = c.unseen_conditions.drop.unwrap();
+        assert!((d.mean - 25.0).abs() < 1e-9 && (d.std.unwrap() - 50f64.sqrt()).abs() < 1e-9, "{d:?}");
+        assert_eq!(c.unseen_goals.success.map(|s| s.n), Some(1));
+        // Over the three runs: seen (80 + 50 + 90) / 3, unseen (50 + 30 + 90) / 3.
+        let g = t.conditions_gap.unwrap();
+        assert_eq!(g.runs, 3);
+        assert!((g.seen - 220.0 / 3.0).abs() < 1e-9 && (g.unseen - 170.0 / 3.0).abs() < 1e-9, "{g:?}");
+        assert_eq!(t.goals_gap.map(|g| g.runs), Some(1));
+
+        let md = t.markdown();
+        assert!(md.starts_with("Appearance `per_visit` · success rule: goal within shortest path + 2 actions (the paper's: `fixed` · goal in fewer than 10 actions).\n\nTest success on training's conditions and goals (%), mean ± std over seeds (n = finished runs) · the paper's single run:\n\n"), "{md}");
+        assert!(md.contains("\nTest success on unseen conditions (%), mean ± std over seeds:\n\n| fusion | categorical TRPO |"), "{md}");
+        assert!(md.contains("| hadamard | — | — | 40.0 ± 14.1 (n=2) | — |\n"), "{md}");
+        assert!(md.contains("| concat | — | 90.0 (n=1) | — | — |\n"), "{md}");
+        assert!(md.contains("\nTest success on unseen goals (%), mean ± std over seeds:\n\n"), "{md}");
+        assert!(md.contains("| hadamard | — | — | 20.0 (n=1) | — |\n"), "{md}");
+        let order: Vec<usize> = ["on training's", "on unseen conditions", "on unseen goals", "Final evaluation", "Wall time"].iter().map(|s| md.find(s).unwrap()).collect();
+        assert!(order.windows(2).all(|w| w[0] < w[1]), "{md}");
+
+        let csv = t.csv("m");
+        let metrics: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').nth(1).unwrap()).collect();
+        assert_eq!(metrics.len(), 5 * 3);
+        assert_eq!(metrics.iter().step_by(3).copied().collect::<Vec<_>>(), ["test_success_pct", "test_unseen_conditions_pct", "test_unseen_goals_pct", "final_eval_return", "wall_seconds"]);
+        assert!(csv.contains("\nm,test_unseen_conditions_pct,hadamard,,,0,,,,0,,40.0000,14.1421,2,,,,0,\n"), "{csv}");
+        assert!(csv.contains("\nm,test_unseen_goals_pct,hadamard,,,0,,,,0,,20.0000,,1,,,,0,\n"), "{csv}");
+    }
+
+    #[test]
+    fn the_world_line_lists_what_the_runs_differ_in() {
+        let mut a = run(Fusion::Concat, Exploration::Categorical, true, Some(0.5), 1.0);
+        let b = split_run(Fusion::Concat, Exploration::Categorical, false, 0.5, None, None);
+        let t = Table::build(&[&a, &b]);
+        assert_eq!(t.world_line(), "Appearance `fixed`, `per_visit` (the runs differ) · success rule: goal in fewer than 10 actions; goal within shortest path + 2 actions (the runs differ) (the paper's: `fixed` · goal in fewer than 10 actions).\n\n");
+        // A summary from before the fields takes them from the run's config, which here is the paper's.
+        a.summary.as_mut().unwrap().appearance = None;
+        assert!(Table::build(&[&a]).world_line().is_empty());
+        a.config.env.appearance = AppearanceMode::Variants;
+        assert!(Table::build(&[&a]).world_line().starts_with("Appearance `variants` · success rule: goal in fewer than 10 actions (the paper's"));
     }
 
     #[test]

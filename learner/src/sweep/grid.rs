@@ -5,7 +5,7 @@
 //! ```toml
 //! [sweep]
 //! fusions = ["concat", "hadamard"]            # default: concat, hadamard, gated_attention
-//! explorations = ["epsilon_categorical"]       # default: all three
+//! explorations = ["epsilon_categorical"]       # default: the paper's three (not adaptive)
 //! trust_region = [true, false]                 # default: both
 //! seeds = 3                                    # a count (seeds 1..=3) or a list: [1, 5, 9]
 //! maps = ["builtin:town02"]                    # default: the configured map
@@ -73,7 +73,8 @@ impl Grid {
     pub fn paper(seeds: u64) -> Grid {
         Grid {
             fusions: vec![Fusion::Concat, Fusion::Hadamard, Fusion::GatedAttention],
-            explorations: Exploration::ALL.to_vec(),
+            // The paper's three; `adaptive` is this project's and is run when a grid names it.
+            explorations: vec![Exploration::EpsilonGreedy, Exploration::Categorical, Exploration::EpsilonCategorical],
             trust_region: vec![true, false],
             seeds: (1..=seeds).collect(),
             maps: None,
