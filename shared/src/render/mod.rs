@@ -44,3 +44,5 @@ impl Default for RenderSettings {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod condition_tests;
