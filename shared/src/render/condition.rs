@@ -132,20 +132,20 @@ impl Condition {
             Family::Fog => {
                 c.sun_elevation_deg = rng.random_range(15.0..60.0);
                 c.overcast = rng.random_range(0.5..1.0);
-                c.fog_distance_m = rng.random_range(20.0..60.0);
+                c.fog_distance_m = rng.random_range(15.0..45.0);
             }
             Family::Rain => {
                 c.sun_elevation_deg = rng.random_range(15.0..60.0);
                 c.overcast = rng.random_range(0.8..1.0);
                 c.fog_distance_m = rng.random_range(70.0..150.0);
                 c.wetness = rng.random_range(0.6..1.0);
-                c.exposure *= 0.85;
+                c.exposure *= 0.92;
             }
             Family::Dusk => {
                 c.sun_elevation_deg = rng.random_range(2.0..12.0);
                 c.overcast = rng.random_range(0.0..0.5);
                 c.fog_distance_m = rng.random_range(120.0..300.0);
-                c.exposure *= 0.7;
+                c.exposure *= 0.85;
                 c.noise += 2.0;
             }
         }

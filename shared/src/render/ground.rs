@@ -2,9 +2,10 @@
 //!
 //! Each region is a box-filtered coverage over the pixel's ground footprint (two vectors: the
 //! ground step of one image column and of one image row), so edges stay smooth and distant
-//! dashes fade to their average grey instead of flickering.
+//! dashes fade to their average grey instead of flickering. A wet road is darker, grainier and
+//! has puddles; how glossy each point is goes back to the caller, which mirrors the scene in it.
 
-use super::noise::{detail, max, value_noise, BoxFilter};
+use super::noise::{detail, max, smoothstep, value_noise, BoxFilter};
 use super::roads::{Roads, Seg};
 use crate::map::geometry::Vec2;
 
@@ -31,8 +32,35 @@ const CURB: f32 = 0.70;
 const SIDEWALK: f32 = 0.58;
 const VERGE: f32 = 0.42;
 
-/// Ground brightness in `[0, 1]` at `g`, for a pixel whose footprint is spanned by `eu`, `ev`.
-pub(crate) fn shade(roads: &Roads, g: Vec2, eu: Vec2, ev: Vec2, seed: u32) -> f32 {
+/// Share of each material's brightness that soaking it takes away (wet asphalt darkens most).
+const WET_ASPHALT: f32 = 0.35;
+const WET_SIDEWALK: f32 = 0.22;
+const WET_CURB: f32 = 0.18;
+const WET_VERGE: f32 = 0.25;
+const WET_PAINT: f32 = 0.12;
+/// Extra amplitude of the asphalt's coarse and fine grain on a fully wet road.
+const WET_GRAIN: (f32, f32) = (0.04, 0.09);
+/// Puddles: noise frequency (per metre), the noise levels where they begin and are full, and
+/// how much darker their bottoms look.
+const PUDDLE_FREQ: f32 = 0.35;
+const PUDDLE_LEVELS: (f32, f32) = (0.58, 0.72);
+const PUDDLE_DARK: f32 = 0.35;
+/// Gloss of wet asphalt outside puddles (puddles are fully glossy).
+const WET_SHEEN: f32 = 0.35;
+/// Salt of the puddle noise.
+const PUDDLE_SALT: u32 = 0x00C0_FFEE;
+
+/// What a ground point looks like.
+pub(crate) struct Surface {
+    /// Brightness in `[0, 1]`, before light and fog.
+    pub value: f32,
+    /// How much of the sky and scene it mirrors, 0 (matte) to 1 (still water).
+    pub gloss: f32,
+}
+
+/// The ground at `g`, for a pixel whose footprint is spanned by `eu`, `ev`, on a road of
+/// `wetness` 0 (dry) to 1.
+pub(crate) fn shade(roads: &Roads, g: Vec2, eu: Vec2, ev: Vec2, seed: u32, wetness: f32) -> Surface {
     let (eu_len, ev_len) = (eu.length(), ev.length());
     let lw = roads.lane_width;
     let walk_hw = lw + roads.sidewalk_width;
@@ -87,6 +115,9 @@ pub(crate) fn shade(roads: &Roads, g: Vec2, eu: Vec2, ev: Vec2, seed: u32) -> f3
     let fine_weight = detail(size, 0.5);
     let fine =
         if fine_weight > 0.0 { (value_noise(g.x * 2.0, g.y * 2.0, seed ^ 0x55) - 0.5) * fine_weight } else { 0.0 };
+    if wetness > 0.0 {
+        return wet(g, seed, wetness, coarse, fine, Cover { walk, seam, curb, road, paint });
+    }
     let verge = VERGE + 0.10 * coarse + 0.08 * fine;
     let sidewalk = SIDEWALK + 0.03 * coarse + 0.03 * fine - 0.12 * seam;
     let asphalt = ASPHALT + 0.05 * coarse + 0.05 * fine;
@@ -94,7 +125,36 @@ pub(crate) fn shade(roads: &Roads, g: Vec2, eu: Vec2, ev: Vec2, seed: u32) -> f3
     c += (sidewalk - c) * walk;
     c += (CURB - c) * curb * (1.0 - road);
     c += (asphalt - c) * road;
-    c + (PAINT - c) * paint * road
+    Surface { value: c + (PAINT - c) * paint * road, gloss: 0.0 }
+}
+
+/// Coverage of each kind of ground over one pixel.
+struct Cover {
+    walk: f32,
+    seam: f32,
+    curb: f32,
+    road: f32,
+    paint: f32,
+}
+
+/// The same ground after rain: every material darker, the asphalt grainier, with puddles.
+fn wet(g: Vec2, seed: u32, wetness: f32, coarse: f32, fine: f32, k: Cover) -> Surface {
+    let soak = |colour: f32, loss: f32| colour * (1.0 - loss * wetness);
+    let puddle = smoothstep(
+        PUDDLE_LEVELS.0,
+        PUDDLE_LEVELS.1,
+        value_noise(g.x * PUDDLE_FREQ, g.y * PUDDLE_FREQ, seed ^ PUDDLE_SALT),
+    );
+    let verge = soak(VERGE + 0.10 * coarse + 0.08 * fine, WET_VERGE);
+    let sidewalk = soak(SIDEWALK + 0.03 * coarse + 0.03 * fine - 0.12 * k.seam, WET_SIDEWALK);
+    let grain = (0.05 + WET_GRAIN.0 * wetness) * coarse + (0.05 + WET_GRAIN.1 * wetness) * fine;
+    let asphalt = soak(ASPHALT + grain, WET_ASPHALT) * (1.0 - PUDDLE_DARK * puddle);
+    let mut c = verge;
+    c += (sidewalk - c) * k.walk;
+    c += (soak(CURB, WET_CURB) - c) * k.curb * (1.0 - k.road);
+    c += (asphalt - c) * k.road;
+    c += (soak(PAINT, WET_PAINT) - c) * k.paint * k.road * (1.0 - puddle);
+    Surface { value: c, gloss: k.road * wetness * (WET_SHEEN + (1.0 - WET_SHEEN) * puddle) }
 }
 
 /// Paint coverage of one segment's centre dashes, edge lines and stop lines, given the pixel's

@@ -2,19 +2,26 @@
 //!
 //! [`render_views`] gives every node a grayscale front-view camera image of a procedural town
 //! built around the road geometry (asphalt with markings, sidewalks, seeded buildings and street
-//! trees), standing in for the CARLA camera. [`render_overview`] draws the map graph top-down
-//! with labelled nodes and action-coloured edges, and [`font::draw_text`] labels pictures with a
-//! built-in 5x7 bitmap font. Everything is deterministic: equal inputs give equal bytes.
+//! trees), standing in for the CARLA camera. A [`Renderer`] shows any pose under any
+//! [`Condition`] (sun, cloud, fog, a wet road, exposure and sensor noise, parked cars); the
+//! reference condition gives exactly the `render_views` images. [`render_overview`] draws the
+//! map graph top-down with labelled nodes and action-coloured edges, and [`font::draw_text`]
+//! labels pictures with a built-in 5x7 bitmap font. Everything is deterministic: equal inputs
+//! give equal bytes.
 
+mod cars;
 pub mod condition;
 pub mod font;
 mod ground;
+mod light;
 mod noise;
 pub mod overview;
 pub mod raster;
 mod roads;
 mod scene;
+mod sensor;
 mod shading;
+mod shadow;
 pub mod view;
 
 pub use overview::{edge_curve, node_pixels, render_overview, OverviewEdge, OverviewNode};

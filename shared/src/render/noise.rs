@@ -17,10 +17,14 @@ pub(crate) fn floor(x: f32) -> f32 {
 
 /// A well-mixed hash of a lattice point, in `[0, 1)`.
 pub(crate) fn hash(x: i32, y: i32, seed: u32) -> f32 {
-    let h = mix((x as u32).wrapping_mul(0x8da6_b343)
+    (hash_bits(x, y, seed) >> 8) as f32 / (1u32 << 24) as f32
+}
+
+/// All 32 bits of the hash behind [`hash`].
+pub(crate) fn hash_bits(x: i32, y: i32, seed: u32) -> u32 {
+    mix((x as u32).wrapping_mul(0x8da6_b343)
         ^ (y as u32).wrapping_mul(0xd816_3841)
-        ^ seed.wrapping_mul(0xcb1a_b31f).rotate_left(7));
-    (h >> 8) as f32 / (1u32 << 24) as f32
+        ^ seed.wrapping_mul(0xcb1a_b31f).rotate_left(7))
 }
 
 const fn mix(mut h: u32) -> u32 {

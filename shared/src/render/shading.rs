@@ -1,53 +1,51 @@
-//! Brightness of the sky, of building walls and of trees, all in `[0, 1]`, before fog.
+//! Brightness of the sky, of building walls and of trees, all in `[0, 1]`, before fog, under
+//! one condition's [`Light`].
 //!
 //! Textures are evaluated with box-filtered coverage over the pixel footprint (`du` along a wall,
 //! `dv` up it) so window grids average out with distance instead of aliasing.
 
+use super::light::{Light, SkyLook};
 use super::noise::{detail, floor, hash, smoothstep, value_noise, BoxFilter};
 use super::scene::{Building, Tree};
 use crate::map::geometry::Vec2;
 
-/// Horizontal direction the sunlight comes from (north-north-east); lit walls face it.
-const SUN: Vec2 = Vec2::new(0.45, -0.89);
 /// Altitude of the cloud layer, metres: sets how cloud size shrinks toward the horizon.
 const CLOUD_ALTITUDE: f32 = 400.0;
-/// Grey that everything fades into with distance.
-pub(crate) const FOG: f32 = 0.80;
-/// Distance at which fog has taken 63 % of a colour, metres.
-const FOG_DISTANCE: f32 = 170.0;
-
-pub(crate) fn fog(c: f32, distance: f32) -> f32 {
-    Fog::at(distance).apply(c)
-}
-
-/// The fog of one distance, for applying it to many pixels.
-pub(crate) struct Fog {
-    keep: f32,
-}
-
-impl Fog {
-    pub fn at(distance: f32) -> Fog {
-        Fog { keep: (-distance / FOG_DISTANCE).exp() }
-    }
-
-    pub fn apply(&self, c: f32) -> f32 {
-        FOG + (c - FOG) * self.keep
-    }
-}
+/// Sharpness of the glow around a low sun (power of the cosine of the angle to it).
+const GLOW_POWER: i32 = 8;
+/// How quickly the glow fades with elevation above the horizon (per unit of its tangent).
+const GLOW_FALLOFF: f32 = 5.0;
+/// Brightness of a window lit from inside, whatever the daylight.
+const LIT_PANE: f32 = 0.95;
+/// Salt of the hash that picks which windows are lit (apart from the pane-variation hash).
+const LIT_SALT: u32 = 0x0B5E_55ED;
 
 /// Sky seen at elevation `tan_elev` (tangent of the angle above the horizon), whose ray meets
-/// the cloud layer above `cloud_at(height)` on the ground plane.
-pub(crate) fn sky(tan_elev: f32, cloud_at: impl Fn(f32) -> Vec2, seed: u32) -> f32 {
-    let base = 0.90 - 0.36 * (1.0 - (-2.5 * tan_elev).exp());
+/// the cloud layer above `cloud_at(height)` on the ground plane; `toward_sun` is the cosine of
+/// the horizontal angle between the ray and the sun.
+pub(crate) fn sky(tan_elev: f32, cloud_at: impl Fn(f32) -> Vec2, seed: u32, look: &SkyLook, toward_sun: f32) -> f32 {
+    let clear = 0.90 - 0.36 * (1.0 - (-2.5 * tan_elev).exp());
+    let base = clear + (look.grey - clear) * look.overcast;
     let fade = smoothstep(0.01, 0.12, tan_elev);
-    if fade == 0.0 {
-        return base;
+    let mut v = if fade == 0.0 {
+        base
+    } else {
+        let p = cloud_at(CLOUD_ALTITUDE / tan_elev);
+        let n = 0.65 * value_noise(p.x / 260.0, p.y / 260.0, seed)
+            + 0.35 * value_noise(p.x / 80.0, p.y / 80.0, seed ^ 0x9e37);
+        let cloud = smoothstep(look.cloud_levels.0, look.cloud_levels.1, n) * fade;
+        // Under an overcast the thicker parts of the deck are the darker ones.
+        let white = look.cloud_white - look.cloud_lumps * (n - 0.5);
+        base + (white - base) * look.cover * cloud
+    };
+    if look.glow > 0.0 && toward_sun > 0.0 {
+        v += look.glow * toward_sun.powi(GLOW_POWER) * (-GLOW_FALLOFF * tan_elev).exp();
     }
-    let p = cloud_at(CLOUD_ALTITUDE / tan_elev);
-    let n =
-        0.65 * value_noise(p.x / 260.0, p.y / 260.0, seed) + 0.35 * value_noise(p.x / 80.0, p.y / 80.0, seed ^ 0x9e37);
-    let cloud = smoothstep(0.5, 0.78, n) * fade;
-    base + (0.98 - base) * 0.85 * cloud
+    v *= look.level;
+    if look.fog_keep < 1.0 {
+        v = look.fog_colour + (v - look.fog_colour) * look.fog_keep;
+    }
+    v
 }
 
 /// One wall of a building as the ray meets it.
@@ -62,7 +60,7 @@ impl<'a> Wall<'a> {
     /// The vertical strip of this wall that one image column sees, `u` metres along the wall,
     /// for a pixel footprint of `du` along and `dv` up the wall. Everything that depends on `u`
     /// alone is worked out here, once per column.
-    pub fn strip(&self, u: f32, du: f32, dv: f32) -> Strip<'a> {
+    pub fn strip(&self, u: f32, du: f32, dv: f32, light: &Light) -> Strip<'a> {
         let b = self.building;
         let fu = BoxFilter::new(du);
         let bays = floor((self.length - 1.2) / b.bay).max(1.0);
@@ -71,7 +69,8 @@ impl<'a> Wall<'a> {
         let door_bay = (b.id % (bays as u32).max(1)) as f32;
         Strip {
             building: b,
-            light: 0.78 + 0.22 * self.normal.dot(SUN),
+            light: light.wall(self.normal),
+            lit_windows: light.lit_windows,
             columns: fu.periodic(u - margin - 0.5 * (b.bay - win_w), b.bay, win_w)
                 * fu.cover(u - 0.5 * self.length, 0.5 * self.length - margin),
             door: fu.cover(u - margin - (door_bay + 0.5) * b.bay, 0.6),
@@ -87,6 +86,8 @@ impl<'a> Wall<'a> {
 pub(crate) struct Strip<'a> {
     building: &'a Building,
     light: f32,
+    /// Fraction of windows lit from inside.
+    lit_windows: f32,
     /// Coverage of window columns and of the door across this strip.
     columns: f32,
     door: f32,
@@ -107,7 +108,14 @@ impl Strip<'_> {
         let upper = fv.periodic(z - 0.55 * (fh - win_h), fh, win_h)
             * fv.cover(z - 0.5 * (fh + self.floors * fh), 0.5 * (self.floors - 1.0) * fh);
         let window = self.columns * (upper + fv.cover(z - 1.7, 0.75));
-        let pane = b.glass + 0.2 * (hash(self.bay, floor(z / fh) as i32, b.id) - 0.5) * self.variation;
+        let storey = floor(z / fh) as i32;
+        let mut pane = b.glass + 0.2 * (hash(self.bay, storey, b.id) - 0.5) * self.variation;
+        if self.lit_windows > 0.0 {
+            // Single lit windows where they can be told apart, their average share further off.
+            let lit = if hash(self.bay, storey, b.id ^ LIT_SALT) < self.lit_windows { 1.0 } else { 0.0 };
+            let share = lit * self.variation + self.lit_windows * (1.0 - self.variation);
+            pane += (LIT_PANE / self.light - pane) * share;
+        }
         let door = self.door * fv.cover(z - 1.1, 1.1);
         let mut c = b.facade + 0.12 * fv.cover(z - (b.height - 0.3), 0.3) - 0.1 * fv.cover(z - 0.25, 0.25);
         c += (pane - c) * window;
@@ -116,12 +124,13 @@ impl Strip<'_> {
     }
 }
 
-/// Brightness of a tree's crown at signed lateral offset `e` from its axis and height `z`.
-pub(crate) fn crown(t: &Tree, e: f32, z: f32, footprint: f32) -> f32 {
+/// Brightness of a tree's crown at signed lateral offset `e` from its axis and height `z`;
+/// `sun_side` is how much brighter the crown's edge at `e = radius` is for the sun.
+pub(crate) fn crown(t: &Tree, e: f32, z: f32, footprint: f32, sun_side: f32, level: f32) -> f32 {
     let (nx, nz) = (e / t.radius, (z - t.crown_z) / t.radius);
-    let light = 0.85 + 0.35 * nz.clamp(-1.0, 1.0) - 0.15 * nx.abs();
+    let light = 0.85 + 0.35 * nz.clamp(-1.0, 1.0) - 0.15 * nx.abs() + sun_side * nx;
     let leaves = value_noise(e * 2.5 + t.id as f32 * 7.3, z * 2.5, t.id) - 0.5;
-    (t.shade * light + 0.2 * leaves * detail(footprint, 0.4)).max(0.0)
+    (t.shade * light + 0.2 * leaves * detail(footprint, 0.4)).max(0.0) * level
 }
 
 /// Brightness of a trunk.
