@@ -117,3 +117,37 @@ fn the_example_dataset_map_loads() {
     let v = image::open(tmp.path().join("views/node000.png")).unwrap();
     assert_eq!((v.width(), v.height()), (173, 64), "dataset images are resized to the configured size");
 }
+
+#[test]
+fn render_map_writes_contact_sheets_of_drawn_conditions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("sheets");
+    let small = ["--set", "env.image_height=64", "--set", "env.image_width=173", "--set", "model.downsample=1"];
+    let mut args = vec!["render-map", "--out", out.to_str().unwrap(), "--conditions", "4", "--nodes", "0,5"];
+    args.extend_from_slice(&small);
+    let ok = learner(&args);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("2 contact sheets"));
+    let mut names: Vec<String> =
+        std::fs::read_dir(out.join("contact")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    assert_eq!(names, ["node000.png", "node005.png"]);
+    assert_eq!(std::fs::read_dir(out.join("views")).unwrap().count(), 32, "every node's view is still written");
+    // Five 173 x 64 views at half size (86 x 32) under 12-pixel labels, three to a row, 4 pixels
+    // apart and from the edges: 3 * 86 + 4 * 4 = 274 wide, 2 * (32 + 12) + 3 * 4 = 100 high.
+    let sheet = image::open(out.join("contact/node005.png")).unwrap().to_rgb8();
+    assert_eq!(sheet.dimensions(), (274, 100));
+    // The first tile is the node's own view, each pixel the mean of a 2 x 2 block.
+    let view = image::open(out.join("views/node005.png")).unwrap().to_luma8();
+    for (x, y) in [(0, 0), (40, 20), (85, 31)] {
+        let block: u32 = (0..4).map(|i| u32::from(view.get_pixel(2 * x + i % 2, 2 * y + i / 2)[0])).sum();
+        assert_eq!(u32::from(sheet.get_pixel(4 + x, 4 + 12 + y)[0]), (block + 2) / 4, "tile pixel ({x}, {y})");
+    }
+
+    let none = tmp.path().join("none");
+    let e = render_map(&["--conditions", "2", "--nodes", "0,99"], &none);
+    assert!(e.contains("no node with id 99"), "{e}");
+    assert!(!none.exists(), "nothing may be written");
+    let usage = learner(&["render-map", "--out", none.to_str().unwrap(), "--nodes", "3"]);
+    assert_eq!(usage.status.code(), Some(2), "--nodes needs --conditions");
+}

@@ -150,6 +150,14 @@ pub struct RenderMapArgs {
     /// Folder to write views/, overview.png and map.toml into.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+    /// Also write contact/nodeNNN.png per node: its reference view beside K views under drawn
+    /// rendering conditions (the k-th, k = 1..K, drawn from seed node_id * 1000 + k, any
+    /// family), three to a row at half size, each labelled with its family and seed.
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    pub conditions: u32,
+    /// Contact sheets only for these node ids, comma-separated (default: every node).
+    #[arg(long, value_name = "LIST", value_delimiter = ',', requires = "conditions")]
+    pub nodes: Option<Vec<u32>>,
 }
 
 /// Run ids name files in /dev/shm: letters, digits and `-` only, at most 40 characters.

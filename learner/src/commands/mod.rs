@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod contact;
 pub mod eval;
 pub mod render_map;
 pub mod report;

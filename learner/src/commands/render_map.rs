@@ -1,12 +1,14 @@
 //! `render-map`: every node's view as PNG, the overview picture, and the map in the TOML map
-//! format, so that `--map DIR/map.toml` loads back exactly the same environment.
+//! format, so that `--map DIR/map.toml` loads back exactly the same environment; with
+//! `--conditions K`, contact sheets of the views under drawn rendering conditions too.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use navrl::env::World;
+use navrl::env::{views::render_settings, World};
 use navrl::map::{dataset, picture};
 
+use super::contact;
 use crate::cli::RenderMapArgs;
 
 pub fn run(args: &RenderMapArgs) -> Result<()> {
@@ -29,8 +31,20 @@ pub fn run(args: &RenderMapArgs) -> Result<()> {
     }
     files.push(("overview.png".into(), png(&image::DynamicImage::ImageRgb8(picture::overview(&world.map)))?));
     files.push(("map.toml".into(), dataset::to_toml(&world.map, &rel_paths).into_bytes()));
+    let mut sheets = 0;
+    if args.conditions > 0 {
+        let started = std::time::Instant::now();
+        for (id, sheet) in contact::sheets(&world, &render_settings(&cfg), args.conditions, args.nodes.as_deref())? {
+            let encoded = png(&image::DynamicImage::ImageRgb8(sheet))?;
+            files.push((PathBuf::from(format!("contact/node{id:03}.png")), encoded));
+            sheets += 1;
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        tracing::info!("{sheets} contact sheets of {} conditions in {seconds:.3} s", args.conditions);
+    }
     write_all(&args.out, &files)?;
-    println!("wrote {} views, overview.png and map.toml to {}", world.map.len(), args.out.display());
+    let what = if sheets > 0 { format!(", map.toml and {sheets} contact sheets") } else { " and map.toml".to_string() };
+    println!("wrote {} views, overview.png{what} to {}", world.map.len(), args.out.display());
     Ok(())
 }
 
