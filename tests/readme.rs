@@ -522,7 +522,14 @@ fn run_cheap(target: &Target, k: usize, tmp: &Path, trained: &mut Option<PathBuf
             "render-map" => {
                 let mut a = with_flag(&args, "--out", out.to_str().unwrap());
                 a.extend(["--config".into(), root().join("tests/fixtures/configs/tiny.toml").display().to_string()]);
-                with_flag(&a, "--map", &example_map)
+                if values(&a, "--conditions").is_empty() {
+                    with_flag(&a, "--map", &example_map)
+                } else {
+                    // Contact sheets need rendered views: the example's planner map, its node 0.
+                    let planner = root().join("shared/maps/example/two_blocks_planner.txt").display().to_string();
+                    let a = with_flag(&a, "--map", &planner);
+                    if values(&a, "--nodes").is_empty() { a } else { with_flag(&a, "--nodes", "0") }
+                }
             }
             "town" => with_flag(&args, "--out", out.join("town.txt").to_str().unwrap()),
             "report" => {

@@ -144,8 +144,10 @@ fn held_out_conditions_and_goals_never_appear_in_training() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     let planner = root().join("shared/maps/example/two_blocks_planner.txt").display().to_string();
-    train(&dir, &[
-        "--map", &planner,
+    let tiny = root().join("tests/fixtures/configs/tiny.toml").display().to_string();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
+    cmd.args(["train", "--local", "--quiet", "--out", dir.to_str().unwrap(), "--config", &tiny, "--map", &planner]).env("RUST_LOG", "warn");
+    cmd.args([
         "--set", "env.appearance=per_visit",
         "--set", "env.goal_condition=random",
         "--set", "env.held_out_families=[\"fog\", \"dusk\"]",
@@ -153,6 +155,8 @@ fn held_out_conditions_and_goals_never_appear_in_training() {
         "--set", "protocol.train_episodes=150",
         "--set", "protocol.test_episodes=40",
     ]);
+    let out = cmd.output().expect("learner runs");
+    assert!(out.status.success(), "training failed:\n{}", String::from_utf8_lossy(&out.stderr));
     let s = summary(&dir);
     assert_eq!(s["appearance"], "per_visit");
     let draws = &s["draws"];

@@ -264,16 +264,8 @@ impl Part {
         let normal = Vec2::new(-self.axis.y, self.axis.x);
         let o = p.sub(self.centre);
         let (ox, oy, dx, dy) = (o.dot(self.axis), o.dot(normal), d.dot(self.axis), d.dot(normal));
-        let slab = |o: f32, d: f32, h: f32| {
-            if d.abs() < 1e-9 {
-                (o.abs() <= h).then_some((f32::NEG_INFINITY, f32::INFINITY))
-            } else {
-                let (t1, t2) = ((-h - o) / d, (h - o) / d);
-                Some((t1.min(t2), t1.max(t2)))
-            }
-        };
-        let (x_in, x_out) = slab(ox, dx, self.half.x)?;
-        let (y_in, y_out) = slab(oy, dy, self.half.y)?;
+        let (x_in, x_out) = super::view::slab(ox, dx, self.half.x)?;
+        let (y_in, y_out) = super::view::slab(oy, dy, self.half.y)?;
         let (t_in, t_out) = (x_in.max(y_in), x_out.min(y_out));
         if t_in > t_out || t_in <= 0.0 {
             return None;

@@ -467,19 +467,22 @@ impl<'a> View<'a> {
     }
 }
 
+/// One slab of a box's slab test: the `t` interval where `o + t * d` lies within `[-h, h]`
+/// along one axis (everything, or nothing, for a ray parallel to the slab).
+pub(crate) fn slab(o: f32, d: f32, h: f32) -> Option<(f32, f32)> {
+    if d.abs() < 1e-9 {
+        (o.abs() <= h).then_some((f32::NEG_INFINITY, f32::INFINITY))
+    } else {
+        let (t1, t2) = ((-h - o) / d, (h - o) / d);
+        Some((t1.min(t2), t1.max(t2)))
+    }
+}
+
 /// Slab test of the ray `p + t * d` against a building's footprint: where it enters, if ahead.
 fn enter<'a>(b: &'a Building, p: Vec2, d: Vec2) -> Option<Hit<'a>> {
     let (ax, ay) = (b.axis, b.normal());
     let o = p.sub(b.centre);
     let (ox, oy, dx, dy) = (o.dot(ax), o.dot(ay), d.dot(ax), d.dot(ay));
-    let slab = |o: f32, d: f32, h: f32| {
-        if d.abs() < 1e-9 {
-            (o.abs() <= h).then_some((f32::NEG_INFINITY, f32::INFINITY))
-        } else {
-            let (t1, t2) = ((-h - o) / d, (h - o) / d);
-            Some((t1.min(t2), t1.max(t2)))
-        }
-    };
     let (x_in, x_out) = slab(ox, dx, b.half.x)?;
     let (y_in, y_out) = slab(oy, dy, b.half.y)?;
     let t = x_in.max(y_in);
