@@ -96,7 +96,7 @@ pub struct Appearance {
     /// Each node's pose when its view is rendered; `None` for an image file's node.
     poses: Vec<Option<CameraPose>>,
     /// The town, built once; only `per_visit` keeps it after start.
-    renderer: Option<Renderer>,
+    pub(crate) renderer: Option<Renderer>,
     width: u32,
     height: u32,
 }
@@ -124,9 +124,9 @@ impl Appearance {
         }
     }
 
-    /// The configured appearance of `map`; `renderer` is the map's town (`None` when no node
-    /// is rendered).
-    pub fn new(cfg: &Config, map: &Map, renderer: Option<Renderer>) -> Appearance {
+    /// The configured appearance of `map`, without a renderer (`per_visit` worlds get the
+    /// map's town once its variants, if any, are rendered).
+    pub fn new(cfg: &Config, map: &Map) -> Appearance {
         let held: Vec<Family> = cfg.env.held_out_families.iter().filter_map(|f| Family::from_name(f)).collect();
         let seen_families: Vec<Family> = Family::ALL.into_iter().filter(|f| !held.contains(f)).collect();
         let unseen_families = if held.is_empty() { Family::ALL.to_vec() } else { held };
@@ -140,7 +140,7 @@ impl Appearance {
             unseen_families,
             nodes: map.len(),
             poses,
-            renderer: if mode == AppearanceMode::Fixed { None } else { renderer },
+            renderer: None,
             width: cfg.env.image_width,
             height: cfg.env.image_height,
         }

@@ -115,10 +115,13 @@ impl World {
         let map = Map::load(&cfg.env.map)?;
         let settings = views::render_settings(cfg);
         let mut views = ViewSet::load(&map, cfg.env.image_height, cfg.env.image_width, &settings)?;
-        let renderer = map.geometry.as_ref().map(|g| crate::render::Renderer::new(g, &settings));
-        let appearance = Appearance::new(cfg, &map, renderer);
+        let mut appearance = Appearance::new(cfg, &map);
+        // One town for every changing picture: the variants rendered now, or per_visit's at
+        // every step (the fixed world's views are rendered above).
+        let changing = appearance.mode != crate::config::AppearanceMode::Fixed;
+        let renderer = map.geometry.as_ref().filter(|_| changing).map(|g| crate::render::Renderer::new(g, &settings));
         let rendered = map.nodes.iter().filter(|n| matches!(n.view, crate::map::ViewSource::Rendered)).count();
-        if appearance.mode != crate::config::AppearanceMode::Fixed && rendered < map.len() {
+        if changing && rendered < map.len() {
             tracing::warn!(
                 "env.appearance = {}: {} of the {} nodes of {} have image files, which look the same in every condition",
                 appearance.mode.name(),
@@ -129,12 +132,13 @@ impl World {
         }
         let plan = appearance.variant_plan();
         if !plan.is_empty() {
-            let geometry = map.geometry.as_ref();
-            let renderer = geometry.map(|g| crate::render::Renderer::new(g, &settings));
             views = views.with_variants(&plan, |node, cond| {
                 let r = renderer.as_ref().expect("a condition is planned only for rendered nodes");
                 r.render(&map.nodes[node].pose.expect("rendered nodes have poses"), cond)
             });
+        }
+        if appearance.mode == crate::config::AppearanceMode::PerVisit {
+            appearance.renderer = renderer;
         }
         let held = appearance::held_out_goals(map.len(), cfg.env.held_out_goals, cfg.run.seed);
         World::with(map, views, appearance, held)
