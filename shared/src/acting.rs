@@ -190,11 +190,6 @@ impl<B: TrajectoryBuffer> Actor<B> {
         log
     }
 
-    /// The current ε of the exploration (the adaptive one moves with recent successes).
-    pub fn epsilon(&self, episodes: u64) -> f32 {
-        self.policy.epsilon(episodes)
-    }
-
     /// π(·|s,g) for each environment's current observation.
     fn policy_probs(&mut self) -> Vec<Probs> {
         let pairs: Vec<(PartKey, PartKey)> =
