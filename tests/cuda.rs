@@ -219,12 +219,12 @@ fn trajectory(pool: &[Vec<u8>], rng: &mut ChaCha8Rng, len: usize, terminated: bo
             StepRecord { mu, reward: if last { 10.0 } else { -0.01 }, action: rng.random_range(0..3), terminated: last as u8, _pad: [0; 2] }
         })
         .collect();
-    let mut pixels = Vec::new();
+    let mut views = Vec::new();
     for _ in 0..=len {
-        pixels.extend_from_slice(&pool[rng.random_range(0..pool.len() - 1)]);
+        views.extend_from_slice(&pool[rng.random_range(0..pool.len() - 1)]);
     }
-    pixels.extend_from_slice(pool.last().unwrap());
-    Trajectory { meta: TrajectoryMeta::default(), steps, pixels, pixels_per_view: pool[0].len() }
+    views.extend_from_slice(pool.last().unwrap());
+    Trajectory { meta: TrajectoryMeta::default(), steps, views, view_len: pool[0].len() }
 }
 
 #[test]
@@ -245,8 +245,9 @@ fn acer_updates_on_cuda_match_the_cpu() {
     assert_eq!(weights::to_flat(&on_gpu.model.vs), before);
 
     let mut rng = ChaCha8Rng::seed_from_u64(21);
-    let pixels = (cfg.env.image_height * cfg.env.image_width) as usize;
-    let pool: Vec<Vec<u8>> = (0..8).map(|_| (0..pixels).map(|_| rng.random::<u8>()).collect()).collect();
+    // Pooled views, as trajectories carry them.
+    let view_len = on_cpu.model.net.input_shape().input_len();
+    let pool: Vec<Vec<u8>> = (0..8).map(|_| (0..view_len).map(|_| rng.random::<u8>()).collect()).collect();
     let mut replay = Replay::new(64, on_cpu.model.net.input_shape());
     for i in 0..8 {
         // The position (or Result) insert returns is not needed: the count below checks.

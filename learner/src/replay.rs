@@ -60,7 +60,7 @@ impl Replay {
             }
         }
         let mut intern = |v: ViewRef| match v {
-            ViewRef::Pixels(p) => self.store.intern(p),
+            ViewRef::Bytes(p) => self.store.intern(p),
             // Kept views are never freed, so the check above still holds.
             ViewRef::Held(h) => self.store.acquire(h).expect("checked: a kept view"),
         };
@@ -107,7 +107,6 @@ impl Replay {
         (0..n).map(|_| &self.items[rng.random_range(0..self.items.len())]).collect()
     }
 
-    /// Approximate bytes held: pixels plus step records.
     /// Most bytes the stored views can take with trajectories of at most `rollout_len` steps,
     /// however rarely views repeat: every trajectory's `rollout_len + 1` states and its goal,
     /// one pooled view each (the store reuses freed slots, so it never holds more).
@@ -115,6 +114,7 @@ impl Replay {
         self.capacity * (rollout_len + 2) * self.store.shape().input_len()
     }
 
+    /// Approximate bytes held: views plus step records.
     pub fn memory_bytes(&self) -> usize {
         self.store.bytes() + self.steps * (std::mem::size_of::<StepRecord>() + 4) + self.items.len() * std::mem::size_of::<ReplayTrajectory>()
     }
@@ -139,11 +139,11 @@ mod tests {
         }
         fn state(&self, t: usize) -> ViewRef<'_> {
             let p = self.0.state_view(t);
-            if self.1.contains(&t) { ViewRef::Held(view_hash(p)) } else { ViewRef::Pixels(p) }
+            if self.1.contains(&t) { ViewRef::Held(view_hash(p)) } else { ViewRef::Bytes(p) }
         }
         fn goal(&self) -> ViewRef<'_> {
             let p = self.0.goal_view();
-            if self.1.contains(&usize::MAX) { ViewRef::Held(view_hash(p)) } else { ViewRef::Pixels(p) }
+            if self.1.contains(&usize::MAX) { ViewRef::Held(view_hash(p)) } else { ViewRef::Bytes(p) }
         }
     }
 
@@ -175,9 +175,9 @@ mod tests {
         let steps = (0..views.len() - 1)
             .map(|i| StepRecord { mu: [1.0 / 3.0; 3], reward: 0.0, action: 0, terminated: (terminated && i == views.len() - 2) as u8, _pad: [0; 2] })
             .collect();
-        let mut pixels: Vec<u8> = views.iter().flat_map(|&v| [v, v]).collect();
-        pixels.extend([goal, goal]);
-        Trajectory { meta: TrajectoryMeta::default(), steps, pixels, pixels_per_view: 2 }
+        let mut bytes: Vec<u8> = views.iter().flat_map(|&v| [v, v]).collect();
+        bytes.extend([goal, goal]);
+        Trajectory { meta: TrajectoryMeta::default(), steps, views: bytes, view_len: 2 }
     }
 
     #[test]
@@ -199,26 +199,26 @@ mod tests {
 
     #[test]
     fn views_that_never_repeat_stay_within_the_stated_bound() {
-        // 64x172 views pooled by 4, as per_visit worlds send at 256x691 / 4 (smaller, same idea).
+        // 64x172 pictures pooled by 4 (an actor sends their 16x43 pooled views).
         let shape = InputShape::new(64, 172, 4);
         let (capacity, len) = (10, 5);
         let mut r = Replay::new(capacity, shape);
         let mut x = 1u32;
         let mut view = || {
-            // A different picture every call (a simple LCG over the bytes).
-            (0..shape.pixels()).map(|_| {
+            // A different view every call (a simple LCG over the bytes).
+            (0..shape.input_len()).map(|_| {
                 x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
                 (x >> 16) as u8
             }).collect::<Vec<u8>>()
         };
         for _ in 0..100 {
-            let mut pixels = Vec::new();
+            let mut views = Vec::new();
             for _ in 0..=len {
-                pixels.extend(view());
+                views.extend(view());
             }
-            pixels.extend(view());
+            views.extend(view());
             let steps = vec![StepRecord { mu: [1.0 / 3.0; 3], reward: 0.0, action: 0, terminated: 0, _pad: [0; 2] }; len];
-            r.insert(&Trajectory { meta: TrajectoryMeta::default(), steps, pixels, pixels_per_view: shape.pixels() }).unwrap();
+            r.insert(&Trajectory { meta: TrajectoryMeta::default(), steps, views, view_len: shape.input_len() }).unwrap();
         }
         assert_eq!(r.store.live(), capacity * (len + 2), "nothing shared, nothing leaked");
         assert_eq!(r.store.bytes(), r.view_bytes_bound(len), "full, and exactly at the bound");

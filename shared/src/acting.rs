@@ -4,7 +4,10 @@
 //!
 //! Trajectories are written step by step into a [`TrajectoryBuffer`] that a [`TrajectorySink`]
 //! hands out: owned memory in the single-process mode ([`LocalSink`]), a loaned shared-memory
-//! sample in the distributed one, so the pixels are written once, where the learner reads them.
+//! sample in the distributed one, so each view is written once, where the learner reads it.
+//! A trajectory carries each view as its pooled bytes ([`crate::model::input::pool`]), which
+//! the actor makes anyway for its own forward pass and which is all the learner stores: a
+//! sixteenth of the pixels at the default downsample, and no pooling on the learner's side.
 
 use std::sync::Arc;
 
@@ -15,8 +18,7 @@ use tch::{Device, Kind};
 use crate::env::{DrawLog, EnvSettings, NavEnv, Observation, Shown, World};
 use crate::map::Action;
 use crate::model::cache::{PartCache, PartKey};
-use crate::model::input::preprocess;
-use crate::model::NodeInputs;
+use crate::model::{NodeInputs, ViewInput};
 use crate::model::{weights, Model};
 use crate::policy::{ExplorationPolicy, Probs};
 use crate::trajectory::{EpisodeEnd, StepRecord, Trajectory, TrajectoryMeta};
@@ -30,9 +32,9 @@ pub struct ActorSettings {
     pub seed: u64,
 }
 
-/// A trajectory being written. Each view comes with its content hash
-/// ([`crate::viewstore::view_hash`]), which a buffer may send instead of pixels the receiver
-/// already holds.
+/// A trajectory being written. Each view is a pooled network input, with its content hash
+/// ([`crate::viewstore::view_hash`] of those bytes), which a buffer may send instead of a view
+/// the receiver already holds.
 pub trait TrajectoryBuffer {
     type Error;
     fn set_goal_view(&mut self, view: &[u8], hash: u64) -> Result<(), Self::Error>;
@@ -85,10 +87,10 @@ impl TrajectorySink for LocalSink {
         Ok(OwnedBuffer::default())
     }
     fn finish(&mut self, b: OwnedBuffer, meta: TrajectoryMeta) -> Result<(), Self::Error> {
-        let pixels_per_view = b.goal.len();
-        let mut pixels = b.states;
-        pixels.extend_from_slice(&b.goal);
-        self.done.push(Trajectory { meta, steps: b.steps, pixels, pixels_per_view });
+        let view_len = b.goal.len();
+        let mut views = b.states;
+        views.extend_from_slice(&b.goal);
+        self.done.push(Trajectory { meta, steps: b.steps, views, view_len });
         Ok(())
     }
 }
@@ -97,8 +99,8 @@ struct Slot<B> {
     env: NavEnv,
     obs: Observation,
     /// Network inputs of the observation's fresh pictures (`per_visit`), made once per picture.
-    state_input: Option<Vec<f32>>,
-    goal_input: Option<Vec<f32>>,
+    state_input: Option<ViewInput>,
+    goal_input: Option<ViewInput>,
     buffer: Option<B>,
     steps: u32,
     episode_return: f32,
@@ -113,7 +115,7 @@ pub struct Actor<B> {
     inputs: NodeInputs,
     /// The streams' parts per stored view under the current weights.
     parts: PartCache,
-    /// Content hash of each stored view, computed once.
+    /// Content hash of each stored view's pooled bytes, computed once.
     hashes: Vec<u64>,
     version: u64,
     seq: u64,
@@ -122,21 +124,26 @@ pub struct Actor<B> {
 }
 
 /// The network input of a fresh picture; `None` for a stored one.
-fn fresh_input(inputs: &NodeInputs, shown: &Shown, pixels: &[u8]) -> Option<Vec<f32>> {
+pub(crate) fn fresh_input(inputs: &NodeInputs, shown: &Shown, pixels: &[u8]) -> Option<ViewInput> {
     match shown {
         Shown::Stored(_) => None,
-        Shown::Fresh(_) => {
-            let mut out = vec![0.0; inputs.shape().input_len()];
-            preprocess(inputs.shape(), pixels, &mut out);
-            Some(out)
-        }
+        Shown::Fresh(_) => Some(ViewInput::of(inputs.shape(), pixels)),
     }
 }
 
-fn key<'a>(shown: &Shown, fresh: &'a Option<Vec<f32>>) -> PartKey<'a> {
+pub(crate) fn key<'a>(shown: &Shown, fresh: &'a Option<ViewInput>) -> PartKey<'a> {
     match (shown, fresh) {
         (Shown::Stored(i), _) => PartKey::Stored(*i),
-        (Shown::Fresh(_), Some(x)) => PartKey::Fresh(x),
+        (Shown::Fresh(_), Some(x)) => PartKey::Fresh(&x.values),
+        (Shown::Fresh(_), None) => unreachable!("fresh pictures get their input when shown"),
+    }
+}
+
+/// The bytes a trajectory carries for a view, and their content hash.
+fn carried<'a>(inputs: &'a NodeInputs, hashes: &[u64], shown: &Shown, fresh: &'a Option<ViewInput>) -> (&'a [u8], u64) {
+    match (shown, fresh) {
+        (Shown::Stored(i), _) => (inputs.pooled(*i), hashes[*i]),
+        (Shown::Fresh(_), Some(x)) => (&x.pooled, crate::viewstore::view_hash(&x.pooled)),
         (Shown::Fresh(_), None) => unreachable!("fresh pictures get their input when shown"),
     }
 }
@@ -156,7 +163,7 @@ impl<B: TrajectoryBuffer> Actor<B> {
             slot.state_input = fresh_input(&inputs, &slot.obs.state, slot.obs.state_view());
             slot.goal_input = fresh_input(&inputs, &slot.obs.goal_shown, slot.obs.goal_view());
         }
-        let hashes = (0..world.views.len()).map(|n| crate::viewstore::view_hash(world.views.view(n))).collect();
+        let hashes = (0..world.views.len()).map(|n| crate::viewstore::view_hash(inputs.pooled(n))).collect();
         let parts = PartCache::new(world.views.len());
         Actor { settings, slots, policy, model, inputs, parts, hashes, version: 0, seq: 0, rng, device }
     }
@@ -199,22 +206,17 @@ impl<B: TrajectoryBuffer> Actor<B> {
         flat.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()
     }
 
-    fn hash(&self, shown: &Shown, pixels: &[u8]) -> u64 {
-        match shown {
-            Shown::Stored(i) => self.hashes[*i],
-            Shown::Fresh(_) => crate::viewstore::view_hash(pixels),
-        }
-    }
-
     /// One step of every environment, writing into buffers from `sink`; returns how many
     /// trajectories this step completed. `episodes` (training episodes so far) drives ε schedules.
     pub fn step<S: TrajectorySink<Buffer = B, Error = B::Error>>(&mut self, episodes: u64, sink: &mut S) -> Result<usize, B::Error> {
         for i in 0..self.slots.len() {
             if self.slots[i].buffer.is_none() {
                 let mut b = sink.begin()?;
-                let obs = &self.slots[i].obs;
-                b.set_goal_view(obs.goal_view(), self.hash(&obs.goal_shown, obs.goal_view()))?;
-                b.push_state_view(obs.state_view(), self.hash(&obs.state, obs.state_view()))?;
+                let slot = &self.slots[i];
+                let (goal, goal_hash) = carried(&self.inputs, &self.hashes, &slot.obs.goal_shown, &slot.goal_input);
+                b.set_goal_view(goal, goal_hash)?;
+                let (state, state_hash) = carried(&self.inputs, &self.hashes, &slot.obs.state, &slot.state_input);
+                b.push_state_view(state, state_hash)?;
                 self.slots[i].buffer = Some(b);
             }
         }
@@ -223,15 +225,15 @@ impl<B: TrajectoryBuffer> Actor<B> {
         for (i, pi) in probs.iter().enumerate() {
             let b = self.policy.act(pi, episodes, &mut self.rng);
             let step = crate::stage!("env_step", self.slots[i].env.step(Action::from_index(b.action).expect("policies return 0..3")));
-            let state_hash = self.hash(&step.obs.state, step.obs.state_view());
             let state_input = crate::stage!("preprocess", fresh_input(&self.inputs, &step.obs.state, step.obs.state_view()));
+            let (state_view, state_hash) = carried(&self.inputs, &self.hashes, &step.obs.state, &state_input);
             let slot = &mut self.slots[i];
             slot.episode_return += step.reward;
             slot.steps += 1;
             let buffer = slot.buffer.as_mut().expect("every slot got a buffer above");
             crate::stage!("trajectory_write", {
                 buffer.push_step(StepRecord { mu: b.mu, reward: step.reward, action: b.action as u8, terminated: step.terminated as u8, _pad: [0; 2] })?;
-                buffer.push_state_view(step.obs.state_view(), state_hash)?;
+                buffer.push_state_view(state_view, state_hash)?;
             });
             let ended = step.terminated || step.truncated;
             if ended || slot.steps >= self.settings.rollout_len {

@@ -8,11 +8,11 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind};
 
+use crate::acting::fresh_input;
 use crate::env::{DrawLog, EnvSettings, NavEnv, Outcome, Shown, Split, World};
 use crate::map::Action;
 use crate::model::batch::ViewBatchBuilder;
-use crate::model::input::preprocess;
-use crate::model::NodeInputs;
+use crate::model::{NodeInputs, ViewInput};
 use crate::model::Network;
 use crate::policy::{argmax, sample, Probs};
 
@@ -49,43 +49,52 @@ pub struct EvalSettings {
     pub split: Split,
 }
 
+/// The network input of a shown picture: the stored view's, or the fresh picture's own.
+fn values<'a>(inputs: &'a NodeInputs, shown: &Shown, fresh: &'a Option<ViewInput>) -> &'a [f32] {
+    match (shown, fresh) {
+        (Shown::Stored(v), _) => inputs.get(*v),
+        (Shown::Fresh(_), Some(x)) => &x.values,
+        (Shown::Fresh(_), None) => unreachable!("fresh pictures get their input when shown"),
+    }
+}
+
 pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSettings, device: Device) -> EvalResult {
     let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
     let mut envs: Vec<NavEnv> = Vec::new();
     let mut records: Vec<EpisodeRecord> = Vec::new();
     let mut obs = Vec::new();
+    let inputs = NodeInputs::new(&world.views, net.input_shape().downsample);
+    // Network inputs of fresh pictures (`per_visit`, a random goal condition), made once per
+    // picture: the goal's once per episode, the state's once per step.
+    let mut state_in: Vec<Option<ViewInput>> = Vec::new();
+    let mut goal_in: Vec<Option<ViewInput>> = Vec::new();
     for i in 0..s.episodes as u64 {
         let mut e = NavEnv::with_split(world.clone(), env, s.seed.wrapping_mul(1_000_003).wrapping_add(i), s.split);
         let o = e.reset(None);
         records.push(EpisodeRecord { start: o.node, goal: o.goal, path: Vec::new(), outcome: Outcome::Moved, episode_return: 0.0, success: false });
+        state_in.push(fresh_input(&inputs, &o.state, o.state_view()));
+        goal_in.push(fresh_input(&inputs, &o.goal_shown, o.goal_view()));
         obs.push(o);
         envs.push(e);
     }
     let mut active: Vec<usize> = (0..envs.len()).collect();
     let (mut entropy_sum, mut steps) = (0.0f64, 0usize);
-    let inputs = NodeInputs::new(&world.views, net.input_shape().downsample);
     while !active.is_empty() {
         let mut b = ViewBatchBuilder::new(inputs.shape(), true);
         let mut fresh_key = u64::MAX;
-        let mut fresh = vec![0.0f32; inputs.shape().input_len()];
-        let mut fresh_goal = vec![0.0f32; inputs.shape().input_len()];
         for &i in &active {
             // Stored pictures are keyed by their index; a fresh one gets a key of its own.
-            let mut keyed = |shown: &Shown, pixels: &[u8], buf: &mut Vec<f32>| -> (u64, bool) {
+            let mut keyed = |shown: &Shown| -> u64 {
                 match shown {
-                    Shown::Stored(v) => (*v as u64, false),
+                    Shown::Stored(v) => *v as u64,
                     Shown::Fresh(_) => {
-                        preprocess(inputs.shape(), pixels, buf);
                         fresh_key -= 1;
-                        (fresh_key, true)
+                        fresh_key
                     }
                 }
             };
-            let (sk, s_fresh) = keyed(&obs[i].state, obs[i].state_view(), &mut fresh);
-            let (gk, g_fresh) = keyed(&obs[i].goal_shown, obs[i].goal_view(), &mut fresh_goal);
-            let si: &[f32] = if s_fresh { &fresh } else { inputs.get(sk as usize) };
-            let gi: &[f32] = if g_fresh { &fresh_goal } else { inputs.get(gk as usize) };
-            b.push(sk, si, gk, gi);
+            let (sk, gk) = (keyed(&obs[i].state), keyed(&obs[i].goal_shown));
+            b.push(sk, values(&inputs, &obs[i].state, &state_in[i]), gk, values(&inputs, &obs[i].goal_shown, &goal_in[i]));
         }
         let probs = tch::no_grad(|| net.forward(&b.build(device)).probs().to_kind(Kind::Float).to_device(Device::Cpu));
         let flat = Vec::<f32>::try_from(probs.flatten(0, -1)).expect("probabilities are f32");
@@ -107,6 +116,7 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
             } else {
                 still.push(i);
             }
+            state_in[i] = fresh_input(&inputs, &st.obs.state, st.obs.state_view());
             obs[i] = st.obs;
         }
         active = still;

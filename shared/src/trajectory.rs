@@ -37,29 +37,30 @@ pub struct TrajectoryMeta {
     pub episode: EpisodeEnd,
 }
 
-/// A trajectory with its pixels: `steps.len() + 1` state views (the last is the state after
-/// the last step, for bootstrapping) followed by the goal view.
+/// A trajectory with its views: `steps.len() + 1` state views (the last is the state after
+/// the last step, for bootstrapping) followed by the goal view, each as the pooled network
+/// input ([`crate::model::input::pool`]) of `view_len` bytes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trajectory {
     pub meta: TrajectoryMeta,
     pub steps: Vec<StepRecord>,
-    pub pixels: Vec<u8>,
-    pub pixels_per_view: usize,
+    pub views: Vec<u8>,
+    pub view_len: usize,
 }
 
-/// One view of a trajectory: its pixels, or, for a view the learner announced it holds, only
-/// its content hash (xxh3-64 of the pixels).
+/// One view of a trajectory: its bytes (the pooled network input), or, for a view the learner
+/// announced it holds, only its content hash (xxh3-64 of those bytes).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ViewRef<'a> {
-    Pixels(&'a [u8]),
+    Bytes(&'a [u8]),
     Held(u64),
 }
 
 impl<'a> ViewRef<'a> {
-    /// The pixels, when they were sent.
-    pub fn pixels(self) -> Option<&'a [u8]> {
+    /// The view's bytes, when they were sent.
+    pub fn bytes(self) -> Option<&'a [u8]> {
         match self {
-            ViewRef::Pixels(p) => Some(p),
+            ViewRef::Bytes(p) => Some(p),
             ViewRef::Held(_) => None,
         }
     }
@@ -89,12 +90,12 @@ pub trait TrajectoryView {
 impl Trajectory {
     /// State view `t`, `0 ..= steps.len()`.
     pub fn state_view(&self, t: usize) -> &[u8] {
-        let n = self.pixels_per_view;
-        &self.pixels[t * n..(t + 1) * n]
+        let n = self.view_len;
+        &self.views[t * n..(t + 1) * n]
     }
     pub fn goal_view(&self) -> &[u8] {
-        let n = self.pixels_per_view;
-        &self.pixels[(self.steps.len() + 1) * n..(self.steps.len() + 2) * n]
+        let n = self.view_len;
+        &self.views[(self.steps.len() + 1) * n..(self.steps.len() + 2) * n]
     }
 }
 
@@ -106,9 +107,9 @@ impl TrajectoryView for Trajectory {
         &self.steps
     }
     fn state(&self, t: usize) -> ViewRef<'_> {
-        ViewRef::Pixels(self.state_view(t))
+        ViewRef::Bytes(self.state_view(t))
     }
     fn goal(&self) -> ViewRef<'_> {
-        ViewRef::Pixels(self.goal_view())
+        ViewRef::Bytes(self.goal_view())
     }
 }

@@ -1,10 +1,10 @@
 //! Distinct views stored once, found by content hash. A topological map shows only a few
 //! distinct images while a replay buffer holds hundreds of thousands of steps: steps keep a
 //! `u32` view id, and each distinct view lives here once, reference-counted so memory stays
-//! bounded by what the live trajectories use. What is stored is what the network needs: the
-//! pooled view ([`crate::model::input::pool`], one byte per network input, 1/16 of the pixels at
-//! the default `model.downsample = 4`), made once when the view is first stored. The full pixels
-//! are never needed again, which matters where views never repeat (`per_visit`).
+//! bounded by what the live trajectories use. A view is what the network needs and what a
+//! trajectory carries: the pooled view ([`crate::model::input::pool`], one byte per network
+//! input, 1/16 of the pixels at the default `model.downsample = 4`), made by the actor. The
+//! full pixels never reach the learner, which matters where views never repeat (`per_visit`).
 //!
 //! Views can be *kept*: given a reference that is never released, so that their hashes can
 //! be announced to actors, which then send such a view as its hash only
@@ -13,22 +13,19 @@
 
 use std::collections::HashMap;
 
-/// The content hash of a view, as the store and the transport's view slots use it.
-pub fn view_hash(pixels: &[u8]) -> u64 {
-    xxhash_rust::xxh3::xxh3_64(pixels)
+/// The content hash of a view's bytes, as the store and the transport's view slots use it.
+pub fn view_hash(bytes: &[u8]) -> u64 {
+    xxhash_rust::xxh3::xxh3_64(bytes)
 }
 
-use crate::model::input::{pool, InputShape};
+use crate::model::input::InputShape;
 
-/// Pixel storage with content-addressed ids.
+/// View storage with content-addressed ids.
 #[derive(Debug, Clone)]
 pub struct ViewStore {
     shape: InputShape,
-    pixels_per_view: usize,
     /// The pooled view of each slot, `shape.input_len()` bytes per slot.
     pooled: Vec<u8>,
-    /// Scratch for the pooled view of a view being interned.
-    scratch: Vec<u8>,
     refs: Vec<u32>,
     /// Content hash of each slot.
     hashes: Vec<u64>,
@@ -46,9 +43,7 @@ impl ViewStore {
     pub fn new(shape: InputShape) -> Self {
         ViewStore {
             shape,
-            pixels_per_view: shape.pixels(),
             pooled: Vec::new(),
-            scratch: vec![0; shape.input_len()],
             refs: Vec::new(),
             hashes: Vec::new(),
             free: Vec::new(),
@@ -107,31 +102,30 @@ impl ViewStore {
         self.shape
     }
 
-    pub fn pixels_per_view(&self) -> usize {
-        self.pixels_per_view
+    /// Bytes of one view: the network input's size.
+    pub fn view_len(&self) -> usize {
+        self.shape.input_len()
     }
 
-    /// Returns the id of these pixels, storing them if new, and adds one reference.
-    pub fn intern(&mut self, pixels: &[u8]) -> u32 {
-        assert_eq!(pixels.len(), self.pixels_per_view, "view size differs from the store's");
-        let h = view_hash(pixels);
-        pool(self.shape, pixels, &mut self.scratch);
+    /// Returns the id of this pooled view, storing it if new, and adds one reference.
+    pub fn intern(&mut self, view: &[u8]) -> u32 {
+        let m = self.shape.input_len();
+        assert_eq!(view.len(), m, "view size differs from the store's");
+        let h = view_hash(view);
         if let Some(ids) = self.by_hash.get(&h) {
-            // Compare the stored bytes too: a hash collision must not merge two views the
-            // network would see differently.
-            if let Some(&id) = ids.iter().find(|&&id| self.pooled(id) == self.scratch.as_slice()) {
+            // Compare the bytes too: a hash collision must not merge two different views.
+            if let Some(&id) = ids.iter().find(|&&id| self.pooled(id) == view) {
                 self.refs[id as usize] += 1;
                 return id;
             }
         }
-        let m = self.shape.input_len();
         let id = match self.free.pop() {
             Some(id) => {
-                self.pooled[id as usize * m..(id as usize + 1) * m].copy_from_slice(&self.scratch);
+                self.pooled[id as usize * m..(id as usize + 1) * m].copy_from_slice(view);
                 id
             }
             None => {
-                self.pooled.extend_from_slice(&self.scratch);
+                self.pooled.extend_from_slice(view);
                 self.refs.push(0);
                 self.hashes.push(0);
                 (self.refs.len() - 1) as u32
@@ -186,7 +180,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn equal_pixels_share_an_id_and_slots_are_reused() {
+    fn equal_views_share_an_id_and_slots_are_reused() {
         let mut s = ViewStore::new(InputShape::new(1, 3, 1));
         let a = s.intern(&[1, 2, 3]);
         let b = s.intern(&[4, 5, 6]);
@@ -239,16 +233,20 @@ mod tests {
     }
 
     #[test]
-    fn pooled_views_are_stored_instead_of_pixels() {
-        // 2x4 views pooled by 2: a byte per 2x2 block.
-        let mut s = ViewStore::new(InputShape::new(2, 4, 2));
-        let a = s.intern(&[0, 255, 10, 20, 255, 0, 30, 40]);
+    fn views_are_pooled_inputs_and_pictures_that_pool_alike_share_one() {
+        // 2x4 pictures pooled by 2: a view is a byte per 2x2 block.
+        use crate::model::input::pool;
+        let shape = InputShape::new(2, 4, 2);
+        let mut s = ViewStore::new(shape);
+        assert_eq!(s.view_len(), 2);
+        let (mut pa, mut pb) = ([0u8; 2], [0u8; 2]);
+        pool(shape, &[0, 255, 10, 20, 255, 0, 30, 40], &mut pa);
+        pool(shape, &[255, 0, 10, 20, 0, 255, 30, 40], &mut pb);
+        let a = s.intern(&pa);
         assert_eq!(s.pooled(a), &[128, 25]);
         assert_eq!(s.bytes(), 2, "8 pixels kept as 2 bytes");
-        // Different pixels, same pooled view: still two views (the hash is of the pixels), each
-        // stored as what the network sees.
-        let b = s.intern(&[255, 0, 10, 20, 0, 255, 30, 40]);
-        assert_ne!(a, b);
-        assert_eq!(s.pooled(b), s.pooled(a));
+        // Different pixels, the same network input: one view, as the network cannot tell them apart.
+        assert_eq!(s.intern(&pb), a);
+        assert_eq!((s.live(), s.bytes()), (1, 2));
     }
 }

@@ -55,9 +55,9 @@ fn two_processes_actor_to_learner() {
                 assert_eq!(t.meta(), meta(1, k));
                 assert_eq!(t.len(), 3);
                 for i in 0..=3 {
-                    assert_eq!(t.state(i).pixels().unwrap(), &view(k, i)[..]);
+                    assert_eq!(t.state(i).bytes().unwrap(), &view(k, i)[..]);
                 }
-                assert_eq!(t.goal().pixels().unwrap(), &view(k, GOAL)[..]);
+                assert_eq!(t.goal().bytes().unwrap(), &view(k, GOAL)[..]);
                 assert_eq!(t.steps()[2], step(k, 2, false));
                 assert!(t.bootstraps());
                 received.push(k);

@@ -34,9 +34,9 @@ fn check(t: &ReceivedTrajectory, k: u64, steps: usize, terminal: bool, seq: u64)
     let expected: Vec<_> = (0..steps).map(|i| step(k, i, terminal && i + 1 == steps)).collect();
     assert_eq!(t.steps(), &expected[..]);
     for i in 0..=steps {
-        assert_eq!(t.state(i).pixels().unwrap(), &view(k, i)[..], "state view {i} of trajectory {k}");
+        assert_eq!(t.state(i).bytes().unwrap(), &view(k, i)[..], "state view {i} of trajectory {k}");
     }
-    assert_eq!(t.goal().pixels().unwrap(), &view(k, GOAL)[..]);
+    assert_eq!(t.goal().bytes().unwrap(), &view(k, GOAL)[..]);
     assert_eq!(t.bootstraps(), !terminal);
 }
 
@@ -400,7 +400,7 @@ fn views_the_learner_holds_travel_as_hashes_only() {
         assert_eq!(t.goal(), ViewRef::Held(view_hash(&view(3, GOAL))));
         assert_eq!(t.state(0), ViewRef::Held(view_hash(&view(3, 0))));
         for i in 1..=2 {
-            assert_eq!(t.state(i), ViewRef::Pixels(&view(3, i)[..]), "state {i} is not held: sent in full");
+            assert_eq!(t.state(i), ViewRef::Bytes(&view(3, i)[..]), "state {i} is not held: sent in full");
         }
         assert_eq!(publisher.view_counts(), (4 + 2, 2));
         drop(t);

@@ -197,8 +197,8 @@ mod tests {
             StepRecord { mu: [0.2, 0.5, 0.3], reward: -0.01, action: 1, terminated: 0, _pad: [0; 2] },
             StepRecord { mu: [0.4, 0.4, 0.2], reward: 9.99, action: 0, terminated: 1, _pad: [0; 2] },
         ];
-        let pixels = (0..4 * 16 * 24).map(|i| (i as u8).wrapping_mul(seed).wrapping_add(seed)).collect();
-        Trajectory { meta: TrajectoryMeta { episode: EpisodeEnd::default(), ..Default::default() }, steps, pixels, pixels_per_view: 16 * 24 }
+        let views = (0..4 * 16 * 24).map(|i| (i as u8).wrapping_mul(seed).wrapping_add(seed)).collect();
+        Trajectory { meta: TrajectoryMeta { episode: EpisodeEnd::default(), ..Default::default() }, steps, views, view_len: 16 * 24 }
     }
 
     #[test]

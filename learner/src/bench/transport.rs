@@ -1,12 +1,18 @@
-//! Transport between two processes: one 20-step trajectory of 256x691 views through the run's
-//! iceoryx2 service (loan, write in place, send, receive, read) against the same bytes over a
-//! Unix domain socket and one in-process memcpy; and a 64-byte round trip over both.
+//! Transport between two processes: one 20-step trajectory of 256x691 pictures through the
+//! run's iceoryx2 service (loan, write in place, send, receive, read) against the same bytes
+//! over a Unix domain socket and in-process memcpys; and a 64-byte round trip over both.
 //!
-//! The iceoryx2 path is measured twice: with every view's pixels written and read (the path
-//! for environments whose views never repeat, `distributed.held_views = 0`), and with the
-//! views the learner announced it holds sent as hashes (Town 02 after its first few
-//! trajectories). "Read" is what the learner's replay insert does with each view: find it in
-//! a view store by its pixels (hash, then compare bytes) or by its hash.
+//! A trajectory carries each view as its pooled network input (64x172 bytes at the default
+//! downsample 4), which the actor makes for its own forward pass before it writes the view, so
+//! the sender pools its pictures once, untimed. Two references: one memcpy of the payload's
+//! bytes, and one memcpy of the trajectory's full pictures (what the actor renders, and what
+//! a trajectory would carry without pooling).
+//!
+//! The iceoryx2 path is measured twice: with every view written and read (the path for
+//! environments whose views never repeat, `distributed.held_views = 0`), and with the views
+//! the learner announced it holds sent as hashes (Town 02 after its first few trajectories).
+//! "Read" is what the learner's replay insert does with each view: find it in a view store by
+//! its bytes (hash, then compare) or by its hash.
 //!
 //! The bench process receives; a child (`learner bench-peer …`, this same binary) sends. The
 //! two share CLOCK_MONOTONIC, so the sender's clock readings travel with the data (in the
@@ -30,7 +36,10 @@ use navrl::viewstore::{view_hash, ViewStore};
 use super::{stats, Stats};
 
 const STEPS: usize = 20;
-const SHAPE: TrajectoryShape = TrajectoryShape { max_steps: STEPS, height: 256, width: 691 };
+/// The pictures an actor renders, and the pooling that makes a trajectory's views of them.
+const PICTURE: InputShape = InputShape { height: 256, width: 691, downsample: 4 };
+const SHAPE: TrajectoryShape = TrajectoryShape { max_steps: STEPS, height: 64, width: 172 };
+const _: () = assert!(SHAPE.height == (PICTURE.height / PICTURE.downsample) as usize && SHAPE.width == (PICTURE.width / PICTURE.downsample) as usize);
 /// Pause between the sender's trials, so every trial finds the receiver waiting.
 const GAP: Duration = Duration::from_millis(15);
 /// Untimed first trials of each path: they warm the pages of the shared memory and the socket.
@@ -41,10 +50,18 @@ const WARMUP_SEQ: u64 = 5_000_000_000_000_000_000;
 
 use navrl::protocol::monotonic_ns as now_ns;
 
-/// The views the sender writes: 21 states and a goal, as an actor's renderer output.
+/// The pictures of one trajectory: 21 states and a goal, as an actor's renderer output.
+fn source_pictures() -> Vec<u8> {
+    (0..(STEPS + 2) * PICTURE.pixels()).map(|i| (i * 7 % 251) as u8).collect()
+}
+
+/// The views the sender writes: the pooled source pictures.
 fn source_views() -> Vec<u8> {
-    let n = SHAPE.view_len();
-    (0..(STEPS + 2) * n).map(|i| (i * 7 % 251) as u8).collect()
+    let mut out = vec![0u8; (STEPS + 2) * SHAPE.view_len()];
+    for (o, p) in out.chunks_exact_mut(SHAPE.view_len()).zip(source_pictures().chunks_exact(PICTURE.pixels())) {
+        navrl::model::input::pool(PICTURE, p, o);
+    }
+    out
 }
 
 /// What the learner's replay insert does with every view it receives: find it in the view
@@ -54,7 +71,7 @@ fn read_views(t: &impl TrajectoryView, store: &mut ViewStore) -> Option<u64> {
     let mut sum = 0u64;
     for v in (0..=t.len()).map(|i| t.state(i)).chain(std::iter::once(t.goal())) {
         let id = match v {
-            ViewRef::Pixels(p) => store.intern(p),
+            ViewRef::Bytes(p) => store.intern(p),
             ViewRef::Held(h) => store.acquire(h)?,
         };
         store.release(id);
@@ -66,7 +83,7 @@ fn read_views(t: &impl TrajectoryView, store: &mut ViewStore) -> Option<u64> {
 /// The receiver's view store, holding (and keeping) every source view, as the learner's does
 /// after the first trajectories.
 fn warm_store() -> ViewStore {
-    let mut store = ViewStore::new(InputShape::new(SHAPE.height as u32, SHAPE.width as u32, 4));
+    let mut store = ViewStore::new(PICTURE);
     store.set_keep(HELD);
     let src = source_views();
     for v in src.chunks(SHAPE.view_len()) {
@@ -106,6 +123,9 @@ pub struct TransportResult {
     /// Unix socket whole cost: write + transfer + read.
     pub uds_whole: Stats,
     pub memcpy: Stats,
+    /// One memcpy of the trajectory's full pictures.
+    pub memcpy_pictures: Stats,
+    pub picture_bytes: usize,
     pub iox_rtt_64: Stats,
     pub uds_rtt_64: Stats,
 }
@@ -178,6 +198,17 @@ pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
                 memcpy.push((now_ns() - t0) as f64 * 1e-9);
             }
         }
+        let pictures = source_pictures();
+        let mut dst = vec![0u8; pictures.len()];
+        let mut memcpy_pictures = Vec::new();
+        for i in 0..trials + WARMUP {
+            let t0 = now_ns();
+            dst.copy_from_slice(&pictures);
+            black_box(&dst);
+            if i >= WARMUP {
+                memcpy_pictures.push((now_ns() - t0) as f64 * 1e-9);
+            }
+        }
 
         let (iox_rtt, uds_rtt) = round_trips(&node, &run_id, dir, trials * 20)?;
         Ok(TransportResult {
@@ -187,6 +218,8 @@ pub fn run(trials: usize, dir: &Path) -> Result<TransportResult> {
             uds_transport: stats(&uds_transport),
             uds_whole: stats(&uds_whole),
             memcpy: stats(&memcpy),
+            memcpy_pictures: stats(&memcpy_pictures),
+            picture_bytes: pictures.len(),
             iox_rtt_64: stats(&iox_rtt),
             uds_rtt_64: stats(&uds_rtt),
         })

@@ -86,10 +86,28 @@ pub fn preprocess(shape: InputShape, pixels: &[u8], out: &mut [f32]) {
     }
 }
 
-/// The network inputs of a map's node views, computed once.
+/// One picture's network input in both forms, made once per picture: the pooled bytes (what a
+/// trajectory carries and the replay stores) and the network's values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ViewInput {
+    pub pooled: Vec<u8>,
+    pub values: Vec<f32>,
+}
+
+impl ViewInput {
+    pub fn of(shape: InputShape, pixels: &[u8]) -> ViewInput {
+        let mut pooled = vec![0u8; shape.input_len()];
+        pool(shape, pixels, &mut pooled);
+        let values = pooled.iter().map(|&q| dequantize(q)).collect();
+        ViewInput { pooled, values }
+    }
+}
+
+/// The network inputs of a map's node views, computed once: pooled bytes and values.
 #[derive(Clone, Debug)]
 pub struct NodeInputs {
     shape: InputShape,
+    pooled: Vec<u8>,
     data: Vec<f32>,
 }
 
@@ -97,23 +115,33 @@ impl NodeInputs {
     pub fn new(views: &ViewSet, downsample: u32) -> NodeInputs {
         let shape = InputShape::new(views.height, views.width, downsample);
         let n = shape.input_len();
-        let mut data = vec![0.0; views.len() * n];
-        for (node, out) in data.chunks_exact_mut(n.max(1)).enumerate().take(views.len()) {
-            preprocess(shape, views.view(node), out);
+        let mut pooled = vec![0u8; views.len() * n];
+        for (node, out) in pooled.chunks_exact_mut(n.max(1)).enumerate().take(views.len()) {
+            pool(shape, views.view(node), out);
         }
-        NodeInputs { shape, data }
+        let data = pooled.iter().map(|&q| dequantize(q)).collect();
+        NodeInputs { shape, pooled, data }
     }
-    /// Inputs given directly, one row of `shape.input_len()` values per node.
+    /// Inputs given directly, one row of `shape.input_len()` values per node (each value's
+    /// pooled byte is its nearest grey level).
     pub fn from_rows(shape: InputShape, rows: &[Vec<f32>]) -> NodeInputs {
         assert!(rows.iter().all(|r| r.len() == shape.input_len()), "one network input per row");
-        NodeInputs { shape, data: rows.concat() }
+        let data = rows.concat();
+        let pooled = data.iter().map(|&v| (v * 255.0).round().clamp(0.0, 255.0) as u8).collect();
+        NodeInputs { shape, pooled, data }
     }
     pub fn shape(&self) -> InputShape {
         self.shape
     }
+    /// The network's values for node `node`.
     pub fn get(&self, node: usize) -> &[f32] {
         let n = self.shape.input_len();
         &self.data[node * n..(node + 1) * n]
+    }
+    /// The pooled bytes of node `node`.
+    pub fn pooled(&self, node: usize) -> &[u8] {
+        let n = self.shape.input_len();
+        &self.pooled[node * n..(node + 1) * n]
     }
 }
 

@@ -17,7 +17,7 @@ use tch::{Device, Tensor};
 
 use crate::config::{Fusion, ModelConfig};
 pub use batch::{ViewBatch, ViewBatchBuilder};
-pub use input::{InputShape, NodeInputs};
+pub use input::{InputShape, NodeInputs, ViewInput};
 use encoder::Encoder;
 use fusion::FusionLayer;
 

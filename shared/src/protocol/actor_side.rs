@@ -1,5 +1,5 @@
 //! The actor's ports: a trajectory publisher whose loans are filled in place, one environment
-//! step at a time (leaving out the pixels of views the learner announced it holds), and a
+//! step at a time (leaving out the bytes of views the learner announced it holds), and a
 //! weights subscriber that yields only the newest weights.
 //!
 //! An iceoryx2 0.10 loan (`SampleMutUninit`) holds a reference-counted handle to the
@@ -216,7 +216,7 @@ impl LoanedTrajectory {
         unsafe { bytes.as_mut_ptr().cast::<ViewSlot>().write_unaligned(slot) };
     }
 
-    /// Writes view slot `i` and, unless the learner holds the view, its pixels at `at`.
+    /// Writes view slot `i` and, unless the learner holds the view, its bytes at `at`.
     fn put_view(&mut self, i: usize, at: usize, view: &[u8], hash: Option<u64>) {
         let held = hash.is_some_and(|h| self.held.contains(&h));
         let flags = if hash.is_some() { VIEW_HASHED } else { 0 } | if held { 0 } else { VIEW_PIXELS };
@@ -229,7 +229,7 @@ impl LoanedTrajectory {
         }
     }
 
-    /// Sets the goal view. `hash` is its content hash (xxh3-64 of the pixels, as
+    /// Sets the goal view. `hash` is its content hash (xxh3-64 of the view's bytes, as
     /// [`crate::viewstore::view_hash`]), when the caller knows it: a view the learner holds
     /// is then sent as the hash only.
     pub fn set_goal_view(&mut self, view: &[u8], hash: Option<u64>) -> Result<(), SendError> {

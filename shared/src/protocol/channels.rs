@@ -14,12 +14,15 @@ pub fn trajectory_channel(cfg: &Config, run_id: &str) -> TrajectoryChannel {
         inbox: cfg.distributed.inbox as usize,
         learner_holds: LEARNER_HOLDS,
         held_views: cfg.distributed.held_views as usize,
-        shape: TrajectoryShape {
-            max_steps: cfg.learner.rollout_len as usize,
-            height: cfg.env.image_height as usize,
-            width: cfg.env.image_width as usize,
-        },
+        shape: trajectory_shape(cfg),
     }
+}
+
+/// A trajectory's layout: its views are the pooled network inputs
+/// ([`crate::model::input::pool`]), `image / model.downsample` on each side.
+pub fn trajectory_shape(cfg: &Config) -> TrajectoryShape {
+    let input = crate::model::InputShape::new(cfg.env.image_height, cfg.env.image_width, cfg.model.downsample);
+    TrajectoryShape { max_steps: cfg.learner.rollout_len as usize, height: input.net_height(), width: input.net_width() }
 }
 
 pub fn weights_channel(cfg: &Config, run_id: &str, weights_len: usize) -> WeightsChannel {

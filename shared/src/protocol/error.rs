@@ -140,7 +140,7 @@ pub enum LayoutError {
     /// The payload is not aligned for its view slots and step records.
     #[error("payload address is not aligned to {align} bytes")]
     Misaligned { align: usize },
-    /// A view slot says neither pixels nor a hash were sent for that view.
-    #[error("view slot {slot} carries neither pixels nor a hash (flags {flags:#x})")]
+    /// A view slot says neither the view's bytes nor its hash were sent for that view.
+    #[error("view slot {slot} carries neither bytes nor a hash (flags {flags:#x})")]
     EmptyView { slot: usize, flags: u32 },
 }

@@ -157,7 +157,7 @@ impl TrajectorySubscriber {
         if payload.as_ptr().align_offset(PAYLOAD_ALIGN) != 0 {
             return Err(LayoutError::Misaligned { align: PAYLOAD_ALIGN });
         }
-        // The goal and the `steps + 1` valid states: each needs its pixels or its hash.
+        // The goal and the `steps + 1` valid states: each needs its bytes or its hash.
         for (slot, v) in view_slots(payload, steps_plus_goal(h.steps as usize)).iter().enumerate() {
             if v.flags & (VIEW_PIXELS | VIEW_HASHED) == 0 {
                 return Err(LayoutError::EmptyView { slot, flags: v.flags });
@@ -226,7 +226,7 @@ impl ReceivedTrajectory {
         let payload = self.sample.payload();
         let v = self.slots()[slot];
         if v.flags & VIEW_PIXELS != 0 {
-            ViewRef::Pixels(&payload[at..at + self.shape.view_len()])
+            ViewRef::Bytes(&payload[at..at + self.shape.view_len()])
         } else {
             ViewRef::Held(v.hash)
         }

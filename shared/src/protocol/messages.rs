@@ -8,12 +8,15 @@
 //! [ViewSlot; max_steps + 2] | [StepRecord; max_steps] | goal view (h*w) | state view 0 | ... | state view max_steps
 //! ```
 //!
+//! A view is the pooled network input ([`crate::model::input::pool`]): `height x width` of a
+//! [`TrajectoryShape`] are the picture's sides divided by `model.downsample`.
+//!
 //! Fixed offsets let an actor fill a loan in place, one environment step at a time, without
 //! knowing in advance where the episode ends. Only `steps` records and `steps + 1` state views
 //! are valid; the rest is whatever the chunk held before and is never read.
 //!
 //! View slot 0 describes the goal view, slot `1 + t` state view `t`: the view's content hash
-//! and whether its pixels were written. An actor leaves out the pixels of a view the learner
+//! and whether its bytes were written. An actor leaves out the bytes of a view the learner
 //! has announced it holds (the "views-held" list, [`HeldViewsHeader`]), so a map with few
 //! distinct views costs a few bytes per step instead of a whole image.
 //!
@@ -29,7 +32,7 @@ use crate::trajectory::{EpisodeEnd, StepRecord, TrajectoryMeta};
 
 /// Bump whenever a header, `StepRecord` or the payload layout changes. It is checked in every
 /// header and, via the header type names below, by iceoryx2 when a service is opened.
-pub const LAYOUT_VERSION: u32 = 2;
+pub const LAYOUT_VERSION: u32 = 3;
 /// "NVTR": first field of every trajectory header.
 pub const TRAJECTORY_MAGIC: u32 = u32::from_le_bytes(*b"NVTR");
 /// "NVWT": first field of every weights header.
@@ -37,12 +40,12 @@ pub const WEIGHTS_MAGIC: u32 = u32::from_le_bytes(*b"NVWT");
 /// "NVHV": first field of every views-held header.
 pub const HELD_VIEWS_MAGIC: u32 = u32::from_le_bytes(*b"NVHV");
 
-/// `ViewSlot::flags`: the view's pixels follow in its pixel slot.
+/// `ViewSlot::flags`: the view's bytes follow in its view slot.
 pub const VIEW_PIXELS: u32 = 1;
-/// `ViewSlot::flags`: `hash` is the view's content hash (xxh3-64 of its pixels).
+/// `ViewSlot::flags`: `hash` is the view's content hash (xxh3-64 of its bytes).
 pub const VIEW_HASHED: u32 = 2;
 
-/// What the payload says about one view: pixels written, hash known, or both. A slot with
+/// What the payload says about one view: bytes written, hash known, or both. A slot with
 /// `VIEW_HASHED` but not `VIEW_PIXELS` refers to a view the learner announced it holds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(C)]
@@ -66,7 +69,7 @@ unsafe impl ZeroCopySend for EpisodeEnd {}
 /// refuses to connect binaries of different versions (`OpenError::IncompatibleTypes`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::TrajectoryHeader/v2")]
+#[type_name("navrl::TrajectoryHeader/v3")]
 pub struct TrajectoryHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -90,7 +93,7 @@ pub struct TrajectoryHeader {
 /// User header of a weights sample; the type name carries the layout version.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::WeightsHeader/v2")]
+#[type_name("navrl::WeightsHeader/v3")]
 pub struct WeightsHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -111,7 +114,7 @@ pub struct WeightsHeader {
 /// view the learner keeps for the rest of the run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::HeldViewsHeader/v2")]
+#[type_name("navrl::HeldViewsHeader/v3")]
 pub struct HeldViewsHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -133,6 +136,7 @@ pub fn monotonic_ns() -> u64 {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct TrajectoryShape {
     pub max_steps: usize,
+    /// Sides of one view: the pooled network input's, not the picture's.
     pub height: usize,
     pub width: usize,
 }

@@ -6,7 +6,7 @@
 //! sides open every service through the same function and channel value.
 //!
 //! Layout: a trajectory is one fixed-length `[u8]` sample per (max_steps, height, width):
-//! view slots (hash, pixels sent or not), `max_steps` step records, the goal view, then
+//! view slots (hash, bytes sent or not), `max_steps` step records, the goal view, then
 //! `max_steps + 1` state views, with a [`TrajectoryHeader`] saying how many are valid (see
 //! `messages.rs`). Actors fill a loan in
 //! place step by step; the learner reads it without copying. Weights are an `[f32]` sample.

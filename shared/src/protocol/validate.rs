@@ -51,7 +51,7 @@ pub enum Refusal {
     TerminalNotLast,
     /// The episode statistics contradict the steps (length, return, success, end).
     Episode,
-    /// A view slot in use has unknown flag bits, or neither pixels nor a hash.
+    /// A view slot in use has unknown flag bits, or neither bytes nor a hash.
     ViewSlot,
     /// The sequence number is not above the actor's last one (and not 0, a restart).
     Sequence,
