@@ -152,6 +152,33 @@ fn two_actors_feed_the_learner_and_leave_nothing_behind() {
 }
 
 #[test]
+fn actors_a_share_ahead_keep_acting_while_the_learner_trains() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let id = run_id("ahead");
+    let out = {
+        let _start = starting();
+        learner_cmd(&dir, &id, 200).args(["--set", "distributed.shares_ahead=1"]).output().unwrap()
+    };
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["train_episodes"].as_u64(), Some(200), "{s}");
+    let updates = s["learner_updates"].as_u64().unwrap();
+    for a in ["0", "1"] {
+        let actor = &s["actors"][a];
+        assert!(actor["max_version"].as_u64().unwrap() > actor["min_version"].as_u64().unwrap(), "actor {a} took new weights: {s}");
+        assert!(actor["max_version"].as_u64().unwrap() <= updates, "actor {a} is ahead of the learner: {s}");
+    }
+    // Every second share is acted with the weights before the newest: the on-policy updates
+    // see trajectories an iteration old, and never more than the shares ahead allow (an
+    // iteration is 1 + replay_ratio updates; the first shares wait for the replay to start).
+    let lag = s["policy_lag_mean"].as_f64().unwrap();
+    let iteration = 1.0 + 4.0; // learner.replay_ratio = 4, the default the tiny config keeps
+    assert!(lag > 0.0 && lag <= 2.0 * iteration, "mean policy lag {lag} with one share ahead: {s}");
+    assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
+}
+
+#[test]
 fn sigint_stops_every_process_with_a_checkpoint_and_no_residue() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");

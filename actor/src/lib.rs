@@ -92,7 +92,11 @@ pub fn run(args: &Args) -> Result<()> {
     let started = Instant::now();
     let mut sink = IpcSink::new(&publisher);
     let quota = cfg.distributed.trajectories_per_version as u64;
+    // With shares ahead the actor keeps acting on its weights while the learner trains on the
+    // share before (round.rs); it waits once it is that far ahead.
+    let allowance = quota * (1 + cfg.distributed.shares_ahead as u64);
     let mut sent_at_version = 0;
+    let mut shares_announced = 0;
     let mut pickup = Pickups::default();
     while !stop.load(Ordering::Relaxed) {
         // New weights are taken between steps, never mid-step.
@@ -102,11 +106,11 @@ pub fn run(args: &Args) -> Result<()> {
                 pickup.record(w.age_ns());
                 episodes = w.episodes();
                 sent_at_version = sink.sent;
+                shares_announced = 0;
             }
         }
-        // This version's share is sent (never, when actors do not wait: quota 0).
-        let share_sent = |sink: &IpcSink| quota > 0 && sink.sent - sent_at_version >= quota;
-        if share_sent(&sink) {
+        // Everything this version may act is sent (never, when actors do not wait: quota 0).
+        if quota > 0 && sink.sent - sent_at_version >= allowance {
             // Ahead of the learner: wait for the next version rather than act on stale weights.
             // Blocked in the kernel on the weights event, not polling: the learner's threads
             // get the core.
@@ -115,8 +119,10 @@ pub fn run(args: &Args) -> Result<()> {
         }
         actor.step(episodes, &mut sink)?;
         // One wake-up per share: the learner trains only once every actor's share is in.
-        if quota == 0 || share_sent(&sink) {
+        let shares = if quota == 0 { 0 } else { (sink.sent - sent_at_version) / quota };
+        if quota == 0 || shares > shares_announced {
             sink.notify()?;
+            shares_announced = shares;
         }
     }
     let (full, hashed) = publisher.view_counts();

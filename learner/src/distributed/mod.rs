@@ -102,7 +102,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut last_connections = Instant::now();
     let mut updates_since_publish = 0u32;
     let mut last_arrival = Instant::now();
-    let mut round = Round::new(0..a.actors, cfg.distributed.trajectories_per_version);
+    let mut round = Round::new(0..a.actors, cfg.distributed.trajectories_per_version, cfg.distributed.shares_ahead);
     round.published(trainer.acer.version);
     while !trainer.done() && !stop.load(Ordering::Relaxed) {
         if subscriber.wait(Duration::from_millis(200))? == WaitOutcome::Ready {

@@ -10,6 +10,13 @@
 //! at 8 copies per actor before this rule). The extra trajectories of a step that overshoots a
 //! share are kept for the next batch, so every trajectory still gets exactly one on-policy
 //! update, as in the single-process mode.
+//!
+//! With `distributed.shares_ahead` = k > 0 an actor acts `1 + k` shares per version, so it
+//! keeps acting while the learner trains on the share before: acting and learning overlap, and
+//! a trajectory is acted with weights up to k iterations old. The learner then counts every
+//! trajectory of its own actors, whatever version it acted with, and each publication uses up
+//! one share per actor; the arrivals beyond it (the share acted during the training) count
+//! towards the next round.
 
 use std::collections::BTreeMap;
 
@@ -17,6 +24,8 @@ use std::collections::BTreeMap;
 #[derive(Debug)]
 pub struct Round {
     quota: u64,
+    /// Shares an actor may run ahead; 0 counts only the newest version's trajectories.
+    ahead: u64,
     version: u64,
     actors: Vec<u32>,
     sent: BTreeMap<u32, u64>,
@@ -25,20 +34,25 @@ pub struct Round {
 impl Round {
     /// A round over the learner's own actors; `quota` 0 means actors never wait, and neither
     /// does the learner.
-    pub fn new(actors: impl IntoIterator<Item = u32>, quota: u32) -> Round {
-        Round { quota: quota as u64, version: 0, actors: actors.into_iter().collect(), sent: BTreeMap::new() }
+    pub fn new(actors: impl IntoIterator<Item = u32>, quota: u32, ahead: u32) -> Round {
+        Round { quota: quota as u64, ahead: ahead as u64, version: 0, actors: actors.into_iter().collect(), sent: BTreeMap::new() }
     }
 
     /// The learner published `version`: a new round begins.
     pub fn published(&mut self, version: u64) {
         self.version = version;
-        self.sent.clear();
+        if self.ahead == 0 {
+            self.sent.clear();
+        } else {
+            // One share per actor used up; what arrived beyond it starts the next round.
+            self.sent.values_mut().for_each(|n| *n = n.saturating_sub(self.quota));
+        }
     }
 
-    /// A trajectory of `actor_id` acted with `version` arrived. Actors of other hosts and
-    /// trajectories of older versions do not count.
+    /// A trajectory of `actor_id` acted with `version` arrived. Actors of other hosts never
+    /// count; in lock-step (no shares ahead) neither do trajectories of older versions.
     pub fn arrived(&mut self, actor_id: u32, version: u64) {
-        if version == self.version && self.actors.contains(&actor_id) {
+        if (self.ahead > 0 || version == self.version) && self.actors.contains(&actor_id) {
             *self.sent.entry(actor_id).or_default() += 1;
         }
     }
@@ -55,7 +69,7 @@ mod tests {
 
     #[test]
     fn complete_only_when_every_actor_sent_its_share_of_the_newest_version() {
-        let mut r = Round::new([0, 1], 2);
+        let mut r = Round::new([0, 1], 2, 0);
         assert!(!r.complete());
         // One actor overshooting its share does not complete the round.
         for _ in 0..4 {
@@ -84,6 +98,30 @@ mod tests {
 
     #[test]
     fn a_zero_quota_never_waits() {
-        assert!(Round::new([0, 1], 0).complete());
+        assert!(Round::new([0, 1], 0, 0).complete());
+    }
+
+    #[test]
+    fn running_ahead_counts_every_version_and_carries_the_surplus_over() {
+        let mut r = Round::new([0, 1], 2, 1);
+        r.published(1);
+        // Trajectories acted with the previous version count: the actors ran ahead.
+        r.arrived(0, 0);
+        r.arrived(0, 0);
+        r.arrived(1, 0);
+        assert!(!r.complete());
+        r.arrived(1, 1);
+        r.arrived(7, 1);
+        assert!(r.complete());
+        // Actor 0 acted its next share during the training; it counts towards the next round.
+        r.arrived(0, 1);
+        r.arrived(0, 1);
+        r.published(2);
+        assert!(!r.complete(), "actor 1 has sent nothing since");
+        r.arrived(1, 1);
+        r.arrived(1, 2);
+        assert!(r.complete());
+        r.published(3);
+        assert!(!r.complete(), "every surplus used up");
     }
 }

@@ -111,7 +111,8 @@ pub struct Summary {
     /// Trajectories refused before they could reach the replay (distributed mode), by reason
     /// and by actor id (see `navrl::protocol::validate`).
     pub refused: navrl::protocol::validate::RefusalCounts,
-    /// Mean policy lag over the whole run (learner version minus the acting version).
+    /// Mean policy lag over the whole run: the learner's version at a trajectory's on-policy
+    /// update minus the version it was acted with.
     pub policy_lag_mean: f64,
     /// The replay buffer's memory at the end (pixels, inputs and step records), MB.
     pub replay_memory_mb: f64,
@@ -252,7 +253,6 @@ impl Trainer {
         &mut self.replay.store
     }
 
-    /// Takes one trajectory from an actor.
     /// Takes in one trajectory. Once `protocol.train_episodes` episodes have ended, the
     /// protocol's count is met exactly: trajectories still in flight (episodes the actors were
     /// in the middle of) are neither counted nor trained on, only tallied.
@@ -270,13 +270,6 @@ impl Trainer {
             tracing::error!(actor = meta.actor_id, seq = meta.seq, "refused a trajectory: {e}");
             return;
         }
-        let lag = self.acer.version.saturating_sub(meta.policy_version);
-        self.lag_sum += lag as f64;
-        self.lag_n += 1.0;
-        self.lag_max = self.lag_max.max(lag);
-        self.lag_min = self.lag_min.min(lag);
-        self.lag_total.0 += lag as f64;
-        self.lag_total.1 += 1.0;
         let a = self.actors.entry(meta.actor_id).or_insert(ActorStats { trajectories: 0, min_version: u64::MAX, max_version: 0 });
         a.trajectories += 1;
         a.min_version = a.min_version.min(meta.policy_version);
@@ -315,6 +308,17 @@ impl Trainer {
         let take = pending.min(self.onpolicy_batch);
         self.pending = pending - take;
         let batch = self.replay.window(pending, take);
+        // The lag is taken where it matters, at the trajectory's on-policy update: trajectories
+        // that waited while actors ran ahead count the updates they waited through.
+        for t in &batch {
+            let lag = self.acer.version.saturating_sub(t.policy_version);
+            self.lag_sum += lag as f64;
+            self.lag_n += 1.0;
+            self.lag_max = self.lag_max.max(lag);
+            self.lag_min = self.lag_min.min(lag);
+            self.lag_total.0 += lag as f64;
+            self.lag_total.1 += 1.0;
+        }
         let stats = self.acer.update(&batch, &self.replay.store)?;
         self.record(&stats);
         let l = self.cfg.learner.clone();

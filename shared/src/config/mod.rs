@@ -250,6 +250,8 @@ pub struct DistributedConfig {
     pub publish_every: u32,
     /// Trajectories an actor sends per weights version before it waits (0: never waits).
     pub trajectories_per_version: u32,
+    /// Shares an actor may act beyond its newest version's before it waits (0: lock-step).
+    pub shares_ahead: u32,
     /// libtorch threads per actor process.
     pub actor_threads: u32,
     /// Actors run under SCHED_IDLE: only on cycles the learner leaves free.

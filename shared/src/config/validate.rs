@@ -100,6 +100,12 @@ pub(super) fn validate(c: &Config) -> Check {
     ensure((1..=d.max_actors).contains(&d.actors), "distributed.actors", format!("must be 1..={} (distributed.max_actors), got {}", d.max_actors, d.actors))?;
     ensure(d.inbox >= 1, "distributed.inbox", "must be at least 1")?;
     ensure(d.publish_every >= 1, "distributed.publish_every", "must be at least 1")?;
+    ensure(
+        d.shares_ahead == 0 || d.trajectories_per_version > 0,
+        "distributed.shares_ahead",
+        format!("must be 0 while distributed.trajectories_per_version is 0 (actors never wait, so there is nothing to run ahead of); got {}", d.shares_ahead),
+    )?;
+    ensure(d.shares_ahead <= 4, "distributed.shares_ahead", format!("must be at most 4 (each share ahead adds a training iteration of policy lag); got {}", d.shares_ahead))?;
     // Actors that wait for every new version would wait forever on a learner that trained
     // without publishing.
     ensure(
