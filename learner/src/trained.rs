@@ -76,5 +76,6 @@ pub fn test_settings(cfg: &Config, episodes: Option<u32>) -> EvalSettings {
         greedy: cfg.protocol.eval_greedy,
         seed: cfg.run.seed.wrapping_mul(7919).wrapping_add(u64::MAX / 2),
         split: navrl::env::Split::TRAIN,
+        threads: cfg.protocol.eval_threads(),
     }
 }

@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind};
 
 use crate::acting::fresh_input;
-use crate::env::{DrawLog, EnvSettings, NavEnv, Outcome, Shown, Split, World};
+use crate::env::{DrawLog, EnvSettings, NavEnv, Outcome, Shown, Split, Step, World};
 use crate::map::Action;
 use crate::model::batch::ViewBatchBuilder;
 use crate::model::{NodeInputs, ViewInput};
@@ -47,6 +47,9 @@ pub struct EvalSettings {
     pub seed: u64,
     /// The conditions and goals the episodes draw from.
     pub split: Split,
+    /// Threads the environment steps run on (the results do not depend on it): where views
+    /// change per visit a step is a render, which dominates an evaluation.
+    pub threads: usize,
 }
 
 /// The network input of a shown picture: the stored view's, or the fresh picture's own.
@@ -56,6 +59,28 @@ fn values<'a>(inputs: &'a NodeInputs, shown: &Shown, fresh: &'a Option<ViewInput
         (Shown::Fresh(_), Some(x)) => &x.values,
         (Shown::Fresh(_), None) => unreachable!("fresh pictures get their input when shown"),
     }
+}
+
+/// Steps every environment that has an action, `threads` at a time, with each new observation's
+/// network input when its picture is fresh; in environment order.
+fn step_all(envs: &mut [NavEnv], actions: &[Option<Action>], inputs: &NodeInputs, threads: usize) -> Vec<(usize, (Step, Option<ViewInput>))> {
+    let one = |e: &mut NavEnv, a: Action| {
+        let st = e.step(a);
+        let fresh = fresh_input(inputs, &st.obs.state, st.obs.state_view());
+        (st, fresh)
+    };
+    let mut work: Vec<(usize, &mut NavEnv, Action)> = envs.iter_mut().enumerate().filter_map(|(i, e)| actions[i].map(|a| (i, e, a))).collect();
+    if threads <= 1 || work.len() <= 1 {
+        return work.into_iter().map(|(i, e, a)| (i, one(e, a))).collect();
+    }
+    let per = work.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = work
+            .chunks_mut(per)
+            .map(|chunk| scope.spawn(move || chunk.iter_mut().map(|(i, e, a)| (*i, one(e, *a))).collect::<Vec<_>>()))
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().expect("an environment step panicked")).collect()
+    })
 }
 
 pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSettings, device: Device) -> EvalResult {
@@ -99,12 +124,18 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
         let probs = tch::no_grad(|| net.forward(&b.build(device)).probs().to_kind(Kind::Float).to_device(Device::Cpu));
         let flat = Vec::<f32>::try_from(probs.flatten(0, -1)).expect("probabilities are f32");
         let mut still = Vec::with_capacity(active.len());
+        // Actions in order on this thread (the sampling stream stays the same), then the
+        // environment steps, which render where views change per visit, across threads.
+        let mut actions = vec![None; envs.len()];
         for (k, &i) in active.iter().enumerate() {
             let pi: Probs = [flat[3 * k], flat[3 * k + 1], flat[3 * k + 2]];
             entropy_sum += -pi.iter().filter(|&&p| p > 0.0).map(|&p| (p as f64) * (p as f64).ln()).sum::<f64>();
             steps += 1;
             let a = if s.greedy { argmax(&pi) } else { sample(&pi, &mut rng) };
-            let st = envs[i].step(Action::from_index(a).expect("0..3"));
+            actions[i] = Some(Action::from_index(a).expect("0..3"));
+        }
+        let stepped = step_all(&mut envs, &actions, &inputs, s.threads);
+        for (i, (st, fresh)) in stepped {
             let r = &mut records[i];
             r.episode_return += st.reward;
             if st.outcome != Outcome::Offroad {
@@ -116,7 +147,7 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
             } else {
                 still.push(i);
             }
-            state_in[i] = fresh_input(&inputs, &st.obs.state, st.obs.state_view());
+            state_in[i] = fresh;
             obs[i] = st.obs;
         }
         active = still;
@@ -132,5 +163,36 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
             d
         }),
         episodes: records,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ConfigLoader;
+    use crate::model::Model;
+
+    #[test]
+    fn evaluation_gives_the_same_episodes_on_any_number_of_threads() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut l = ConfigLoader::new();
+        l.file(&root.join("../tests/fixtures/configs/tiny.toml")).unwrap();
+        l.set(&format!("env.map={}", root.join("maps/example/two_blocks_planner.txt").display())).unwrap();
+        // Fresh pictures at every step and for every goal: each step renders.
+        l.set("env.appearance=per_visit").unwrap();
+        l.set("env.goal_condition=random").unwrap();
+        let cfg = l.finish().unwrap();
+        let world = Arc::new(World::from_config(&cfg).unwrap());
+        tch::manual_seed(3);
+        let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, Device::Cpu);
+        // Sampled actions, so that the sampling stream's order matters too.
+        let run = |threads| {
+            let s = EvalSettings { episodes: 12, greedy: false, seed: 5, split: Split::TRAIN, threads };
+            evaluate(&model.net, &world, EnvSettings::from_config(&cfg), s, Device::Cpu)
+        };
+        let one = run(1);
+        assert!(one.episodes.iter().map(|e| e.path.len()).sum::<usize>() > 12, "episodes took steps");
+        assert_eq!(run(3), one);
+        assert_eq!(run(32), one, "more threads than episodes");
     }
 }

@@ -348,7 +348,13 @@ impl Trainer {
     }
 
     fn eval_settings(&self, episodes: u32, salt: u64, split: Split) -> EvalSettings {
-        EvalSettings { episodes, greedy: self.cfg.protocol.eval_greedy, seed: self.cfg.run.seed.wrapping_mul(7919).wrapping_add(salt), split }
+        EvalSettings {
+            episodes,
+            greedy: self.cfg.protocol.eval_greedy,
+            seed: self.cfg.run.seed.wrapping_mul(7919).wrapping_add(salt),
+            split,
+            threads: self.cfg.protocol.eval_threads(),
+        }
     }
 
     /// Evaluation on training's conditions and goals.

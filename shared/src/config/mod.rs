@@ -278,7 +278,19 @@ pub struct ProtocolConfig {
     /// Extra actions over the shortest path with `shortest_plus`.
     pub success_slack: u32,
     pub eval_greedy: bool,
+    /// Threads an evaluation steps its environments on (0: one per core).
+    pub eval_threads: u32,
     pub checkpoint_every: u64,
+}
+
+impl ProtocolConfig {
+    /// `eval_threads` resolved: 0 is one per core.
+    pub fn eval_threads(&self) -> usize {
+        match self.eval_threads {
+            0 => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+            n => n as usize,
+        }
+    }
 }
 
 /// Actors on other hosts, joined to the learner's host over Zenoh by `navrl-bridge`.
