@@ -8,6 +8,7 @@
 #   ./launch.sh report DIR
 #   ./launch.sh eval --checkpoint PATH [--map FILE] [--episodes N] [--out DIR]
 #   ./launch.sh bench [transport|compute|scaling|system|remote|protocol|all]... [--out DIR]
+#   ./launch.sh predict --calibrate RUN_DIR [--check RUN_DIR]... [--episodes N]
 # Actors on other machines, over Zenoh (docs/multi-host.md, docs/security.md):
 #   ./launch.sh certs --out DIR [--learner-host NAME_OR_IP]... [--actor-host TAG]... [--force]
 #   ./launch.sh --role learner --listen tls/0.0.0.0:7447 --config DIR/learner-host.toml [training flags]
@@ -52,8 +53,8 @@ case "$role" in
 esac
 # tests/readme.rs maps README command lines the same way; keep the two in step.
 case "${1:-}" in
-  train|render-map|town|sweep|report|eval|bench|help) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
+  train|render-map|town|sweep|report|eval|bench|predict|help) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
   certs) shift; exec target/release/navrl-bridge certs "$@" ;;
   ""|-*) exec "$bin" train "$@" ;;
-  *) echo "launch.sh: unknown command '$1' (commands: render-map, town, sweep, report, eval, bench, certs; or training flags such as --local, --config FILE; ./launch.sh --help lists them)" >&2; exit 2 ;;
+  *) echo "launch.sh: unknown command '$1' (commands: render-map, town, sweep, report, eval, bench, predict, certs; or training flags such as --local, --config FILE; ./launch.sh --help lists them)" >&2; exit 2 ;;
 esac

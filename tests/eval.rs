@@ -1,5 +1,5 @@
-//! `learner report` on one run folder and `learner eval` on its checkpoints, with the real
-//! binary in a temporary folder; and bad checkpoint paths.
+//! `learner report` on one run folder and `learner eval` on its checkpoints, `learner predict`
+//! on its profile, with the real binary in a temporary folder; and bad paths.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -108,4 +108,32 @@ fn bad_checkpoints_are_errors_that_name_the_path() {
     let o = learner(&["report", tmp.path().join("no_such_run").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("neither a sweep folder"));
+}
+
+#[test]
+fn predict_reproduces_its_calibration_run_and_refuses_what_it_cannot_read() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let (r, tiny, map) = (run.to_str().unwrap(), root().join("tests/fixtures/configs/tiny.toml"), root().join("shared/maps/example/map.toml"));
+    ok(&["train", "--local", "--quiet", "--out", r, "--config", tiny.to_str().unwrap(), "--map", map.to_str().unwrap(), "--set", "protocol.train_episodes=100"]);
+    let out = tmp.path().join("predict.json");
+    let text = ok(&["predict", "--calibrate", r, "--check", r, "--out", out.to_str().unwrap()]);
+    for want in ["calibration:", "mean absolute error", "GPU learner", "hosts of 4 actor cores"] {
+        assert!(text.contains(want), "{want}:\n{text}");
+    }
+    // The calibration run is its own stages added up: predicted as measured.
+    let v = json(&out);
+    let err = v["checks"][0]["error"].as_f64().unwrap();
+    assert!(err.abs() < 0.01, "{v}");
+    let costs = &v["costs"];
+    assert!(costs["acting_per_episode_s"].as_f64().unwrap() > 0.0 && costs["seconds_per_update"].as_f64().unwrap() > 0.0, "{v}");
+    // More actor cores never predict a slower protocol.
+    let totals: Vec<f64> = v["predictions"].as_array().unwrap().iter().map(|p| p["total_s"].as_f64().unwrap()).collect();
+    assert!(totals[2] >= totals[3] && totals[3] >= totals[4], "{totals:?}");
+
+    let missing = tmp.path().join("nothing");
+    let o = learner(&["predict", "--calibrate", missing.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains(&format!("{} is not a finished run folder", missing.display())) && !stderr.contains("panicked"), "{stderr}");
 }

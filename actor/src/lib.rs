@@ -94,7 +94,7 @@ pub fn run(args: &Args) -> Result<()> {
     let quota = cfg.distributed.trajectories_per_version as u64;
     // With shares ahead the actor keeps acting on its weights while the learner trains on the
     // share before (round.rs); it waits once it is that far ahead.
-    let allowance = quota * (1 + cfg.distributed.shares_ahead as u64);
+    let allowance = quota * (1 + cfg.distributed_split().shares_ahead as u64);
     let mut sent_at_version = 0;
     let mut shares_announced = 0;
     let mut pickup = Pickups::default();

@@ -32,6 +32,9 @@ pub enum Command {
     /// Measure transport, learner speed, scaling and the whole system; print ratios and write
     /// bench.json.
     Bench(BenchArgs),
+    /// Predict the protocol's wall time from a single-process run's stage costs: checked
+    /// against other runs (the error printed), and for more actor cores, a GPU, actor hosts.
+    Predict(PredictArgs),
     /// The other side of a transport benchmark (started by `bench`).
     #[command(hide = true)]
     BenchPeer { what: String, address: String, trials: usize },
@@ -264,6 +267,30 @@ pub struct BenchArgs {
     /// Seconds each actor-scaling measurement counts steps for (after 3 s of warm-up).
     #[arg(long, value_name = "S", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     pub window: u64,
+}
+
+#[derive(Debug, Args)]
+pub struct PredictArgs {
+    /// A finished single-process run (--local) of the world: its profile.json gives the costs.
+    #[arg(long, value_name = "RUN_DIR")]
+    pub calibrate: PathBuf,
+    /// A finished run of the same world, any mode, to predict and compare (repeatable).
+    #[arg(long, value_name = "RUN_DIR")]
+    pub check: Vec<PathBuf>,
+    /// Bandwidth of the link to actor hosts, MB/s (default: Zenoh TCP as `bench remote`
+    /// measured it on 127.0.0.1).
+    #[arg(long, value_name = "MB_S", default_value_t = 634.0)]
+    pub link_mb_s: f64,
+    /// Training episodes of the predicted protocol (evaluations as the calibration run's
+    /// protocol section sets them).
+    #[arg(long, value_name = "N", default_value_t = 5000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub episodes: u64,
+    /// A GPU learner's FLOP/s, in TFLOP/s (default: an H100 SXM's published FP32 peak).
+    #[arg(long, value_name = "TFLOPS", default_value_t = 67.0)]
+    pub gpu_tflops: f64,
+    /// Also write the calibration, checks and predictions as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
 }
 
 #[cfg(test)]

@@ -1,6 +1,6 @@
 //! The learner: ACER updates over trajectories from actors, the paper's evaluation protocol,
 //! and the commands around them (`train`, `render-map`, `town`, `sweep`, `report`, `eval`,
-//! `bench`).
+//! `bench`, `predict`).
 
 pub mod cli;
 pub mod acer;
@@ -8,6 +8,7 @@ pub mod bench;
 pub mod commands;
 pub mod distributed;
 pub mod optim;
+pub mod predict;
 pub mod replay;
 pub mod report;
 pub mod sweep;
@@ -26,6 +27,7 @@ pub fn run(cli: cli::Cli) -> Result<()> {
         cli::Command::Report(args) => commands::report::run(&args),
         cli::Command::Eval(args) => commands::eval::run(&args),
         cli::Command::Bench(args) => bench::run(&args),
+        cli::Command::Predict(args) => commands::predict::run(&args),
         cli::Command::BenchPeer { what, address, trials } => bench::transport::peer(&what, &address, trials),
     }
 }

@@ -2,6 +2,7 @@
 
 pub mod contact;
 pub mod eval;
+pub mod predict;
 pub mod render_map;
 pub mod report;
 pub mod sweep;

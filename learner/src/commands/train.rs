@@ -72,8 +72,9 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     if !args.resume && run_dir.join("config.toml").exists() {
         bail!("{}: already holds a run; pass --resume to continue it, or choose another --out", run_dir.display());
     }
-    if cfg.learner.threads > 0 {
-        tch::set_num_threads(cfg.learner.threads as i32);
+    let threads = if args.local { cfg.learner.threads } else { cfg.distributed_split().learner_threads };
+    if threads > 0 {
+        tch::set_num_threads(threads as i32);
     }
     // Everything that can fail on bad input happens before the run folder is created.
     let world = Arc::new(World::from_config(&cfg)?);

@@ -102,7 +102,9 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut last_connections = Instant::now();
     let mut updates_since_publish = 0u32;
     let mut last_arrival = Instant::now();
-    let mut round = Round::new(0..a.actors, cfg.distributed.trajectories_per_version, cfg.distributed.shares_ahead);
+    let split = cfg.distributed_split();
+    tracing::info!(learner_threads = split.learner_threads, shares_ahead = split.shares_ahead, "split of the cores (distributed.auto_split)");
+    let mut round = Round::new(0..a.actors, cfg.distributed.trajectories_per_version, split.shares_ahead);
     round.published(trainer.acer.version);
     while !trainer.done() && !stop.load(Ordering::Relaxed) {
         if subscriber.wait(Duration::from_millis(200))? == WaitOutcome::Ready {

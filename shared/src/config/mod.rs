@@ -252,6 +252,8 @@ pub struct DistributedConfig {
     pub trajectories_per_version: u32,
     /// Shares an actor may act beyond its newest version's before it waits (0: lock-step).
     pub shares_ahead: u32,
+    /// Let the world choose the distributed mode's split of the cores ([`Config::distributed_split`]).
+    pub auto_split: bool,
     /// libtorch threads per actor process.
     pub actor_threads: u32,
     /// Actors run under SCHED_IDLE: only on cycles the learner leaves free.
@@ -347,7 +349,30 @@ impl RemoteConfig {
     }
 }
 
+/// How the distributed mode shares the cores between the learner and its actors.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CoreSplit {
+    /// libtorch threads of the learner (0: libtorch's default).
+    pub learner_threads: u32,
+    /// Shares an actor acts ahead of its newest weights.
+    pub shares_ahead: u32,
+}
+
 impl Config {
+    /// The distributed mode's split. With `distributed.auto_split`, a world that renders a
+    /// picture at every step (`env.appearance = "per_visit"`) gets one learner thread and one
+    /// share ahead, so the actors render on the core the learner leaves while it trains;
+    /// every other world, and `auto_split = false`, takes `learner.threads` and
+    /// `distributed.shares_ahead` as set.
+    pub fn distributed_split(&self) -> CoreSplit {
+        let set = CoreSplit { learner_threads: self.learner.threads, shares_ahead: self.distributed.shares_ahead };
+        if self.distributed.auto_split && self.env.appearance == AppearanceMode::PerVisit && self.distributed.trajectories_per_version > 0 {
+            CoreSplit { learner_threads: 1, shares_ahead: set.shares_ahead.max(1) }
+        } else {
+            set
+        }
+    }
+
     /// The built-in defaults.
     pub fn default_config() -> Config {
         ConfigLoader::new().finish().expect("configs/default.toml is valid (tested)")

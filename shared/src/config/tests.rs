@@ -177,3 +177,21 @@ fn publishing_less_often_needs_actors_that_do_not_wait() {
     l.text("[distributed]\npublish_every = 5\ntrajectories_per_version = 0\n", "ok.toml").unwrap();
     assert_eq!(l.finish().unwrap().distributed.publish_every, 5);
 }
+
+#[test]
+fn the_distributed_split_follows_the_world_unless_told_otherwise() {
+    let split = |sets: &[&str]| {
+        let mut l = ConfigLoader::new();
+        for s in sets {
+            l.set(s).unwrap();
+        }
+        let c = l.finish().unwrap();
+        (c.distributed_split().learner_threads, c.distributed_split().shares_ahead)
+    };
+    assert_eq!(split(&[]), (2, 0), "Town 02: the keys as set");
+    assert_eq!(split(&["env.appearance=variants"]), (2, 0), "stored pictures: acting is a look-up");
+    assert_eq!(split(&["env.appearance=per_visit"]), (1, 1), "a render per step: a core for the actors");
+    assert_eq!(split(&["env.appearance=per_visit", "distributed.shares_ahead=2"]), (1, 2));
+    assert_eq!(split(&["env.appearance=per_visit", "distributed.auto_split=false"]), (2, 0));
+    assert_eq!(split(&["env.appearance=per_visit", "distributed.trajectories_per_version=0"]), (2, 0), "actors that never wait");
+}
