@@ -264,6 +264,10 @@ pub struct BenchArgs {
     /// Training episodes of each whole-system run (`system`).
     #[arg(long, value_name = "N", default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
     pub episodes: u64,
+    /// `protocol`: also this many back-to-back pairs of the single-process and the distributed
+    /// mode (2 actors), in alternating order, each pair's ratio printed.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub pairs: u32,
     /// Seconds each actor-scaling measurement counts steps for (after 3 s of warm-up).
     #[arg(long, value_name = "S", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     pub window: u64,

@@ -232,6 +232,31 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         pickup_rows(&mut rep, &r);
         print_profile(&r);
         rep.section("protocol", json!(r))?;
+        let mut ratios = Vec::new();
+        let mut pairs = Vec::new();
+        for i in 0..args.pairs {
+            // Alternating order, so that a drift of the machine hits both modes alike.
+            let order: [Option<u32>; 2] = if i % 2 == 0 { [None, Some(2)] } else { [Some(2), None] };
+            let mut wall = [0.0; 2];
+            for actors in order {
+                let r = system::timed_run(&cfg_args, &out, actors, cfg.protocol.train_episodes, false)?;
+                wall[actors.is_some() as usize] = r.wall_seconds;
+                pairs.push(json!(r));
+            }
+            let ratio = wall[0] / wall[1];
+            rep.row(
+                format!("  pair {} ({} first): single-process / distributed", i + 1, if i % 2 == 0 { "single-process" } else { "distributed" }),
+                format!("{:.0} s / {:.0} s = {ratio:.2}x", wall[0], wall[1]),
+                "",
+                None,
+            );
+            ratios.push(ratio);
+        }
+        if !ratios.is_empty() {
+            let s = stats(&ratios);
+            rep.row("  distributed sooner than single-process, median of the pairs", format!("{:.2}x", s.median), ">= 1.3x where acting costs", Some(s.median >= 1.3));
+            rep.section("protocol_pairs", json!({"ratios": ratios, "runs": pairs}))?;
+        }
     }
     println!("wrote {}", rep.path.display());
     Ok(())
