@@ -81,6 +81,12 @@ fn a_trained_run_is_reported_and_evaluated() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("--set model.fusion=concat") && err.contains("the network is the run's"), "{err}");
     assert!(!ev4.exists());
+    // A run that held no goals out has no unseen goals to test on: refused, nothing written.
+    let out = learner(&["eval", "--checkpoint", r, "--split", "unseen_goals", "--out", ev4.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("--split unseen_goals") && err.contains("holds no goals out of training") && !err.contains("panicked"), "{err}");
+    assert!(!ev4.exists());
 }
 
 #[test]

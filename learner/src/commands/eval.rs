@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use serde::Serialize;
 
 use navrl::config::{Config, ConfigLoader};
@@ -95,6 +95,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     }
     let world = Arc::new(World::from_config(&cfg).with_context(|| format!("loading map {} for {}", cfg.env.map, agent.checkpoint.display()))?);
     tracing::info!("{}", world.summary());
+    if args.split == "unseen_goals" && !world.holds_out_goals() {
+        // Without held-out goals every goal was a training goal: the test would be the seen one.
+        bail!("--split unseen_goals: {} holds no goals out of training (env.held_out_goals = {}); train with env.held_out_goals > 0, or test with --split seen", agent.checkpoint.display(), cfg.env.held_out_goals);
+    }
     let settings = EvalSettings { split: split_named(&args.split), ..test_settings(&cfg, args.episodes) };
     let r = evaluate(&agent.model.net, &world, EnvSettings::from_config(&cfg), settings, agent.device);
 
