@@ -78,12 +78,7 @@ pub fn dequantize(q: u8) -> f32 {
 
 /// Writes the network input of `pixels` into `out`: the [`pool`]ed view scaled to [0, 1].
 pub fn preprocess(shape: InputShape, pixels: &[u8], out: &mut [f32]) {
-    let mut pooled = vec![0u8; shape.input_len()];
-    pool(shape, pixels, &mut pooled);
-    assert_eq!(out.len(), pooled.len(), "output size differs from the input shape");
-    for (o, &q) in out.iter_mut().zip(&pooled) {
-        *o = dequantize(q);
-    }
+    out.copy_from_slice(&ViewInput::of(shape, pixels).values);
 }
 
 /// One picture's network input in both forms, made once per picture: the pooled bytes (what a
