@@ -163,7 +163,7 @@ impl<B: TrajectoryBuffer> Actor<B> {
             slot.state_input = fresh_input(&inputs, &slot.obs.state, slot.obs.state_view());
             slot.goal_input = fresh_input(&inputs, &slot.obs.goal_shown, slot.obs.goal_view());
         }
-        let hashes = (0..world.views.len()).map(|n| crate::viewstore::view_hash(inputs.pooled(n))).collect();
+        let hashes = inputs.hashes();
         let parts = PartCache::new(world.views.len());
         Actor { settings, slots, policy, model, inputs, parts, hashes, version: 0, seq: 0, rng, device }
     }

@@ -18,6 +18,9 @@ use tracing_subscriber::Layer;
 /// The target of stage spans: `tracing::info_span!(target: navrl::profile::TARGET, "forward")`.
 pub const TARGET: &str = "stage";
 
+/// The stages of one learner update; together they are its whole time.
+pub const UPDATE_STAGES: [&str; 8] = ["batch", "forward", "avg_forward", "retrace", "loss", "backward", "optimizer", "avg_update"];
+
 /// Time spent in one stage.
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
 pub struct StageTime {

@@ -18,8 +18,41 @@ use navrl::trajectory::TrajectoryView;
 
 use navrl::children::Children;
 
-/// Steps per second of `actors` actor processes that never wait for weights.
-pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Duration, window: Duration) -> Result<f64> {
+/// What `actors` actor processes that never wait for weights did in the measured window.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct ActingRate {
+    /// Environment steps per second of wall time, all actors together.
+    pub steps_per_second: f64,
+    /// Environment steps per second of the actors' own CPU time (user + system): what one
+    /// actor does on a core it has to itself.
+    pub steps_per_actor_cpu_second: f64,
+    /// Cores the actors kept busy, on average over the window.
+    pub actor_cores: f64,
+    /// Cores the draining learner process kept busy.
+    pub drain_cores: f64,
+}
+
+/// CPU seconds (user + system) process `pid` has used so far, from /proc; `None` once it is gone.
+fn cpu_seconds(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command name may hold spaces and parentheses: fields are counted after the last ')'.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    // utime and stime are fields 14 and 15 of stat(5), so 12 and 13 after the name.
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    // SAFETY: sysconf reads a constant of the system.
+    let per_second = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    Some(ticks / per_second.max(1.0))
+}
+
+/// CPU seconds of all of `pids` together.
+fn cpu_seconds_of(pids: &[Option<u32>]) -> Result<f64> {
+    pids.iter().map(|p| p.and_then(cpu_seconds).context("an actor process's CPU time (/proc/PID/stat) is unreadable")).sum()
+}
+
+/// Steps per second of `actors` actor processes that never wait for weights, and the CPU time
+/// behind them.
+pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Duration, window: Duration) -> Result<ActingRate> {
     let mut cfg = cfg.clone();
     cfg.distributed.trajectories_per_version = 0;
     let run_dir = dir.join(format!("scaling-{actors}"));
@@ -27,7 +60,7 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
     navrl::fsutil::write_atomic(&run_dir.join("config.toml"), cfg.to_toml().as_bytes())?;
     let run_id = format!("bench{}a{actors}", std::process::id());
     let iox = channels::domain(&run_id)?;
-    let result = (|| -> Result<f64> {
+    let result = (|| -> Result<ActingRate> {
         let node = protocol::create_node("bench-drain", &iox)?;
         let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, tch::Device::Cpu);
         let secret = protocol::secret::new_secret()?;
@@ -40,7 +73,8 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
         let tch_ = channels::trajectory_channel(&cfg, &scope);
         let mut held = if tch_.held_views > 0 {
             let world = navrl::env::World::from_config(&cfg)?;
-            let mut hashes: Vec<u64> = (0..world.views.len()).map(|n| navrl::viewstore::view_hash(world.views.view(n))).collect();
+            let mut hashes = navrl::model::NodeInputs::new(&world.views, cfg.model.downsample).hashes();
+            hashes.sort_unstable();
             hashes.dedup();
             hashes.truncate(tch_.held_views);
             let mut h = protocol::HeldViewsPublisher::new(&node, &tch_)?;
@@ -52,12 +86,16 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
         let args = vec!["--config".into(), run_dir.join("config.toml").display().to_string(), "--run-id".into(), run_id.clone()];
         let mut supervisor = Children::actors(crate::distributed::actor_program()?, args, (0..actors).collect(), protocol::secret::child_env(&secret))?;
         let started = Instant::now();
-        let (mut steps, mut t0) = (0u64, None);
+        let me = std::process::id();
+        // (wall start, actors' CPU seconds, this process's CPU seconds) when the window opens.
+        let (mut steps, mut t0) = (0u64, None::<(Instant, f64, f64)>);
         while started.elapsed() < warmup + window {
             if sub.wait(Duration::from_millis(100))? == WaitOutcome::Ready {
                 while let Some(t) = sub.receive()? {
                     if started.elapsed() >= warmup {
-                        t0.get_or_insert_with(Instant::now);
+                        if t0.is_none() {
+                            t0 = Some((Instant::now(), cpu_seconds_of(&supervisor.pids())?, cpu_seconds(me).unwrap_or(f64::NAN)));
+                        }
                         steps += t.len() as u64;
                     }
                 }
@@ -71,11 +109,18 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
                 bail!("an actor process exited during the benchmark");
             }
         }
-        let Some(t0) = t0 else { bail!("no trajectories from the actors within {} s", (warmup + window).as_secs()) };
-        let secs = t0.elapsed().as_secs_f64();
+        let Some((t0, actor_cpu0, drain_cpu0)) = t0 else { bail!("no trajectories from the actors within {} s", (warmup + window).as_secs()) };
+        let secs = t0.elapsed().as_secs_f64().max(1e-9);
+        let actor_cpu = cpu_seconds_of(&supervisor.pids())? - actor_cpu0;
+        let drain_cpu = cpu_seconds(me).unwrap_or(f64::NAN) - drain_cpu0;
         supervisor.stop(Duration::from_secs(5));
         drop((sub, publisher, held.take()));
-        Ok(steps as f64 / secs.max(1e-9))
+        Ok(ActingRate {
+            steps_per_second: steps as f64 / secs,
+            steps_per_actor_cpu_second: steps as f64 / actor_cpu.max(1e-9),
+            actor_cores: actor_cpu / secs,
+            drain_cores: drain_cpu / secs,
+        })
     })();
     let _ = protocol::cleanup_stale(&iox);
     let _ = channels::remove_domain(&run_id);
@@ -166,7 +211,7 @@ pub fn timed_run(cfg_args: &[String], dir: &Path, actors: Option<u32>, episodes:
         }
     }
     let updates = s["learner_updates"].as_u64().unwrap_or(0);
-    let update_seconds: f64 = ["batch", "forward", "avg_forward", "retrace", "loss", "backward", "optimizer", "avg_update"]
+    let update_seconds: f64 = navrl::profile::UPDATE_STAGES
         .iter()
         .filter_map(|k| profile["learner"].get(*k).map(|v| v.0))
         .sum();

@@ -17,8 +17,6 @@ use crate::predict::{error, predict, Costs, Machine, Prediction, Protocol};
 
 /// Stages of the acting loop (environment steps include their renders).
 const ACTING: [&str; 6] = ["env_step", "inference", "preprocess", "trajectory_write", "publish", "weights_load"];
-/// Stages of one learner update.
-const UPDATE: [&str; 9] = ["forward", "backward", "avg_forward", "optimizer", "batch", "loss", "retrace", "avg_update", "replay_sample"];
 
 /// What a run folder says about the run.
 struct RunFacts {
@@ -151,7 +149,7 @@ fn calibrate(run: &RunFacts, nodes: f64) -> Result<Costs> {
     }
     let e = run.train_episodes.max(1.0);
     let acting = run.seconds(&ACTING);
-    let update = run.seconds(&UPDATE);
+    let update = run.seconds(&navrl::profile::UPDATE_STAGES) + run.seconds(&["replay_sample"]);
     let eval = run.stages.get("evaluation").copied().unwrap_or(0.0);
     let shape = InputShape::new(run.cfg.env.image_height, run.cfg.env.image_width, run.cfg.model.downsample);
     let steps_per_episode = run.env_steps / e;

@@ -138,6 +138,12 @@ impl NodeInputs {
         let n = self.shape.input_len();
         &self.pooled[node * n..(node + 1) * n]
     }
+
+    /// Each node's content hash, as trajectories and the learner's held views name it: the
+    /// hash of its pooled bytes ([`crate::viewstore::view_hash`]).
+    pub fn hashes(&self) -> Vec<u64> {
+        (0..self.pooled.len() / self.shape.input_len()).map(|n| crate::viewstore::view_hash(self.pooled(n))).collect()
+    }
 }
 
 #[cfg(test)]
@@ -159,6 +165,26 @@ mod tests {
         let mut q = [0u8; 2];
         pool(InputShape::new(2, 4, 2), &[1, 2, 1, 1, 2, 2, 1, 2], &mut q);
         assert_eq!(q, [2, 1]);
+    }
+
+    #[test]
+    fn node_hashes_name_the_views_as_the_learner_keeps_them() {
+        use crate::env::views::ViewSet;
+        use crate::viewstore::ViewStore;
+        let (h, w) = (8u32, 12u32);
+        let images: Vec<image::GrayImage> = (0..3u32).map(|n| image::GrayImage::from_fn(w, h, |x, y| image::Luma([(x * 7 + y * 13 + n * 50) as u8]))).collect();
+        let inputs = NodeInputs::new(&ViewSet::from_images(h, w, &images), 2);
+        let mut store = ViewStore::new(InputShape::new(h, w, 2));
+        store.set_keep(3);
+        for n in 0..3 {
+            store.intern(inputs.pooled(n));
+        }
+        store.keep_new();
+        let hashes = inputs.hashes();
+        assert_eq!(hashes.len(), 3);
+        assert!(hashes.iter().all(|&x| store.holds(x)), "an announced hash the learner does not hold sends every view in full");
+        // Not the hashes of the pictures: trajectories carry pooled bytes.
+        assert!((0..3).all(|n| !store.holds(crate::viewstore::view_hash(&images[n]))));
     }
 
     #[test]
