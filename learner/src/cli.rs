@@ -282,8 +282,8 @@ pub struct PredictArgs {
     #[arg(long, value_name = "RUN_DIR")]
     pub check: Vec<PathBuf>,
     /// Bandwidth of the link to actor hosts, MB/s (default: Zenoh TCP as `bench remote`
-    /// measured it on 127.0.0.1).
-    #[arg(long, value_name = "MB_S", default_value_t = 634.0)]
+    /// measured it on 127.0.0.1 with 2 actors sending pooled views, docs/performance.md).
+    #[arg(long, value_name = "MB_S", default_value_t = 420.0)]
     pub link_mb_s: f64,
     /// Training episodes of the predicted protocol (evaluations as the calibration run's
     /// protocol section sets them).
