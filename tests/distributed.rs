@@ -372,3 +372,42 @@ fn a_hostile_actor_is_refused_counted_and_training_goes_on() {
     assert!(trained >= random + 0.3, "test success {trained} is not clearly above a random policy's {random}");
     assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
 }
+
+#[test]
+fn bench_protocol_pairs_time_both_modes_each_in_its_own_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("bench");
+    let status = {
+        let _start = starting();
+        Command::new(env!("CARGO_BIN_EXE_learner"))
+            .args(["bench", "protocol", "--pairs", "2", "--out", out.to_str().unwrap()])
+            .arg("--config")
+            .arg(root().join("tests/fixtures/configs/tiny.toml"))
+            .arg("--map")
+            .arg(root().join("shared/maps/example/map.toml"))
+            .args(["--set", "protocol.train_episodes=12", "--set", "protocol.eval_every=6", "--set", "protocol.eval_episodes=4", "--set", "protocol.test_episodes=4"])
+            .env("RUST_LOG", "warn")
+            .stdout(Stdio::null())
+            .status()
+            .unwrap()
+    };
+    assert!(status.success());
+    // Every run of every pair keeps its own folder, with exactly the protocol's episodes.
+    for pair in ["pair1", "pair2"] {
+        for mode in ["local", "2-actor"] {
+            let run = out.join(format!("{pair}-{mode}"));
+            let s: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+            assert_eq!(s["train_episodes"].as_u64(), Some(12), "{}: {s}", run.display());
+        }
+    }
+    let b: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("bench.json")).unwrap()).unwrap();
+    assert!(b.get("protocol").is_none(), "with --pairs there is no lone distributed run");
+    let ratios: Vec<f64> = b["protocol_pairs"]["ratios"].as_array().unwrap().iter().map(|r| r.as_f64().unwrap()).collect();
+    assert_eq!(ratios.len(), 2);
+    let runs = b["protocol_pairs"]["runs"].as_array().unwrap();
+    // Alternating order: the single-process run first, then the distributed one first.
+    let modes: Vec<&str> = runs.iter().map(|r| r["mode"].as_str().unwrap()).collect();
+    assert_eq!(modes, ["local", "2-actor", "2-actor", "local"]);
+    let wall = |i: usize| runs[i]["wall_seconds"].as_f64().unwrap();
+    assert!((ratios[0] - wall(0) / wall(1)).abs() < 1e-9 && (ratios[1] - wall(3) / wall(2)).abs() < 1e-9, "{ratios:?}");
+}

@@ -264,8 +264,9 @@ pub struct BenchArgs {
     /// Training episodes of each whole-system run (`system`).
     #[arg(long, value_name = "N", default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
     pub episodes: u64,
-    /// `protocol`: also this many back-to-back pairs of the single-process and the distributed
-    /// mode (2 actors), in alternating order, each pair's ratio printed.
+    /// `protocol`: instead of one distributed run, this many back-to-back pairs of the
+    /// single-process and the distributed mode (2 actors), in alternating order, each pair's
+    /// ratio printed; the runs are `<out>/pair<i>-local` and `<out>/pair<i>-2-actor`.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub pairs: u32,
     /// Seconds each actor-scaling measurement counts steps for (after 3 s of warm-up).

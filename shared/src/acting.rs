@@ -131,20 +131,33 @@ pub(crate) fn fresh_input(inputs: &NodeInputs, shown: &Shown, pixels: &[u8]) -> 
     }
 }
 
-pub(crate) fn key<'a>(shown: &Shown, fresh: &'a Option<ViewInput>) -> PartKey<'a> {
+/// Where a shown picture's network input is: a stored view's row of [`NodeInputs`], or the
+/// fresh picture's own input, made when it was shown ([`fresh_input`]).
+pub(crate) enum InputOf<'a> {
+    Stored(usize),
+    Fresh(&'a ViewInput),
+}
+
+pub(crate) fn input_of<'a>(shown: &Shown, fresh: &'a Option<ViewInput>) -> InputOf<'a> {
     match (shown, fresh) {
-        (Shown::Stored(i), _) => PartKey::Stored(*i),
-        (Shown::Fresh(_), Some(x)) => PartKey::Fresh(&x.values),
+        (Shown::Stored(i), _) => InputOf::Stored(*i),
+        (Shown::Fresh(_), Some(x)) => InputOf::Fresh(x),
         (Shown::Fresh(_), None) => unreachable!("fresh pictures get their input when shown"),
+    }
+}
+
+pub(crate) fn key<'a>(shown: &Shown, fresh: &'a Option<ViewInput>) -> PartKey<'a> {
+    match input_of(shown, fresh) {
+        InputOf::Stored(i) => PartKey::Stored(i),
+        InputOf::Fresh(x) => PartKey::Fresh(&x.values),
     }
 }
 
 /// The bytes a trajectory carries for a view, and their content hash.
 fn carried<'a>(inputs: &'a NodeInputs, hashes: &[u64], shown: &Shown, fresh: &'a Option<ViewInput>) -> (&'a [u8], u64) {
-    match (shown, fresh) {
-        (Shown::Stored(i), _) => (inputs.pooled(*i), hashes[*i]),
-        (Shown::Fresh(_), Some(x)) => (&x.pooled, crate::viewstore::view_hash(&x.pooled)),
-        (Shown::Fresh(_), None) => unreachable!("fresh pictures get their input when shown"),
+    match input_of(shown, fresh) {
+        InputOf::Stored(i) => (inputs.pooled(i), hashes[i]),
+        InputOf::Fresh(x) => (&x.pooled, crate::viewstore::view_hash(&x.pooled)),
     }
 }
 

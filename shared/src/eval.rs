@@ -8,7 +8,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind};
 
-use crate::acting::fresh_input;
+use crate::acting::{fresh_input, input_of, InputOf};
 use crate::env::{DrawLog, EnvSettings, NavEnv, Outcome, Shown, Split, Step, World};
 use crate::map::Action;
 use crate::model::batch::ViewBatchBuilder;
@@ -54,10 +54,9 @@ pub struct EvalSettings {
 
 /// The network input of a shown picture: the stored view's, or the fresh picture's own.
 fn values<'a>(inputs: &'a NodeInputs, shown: &Shown, fresh: &'a Option<ViewInput>) -> &'a [f32] {
-    match (shown, fresh) {
-        (Shown::Stored(v), _) => inputs.get(*v),
-        (Shown::Fresh(_), Some(x)) => &x.values,
-        (Shown::Fresh(_), None) => unreachable!("fresh pictures get their input when shown"),
+    match input_of(shown, fresh) {
+        InputOf::Stored(v) => inputs.get(v),
+        InputOf::Fresh(x) => &x.values,
     }
 }
 

@@ -198,7 +198,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if want("system") {
         let mut runs = Vec::new();
         for actors in [None, Some(1), Some(2)] {
-            let r = system::timed_run(&cfg_args, &out, actors, args.episodes, actors == Some(2))?;
+            let r = system::timed_run(&cfg_args, &out, "system", actors, args.episodes, actors == Some(2))?;
             rep.row(
                 format!("{} episodes, {}: wall / test success / lag", args.episodes, r.mode),
                 format!("{:.1} s / {:.0}% / {:.2}", r.wall_seconds, r.test_success_rate * 100.0, r.policy_lag_mean),
@@ -233,8 +233,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         rep.section("remote", v)?;
     }
 
-    if want("protocol") {
-        let r = system::timed_run(&cfg_args, &out, Some(2), cfg.protocol.train_episodes, false)?;
+    // With --pairs, only the pairs: a lone distributed run would add nothing they do not show.
+    if want("protocol") && args.pairs == 0 {
+        let r = system::timed_run(&cfg_args, &out, "protocol", Some(2), cfg.protocol.train_episodes, false)?;
         rep.row(
             format!("paper protocol ({} episodes), 2 actors: wall", cfg.protocol.train_episodes),
             format!("{:.0} s", r.wall_seconds),
@@ -246,6 +247,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         pickup_rows(&mut rep, &r);
         print_profile(&r);
         rep.section("protocol", json!(r))?;
+    }
+    if want("protocol") && args.pairs > 0 {
         let mut ratios = Vec::new();
         let mut pairs = Vec::new();
         for i in 0..args.pairs {
@@ -253,8 +256,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             let order: [Option<u32>; 2] = if i % 2 == 0 { [None, Some(2)] } else { [Some(2), None] };
             let mut wall = [0.0; 2];
             for actors in order {
-                let r = system::timed_run(&cfg_args, &out, actors, cfg.protocol.train_episodes, false)?;
+                let r = system::timed_run(&cfg_args, &out, &format!("pair{}", i + 1), actors, cfg.protocol.train_episodes, false)?;
                 wall[actors.is_some() as usize] = r.wall_seconds;
+                rep.row(
+                    format!("  pair {}, {}: wall / test success / lag / peak RSS", i + 1, r.mode),
+                    format!("{:.0} s / {:.0}% / {:.2} / {:.0} MB", r.wall_seconds, r.test_success_rate * 100.0, r.policy_lag_mean, r.peak_rss_mb),
+                    "",
+                    None,
+                );
                 pairs.push(json!(r));
             }
             let ratio = wall[0] / wall[1];

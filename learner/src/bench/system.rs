@@ -170,12 +170,14 @@ fn read_profile(path: &Path) -> Result<BTreeMap<String, (f64, f64)>> {
 }
 
 /// Trains with `learner train` as a child process: `actors` None is the local mode.
-pub fn timed_run(cfg_args: &[String], dir: &Path, actors: Option<u32>, episodes: u64, trace: bool) -> Result<SystemRun> {
+/// The run's folder is `<dir>/<tag>-<mode>` and its log `<dir>/<tag>-<mode>.log`.
+pub fn timed_run(cfg_args: &[String], dir: &Path, tag: &str, actors: Option<u32>, episodes: u64, trace: bool) -> Result<SystemRun> {
     let mode = match actors {
         None => "local".to_string(),
         Some(n) => format!("{n}-actor"),
     };
-    let run_dir = dir.join(format!("system-{mode}"));
+    let name = format!("{tag}-{mode}");
+    let run_dir = dir.join(&name);
     if run_dir.exists() {
         std::fs::remove_dir_all(&run_dir).with_context(|| format!("clearing {}", run_dir.display()))?;
     }
@@ -189,10 +191,11 @@ pub fn timed_run(cfg_args: &[String], dir: &Path, actors: Option<u32>, episodes:
     if trace {
         c.env("NAVRL_TRACE_DIR", dir.join("trace"));
     }
-    let log = std::fs::File::create(dir.join(format!("system-{mode}.log")))?;
+    let log_path = dir.join(format!("{name}.log"));
+    let log = std::fs::File::create(&log_path).with_context(|| format!("creating {}", log_path.display()))?;
     let status = c.stderr(log).stdout(std::process::Stdio::null()).status().context("starting the training run")?;
     if !status.success() {
-        bail!("the {mode} training run failed ({status}); see {}", dir.join(format!("system-{mode}.log")).display());
+        bail!("the {mode} training run failed ({status}); see {}", log_path.display());
     }
     let s = read_json(&run_dir.join("summary.json"))?;
     let mut profile = BTreeMap::new();
