@@ -142,7 +142,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             let ratio = p.median / d.median;
             rep.row(format!("replay update, {th} thread(s): distinct views"), ms(d), "", None);
             rep.row(format!("replay update, {th} thread(s): every sample encoded"), ms(p), "", None);
-            rep.row(format!("  speed-up of the deduplicated path, {th} thread(s)"), format!("{ratio:.1}x"), ">= 3x", Some(ratio >= 3.0));
+            // The target is for batches whose views repeat (fewer distinct views than rows).
+            let repeats = c.distinct_views < c.rows;
+            let (target, met) = if repeats { (">= 3x", Some(ratio >= 3.0)) } else { ("(views do not repeat)", None) };
+            rep.row(format!("  speed-up of the deduplicated path, {th} thread(s)"), format!("{ratio:.1}x"), target, met);
             let mm = c.matmul.iter().find(|m| m.0 == *th).map(|m| m.1).unwrap_or(f64::NAN);
             let achieved = c.update_flops / d.median;
             rep.row(format!("  update {:.2} GFLOP/s vs matmul {:.1} GFLOP/s, {th} thread(s)", achieved / 1e9, mm / 1e9), format!("{:.2}", achieved / mm), "(ratio)", None);
