@@ -32,14 +32,18 @@ pub struct ActingRate {
     pub drain_cores: f64,
 }
 
-/// CPU seconds (user + system) process `pid` has used so far, from /proc; `None` once it is gone.
-fn cpu_seconds(pid: u32) -> Option<f64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+/// User + system clock ticks of a `/proc/PID/stat` line.
+fn stat_ticks(stat: &str) -> Option<f64> {
     // The command name may hold spaces and parentheses: fields are counted after the last ')'.
     let rest = &stat[stat.rfind(')')? + 1..];
     let fields: Vec<&str> = rest.split_whitespace().collect();
-    // utime and stime are fields 14 and 15 of stat(5), so 12 and 13 after the name.
-    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    // utime and stime are fields 14 and 15 of proc(5), so 12 and 13 after the name.
+    Some(fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?)
+}
+
+/// CPU seconds (user + system) process `pid` has used so far, from /proc; `None` once it is gone.
+fn cpu_seconds(pid: u32) -> Option<f64> {
+    let ticks = stat_ticks(&std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?)?;
     // SAFETY: sysconf reads a constant of the system.
     let per_second = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
     Some(ticks / per_second.max(1.0))
@@ -235,4 +239,22 @@ pub fn timed_run(cfg_args: &[String], dir: &Path, tag: &str, actors: Option<u32>
         views_sent_as_hash: hashed,
         profile,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cpu_ticks_are_read_past_a_command_name_with_spaces_and_parentheses() {
+        // pid (comm) state ppid pgrp session tty tpgid flags minflt cminflt majflt cmajflt utime stime …
+        let line = "4242 (a (b) c) S 1 4242 4242 0 -1 4194560 100 0 0 0 250 17 0 0 20 0 3 0 55 1000 10";
+        assert_eq!(stat_ticks(line), Some(267.0));
+        assert_eq!(stat_ticks("4242 (cut short) S 1 2"), None);
+        // This process has used some CPU, and the count only grows.
+        let a = cpu_seconds(std::process::id()).unwrap();
+        let spin = Instant::now();
+        while spin.elapsed() < Duration::from_millis(60) {}
+        assert!(cpu_seconds(std::process::id()).unwrap() >= a);
+    }
 }
