@@ -119,7 +119,7 @@ pub fn run(args: &Args) -> Result<()> {
         }
         actor.step(episodes, &mut sink)?;
         // One wake-up per share: the learner trains only once every actor's share is in.
-        let shares = if quota == 0 { 0 } else { (sink.sent - sent_at_version) / quota };
+        let shares = (sink.sent - sent_at_version).checked_div(quota).unwrap_or(0);
         if quota == 0 || shares > shares_announced {
             sink.notify()?;
             shares_announced = shares;

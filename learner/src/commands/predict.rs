@@ -220,7 +220,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
     let gpu = args.gpu_tflops * 1e12;
     let mut rows: Vec<(String, Prediction)> = vec![
         (format!("this host ({cores} cores), single-process"), predict(&costs, &base, &full)),
-        (format!("this host, 2 actors, lock-step"), predict(&costs, &Machine { actors: 2, ..base }, &full)),
+        ("this host, 2 actors, lock-step".to_string(), predict(&costs, &Machine { actors: 2, ..base }, &full)),
     ];
     for n in [4u32, 8, 16] {
         let host = Machine { cores: n as f64 + threads as f64, actors: n, shares_ahead: 1, ..base };

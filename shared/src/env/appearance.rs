@@ -24,6 +24,8 @@ use crate::render::{Condition, Family, Renderer};
 pub const SEEN_SEEDS: Range<u64> = 0..1 << 32;
 /// Condition seeds of the unseen-condition tests, disjoint from [`SEEN_SEEDS`].
 pub const UNSEEN_SEEDS: Range<u64> = 1 << 32..1 << 33;
+// Checked when compiling: no training condition is ever a test condition.
+const _: () = assert!(SEEN_SEEDS.end <= UNSEEN_SEEDS.start);
 
 /// Which conditions pictures are drawn from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -258,10 +260,5 @@ mod tests {
         assert_eq!(held_out_goals(32, 0.0, 1).iter().filter(|&&h| h).count(), 0);
         assert_eq!(held_out_goals(32, 0.001, 1).iter().filter(|&&h| h).count(), 1, "a positive fraction holds out at least one");
         assert_eq!(held_out_goals(4, 0.99, 1).iter().filter(|&&h| h).count(), 2, "two nodes are left to train on");
-    }
-
-    #[test]
-    fn seed_ranges_are_disjoint() {
-        assert!(SEEN_SEEDS.end <= UNSEEN_SEEDS.start);
     }
 }

@@ -151,7 +151,7 @@ impl Slots {
     /// through.
     pub fn park(&self, condition: &Condition, camera: &CameraPose, in_view: impl Fn(Vec2, f32) -> bool) -> Vec<Car> {
         let density = condition.parked_cars;
-        if !(density > 0.0) {
+        if density.is_nan() || density <= 0.0 {
             return Vec::new();
         }
         let seed = (condition.seed ^ (condition.seed >> 32)) as u32;

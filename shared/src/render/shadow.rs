@@ -198,7 +198,7 @@ mod tests {
             Vec2::new(1.0, 0.0),
             Vec2::new(1.0, 1.0),
             10.0,
-            Vec2::new(0.7071, 0.7071),
+            Vec2::new(std::f32::consts::FRAC_1_SQRT_2, std::f32::consts::FRAC_1_SQRT_2),
             100.0,
         );
         assert!(d

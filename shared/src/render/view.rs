@@ -187,7 +187,7 @@ impl<'a> View<'a> {
         let (sin, cos) = half_fov.sin_cos();
         let sides = [fwd.scale(sin).add(right.scale(cos)), fwd.scale(sin).sub(right.scale(cos))];
         let visible = |c: Vec2, r: f32| sides.iter().all(|n| c.sub(pos).dot(*n) > -r);
-        let cars = town.slots.park(condition, pose, &visible);
+        let cars = town.slots.park(condition, pose, visible);
         let shadows = Shadows::new(town.scene, &cars, light, |c: Vec2, r: f32| {
             visible(c, r) && c.sub(pos).length() < SHADOW_RANGE_M + r
         });
