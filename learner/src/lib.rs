@@ -7,6 +7,7 @@ pub mod acer;
 pub mod bench;
 pub mod commands;
 pub mod distributed;
+pub mod json;
 pub mod optim;
 pub mod predict;
 pub mod replay;

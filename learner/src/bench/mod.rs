@@ -230,8 +230,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         c.args(args.config.to_flags());
         let status = c.status().with_context(|| format!("starting {} (build it with `cargo build --release --bins`)", bin.display()))?;
         anyhow::ensure!(status.success(), "navrl-bridge bench failed ({status})");
-        let text = std::fs::read(&json_path).with_context(|| format!("reading {}", json_path.display()))?;
-        let v: Value = serde_json::from_slice(&text).with_context(|| format!("parsing {}", json_path.display()))?;
+        let v = crate::json::read_json(&json_path)?;
         rep.row("actors across a Zenoh link: see the table above", json_path.display().to_string(), "", None);
         rep.section("remote", v)?;
     }

@@ -16,6 +16,8 @@ use navrl::model::{weights, Model};
 use navrl::protocol::{self, channels, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
 use navrl::trajectory::TrajectoryView;
 
+use crate::json::read_json;
+
 use navrl::children::Children;
 
 /// What `actors` actor processes that never wait for weights did in the measured window.
@@ -155,11 +157,6 @@ pub struct SystemRun {
     pub views_sent_as_hash: u64,
     /// Stage -> (seconds, share of wall), per process (`learner`, `actor-0`, …).
     pub profile: BTreeMap<String, BTreeMap<String, (f64, f64)>>,
-}
-
-fn read_json(path: &Path) -> Result<serde_json::Value> {
-    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_slice(&text).with_context(|| format!("parsing {}", path.display()))
 }
 
 fn read_profile(path: &Path) -> Result<BTreeMap<String, (f64, f64)>> {

@@ -13,6 +13,7 @@ use navrl::config::{Config, ConfigLoader};
 use navrl::model::{flops, InputShape};
 
 use crate::cli::PredictArgs;
+use crate::json::read_json;
 use crate::predict::{error, predict, Costs, Machine, Prediction, Protocol};
 
 /// Stages of the acting loop (environment steps include their renders).
@@ -30,11 +31,6 @@ struct RunFacts {
     updates: f64,
     wall: f64,
     stages: BTreeMap<String, f64>,
-}
-
-fn read_json(path: &Path) -> Result<Value> {
-    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_slice(&text).with_context(|| format!("{} is not valid JSON", path.display()))
 }
 
 fn number(v: &Value, key: &str, file: &Path) -> Result<f64> {
@@ -58,8 +54,7 @@ fn read_run(dir: &Path) -> Result<RunFacts> {
     let train_episodes = number(&s, "train_episodes", &summary_path)?;
     let tests = number(&s, "test_episodes", &summary_path)?;
     let splits = 1 + ["test_unseen_conditions", "test_unseen_goals"].iter().filter(|k| !s[**k].is_null()).count();
-    let p = &cfg.protocol;
-    let eval_episodes = (train_episodes as u64 / p.eval_every.max(1)) as f64 * p.eval_episodes as f64 + tests * splits as f64;
+    let eval_episodes = periodic_eval_episodes(&cfg, train_episodes) + tests * splits as f64;
     Ok(RunFacts {
         dir: dir.to_path_buf(),
         actors: actor_profiles(dir)?,
@@ -71,6 +66,12 @@ fn read_run(dir: &Path) -> Result<RunFacts> {
         stages,
         cfg,
     })
+}
+
+/// Episodes the periodic evaluations of `train_episodes` training episodes take.
+fn periodic_eval_episodes(cfg: &Config, train_episodes: f64) -> f64 {
+    let p = &cfg.protocol;
+    (train_episodes as u64 / p.eval_every.max(1)) as f64 * p.eval_episodes as f64
 }
 
 /// Actor processes of a distributed run: each wrote `profile-actor-N.json`; none in the
@@ -211,9 +212,8 @@ pub fn run(args: &PredictArgs) -> Result<()> {
     }
 
     // The full protocol of the calibration's configuration on machines this one is not.
-    let pc = &cal.cfg.protocol;
-    let splits = cal.eval_episodes - (cal.train_episodes as u64 / pc.eval_every.max(1)) as f64 * pc.eval_episodes as f64;
-    let full = Protocol { train_episodes: args.episodes as f64, eval_episodes: (args.episodes / pc.eval_every.max(1)) as f64 * pc.eval_episodes as f64 + splits };
+    let tests = cal.eval_episodes - periodic_eval_episodes(&cal.cfg, cal.train_episodes);
+    let full = Protocol { train_episodes: args.episodes as f64, eval_episodes: periodic_eval_episodes(&cal.cfg, args.episodes as f64) + tests };
     let threads = cal.cfg.learner.threads.max(1);
     let batch = onpolicy_batch(&cal.cfg, 0);
     let base = Machine { cores, actors: 0, remote_cores: 0.0, link_bytes_per_s: 0.0, learner_threads: threads, shares_ahead: 0, gpu_flops: None, onpolicy_batch: batch };
