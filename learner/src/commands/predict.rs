@@ -88,11 +88,7 @@ impl RunFacts {
 
     /// The learner threads and shares ahead the run used.
     fn split(&self) -> navrl::config::CoreSplit {
-        if self.actors == 0 {
-            navrl::config::CoreSplit { learner_threads: self.cfg.learner.threads, shares_ahead: 0 }
-        } else {
-            self.cfg.distributed_split()
-        }
+        self.cfg.core_split(self.actors == 0)
     }
 
     fn protocol(&self) -> Protocol {

@@ -72,7 +72,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     if !args.resume && run_dir.join("config.toml").exists() {
         bail!("{}: already holds a run; pass --resume to continue it, or choose another --out", run_dir.display());
     }
-    let threads = if args.local { cfg.learner.threads } else { cfg.distributed_split().learner_threads };
+    let threads = cfg.core_split(args.local).learner_threads;
     if threads > 0 {
         tch::set_num_threads(threads as i32);
     }

@@ -373,6 +373,16 @@ impl Config {
         }
     }
 
+    /// The split a run uses: the single-process mode (`local`) takes `learner.threads` and
+    /// acts in step with its updates; the distributed mode takes [`Config::distributed_split`].
+    pub fn core_split(&self, local: bool) -> CoreSplit {
+        if local {
+            CoreSplit { learner_threads: self.learner.threads, shares_ahead: 0 }
+        } else {
+            self.distributed_split()
+        }
+    }
+
     /// The built-in defaults.
     pub fn default_config() -> Config {
         ConfigLoader::new().finish().expect("configs/default.toml is valid (tested)")

@@ -195,3 +195,14 @@ fn the_distributed_split_follows_the_world_unless_told_otherwise() {
     assert_eq!(split(&["env.appearance=per_visit", "distributed.auto_split=false"]), (2, 0));
     assert_eq!(split(&["env.appearance=per_visit", "distributed.trajectories_per_version=0"]), (2, 0), "actors that never wait");
 }
+
+#[test]
+fn the_single_process_mode_keeps_its_threads_in_every_world() {
+    let mut l = ConfigLoader::new();
+    l.set("env.appearance=per_visit").unwrap();
+    l.set("learner.threads=3").unwrap();
+    let c = l.finish().unwrap();
+    assert_eq!(c.core_split(true), CoreSplit { learner_threads: 3, shares_ahead: 0 }, "local: no auto split");
+    assert_eq!(c.core_split(false), c.distributed_split());
+    assert_eq!(c.core_split(false).learner_threads, 1);
+}
