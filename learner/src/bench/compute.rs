@@ -1,6 +1,7 @@
 //! The learner's own speed, with no transport: updates per second on Town 02 replay batches
 //! with the deduplicated input path against the plain one, with 1 and 2 libtorch threads, and
-//! the achieved FLOP/s of an update against libtorch's own matrix multiply.
+//! the achieved FLOP/s of an update against libtorch's own matrix multiply and against the
+//! network's conv stack alone at the batch's shapes (what libtorch's convolution kernels reach).
 
 use std::collections::HashSet;
 use std::sync::Arc;
@@ -33,6 +34,33 @@ pub struct ComputeResult {
     pub update_flops: f64,
     /// FLOP/s of a 1024x1024 f32 matrix multiply, per thread count.
     pub matmul: Vec<(i32, f64)>,
+    /// FLOP/s of one encoder's conv stack, forward and backward, over as many views as a batch
+    /// has distinct views, per thread count.
+    pub conv_stack: Vec<(i32, f64)>,
+}
+
+/// One encoder's conv stack (fresh weights) forward and backward over `views` random inputs:
+/// its FLOP/s, counting the backward as twice the forward as the update's count does. The
+/// median of `reps` passes after one warm-up.
+fn conv_stack_flops_per_s(cfg: &Config, views: i64, reps: usize) -> f64 {
+    let vs = tch::nn::VarStore::new(Device::Cpu);
+    let (h, w) = (cfg.env.image_height, cfg.env.image_width);
+    let enc = navrl::model::encoder::Encoder::new(&vs.root(), &cfg.model, h, w);
+    let shape = navrl::model::InputShape::new(h, w, cfg.model.downsample);
+    let x = Tensor::rand([views, 1, shape.net_height() as i64, shape.net_width() as i64], (Kind::Float, Device::Cpu));
+    let pass = || {
+        let y = enc.features(&x);
+        y.sum(Kind::Float).backward();
+    };
+    pass();
+    let mut t = Vec::with_capacity(reps);
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        pass();
+        t.push(t0.elapsed().as_secs_f64());
+    }
+    let (conv_macs, _) = flops::encoder_macs(&cfg.model, h, w);
+    3.0 * 2.0 * (conv_macs * views as u64) as f64 / stats(&t).median
 }
 
 /// A replay buffer of real Town 02 trajectories from an untrained actor.
@@ -82,7 +110,7 @@ pub fn run(cfg: &Config, trials: usize, threads: &[i32]) -> Result<ComputeResult
     let passes = 3 + cfg.learner.trust_region as u64;
     let update_flops = shapes.iter().map(|&(s, g, r)| (passes * flops::forward_flops(&cfg.model, cfg.env.image_height, cfg.env.image_width, s, g, r)) as f64).sum::<f64>() / m;
 
-    let (mut dedup, mut plain, mut matmul) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut dedup, mut plain, mut matmul, mut conv_stack) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for &th in threads {
         tch::set_num_threads(th);
         let (mut d, mut p) = (Vec::new(), Vec::new());
@@ -107,6 +135,7 @@ pub fn run(cfg: &Config, trials: usize, threads: &[i32]) -> Result<ComputeResult
             let _ = std::hint::black_box(a.matmul(&a));
         }
         matmul.push((th, reps as f64 * 2.0 * 1024f64.powi(3) / t0.elapsed().as_secs_f64()));
+        conv_stack.push((th, conv_stack_flops_per_s(cfg, distinct_views.round().max(1.0) as i64, trials.max(5))));
     }
-    Ok(ComputeResult { dedup, plain, rows, distinct_views, update_flops, matmul })
+    Ok(ComputeResult { dedup, plain, rows, distinct_views, update_flops, matmul, conv_stack })
 }

@@ -148,9 +148,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             rep.row(format!("  speed-up of the deduplicated path, {th} thread(s)"), format!("{ratio:.1}x"), target, met);
             let mm = c.matmul.iter().find(|m| m.0 == *th).map(|m| m.1).unwrap_or(f64::NAN);
             let achieved = c.update_flops / d.median;
-            rep.row(format!("  update {:.2} GFLOP/s vs matmul {:.1} GFLOP/s, {th} thread(s)", achieved / 1e9, mm / 1e9), format!("{:.2}", achieved / mm), "(ratio)", None);
+            rep.row(format!("  update {:.2} GFLOP/s vs matmul {:.1} GFLOP/s, {th} thread(s)", achieved / 1e9, mm / 1e9), format!("{:.2}", achieved / mm), ">= 0.5", Some(achieved / mm >= 0.5));
+            // What libtorch's own convolution kernels reach at these shapes: a ceiling for the update.
+            let conv = c.conv_stack.iter().find(|m| m.0 == *th).map(|m| m.1).unwrap_or(f64::NAN);
+            rep.row(format!("  conv stack alone (one encoder, fwd + bwd) {:.2} GFLOP/s vs matmul, {th} thread(s)", conv / 1e9), format!("{:.2}", conv / mm), "(ceiling)", None);
             per.push(json!({"threads": th, "dedup_update_s": d, "plain_update_s": p, "speedup": ratio, "updates_per_second": 1.0 / d.median,
-                            "update_flops_per_s": achieved, "matmul_flops_per_s": mm, "efficiency": achieved / mm}));
+                            "update_flops_per_s": achieved, "matmul_flops_per_s": mm, "efficiency": achieved / mm,
+                            "conv_stack_flops_per_s": conv, "conv_stack_efficiency": conv / mm}));
         }
         if let (Some(a), Some(b)) = (c.dedup.first(), c.dedup.get(1)) {
             rep.row("learner updates/s alone, 1 -> 2 threads", format!("{:.1} -> {:.1}", 1.0 / a.1.median, 1.0 / b.1.median), "", None);
