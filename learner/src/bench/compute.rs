@@ -39,6 +39,11 @@ pub struct ComputeResult {
     pub conv_stack: Vec<(i32, f64)>,
 }
 
+/// The rate measured at `threads` libtorch threads (NaN if that count was not run).
+pub fn at_threads(rates: &[(i32, f64)], threads: i32) -> f64 {
+    rates.iter().find(|m| m.0 == threads).map_or(f64::NAN, |m| m.1)
+}
+
 /// One encoder's conv stack (fresh weights) forward and backward over `views` random inputs:
 /// its FLOP/s, counting the backward as twice the forward as the update's count does. The
 /// median of `reps` passes after one warm-up.

@@ -146,11 +146,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             let repeats = c.distinct_views < c.rows;
             let (target, met) = if repeats { (">= 3x", Some(ratio >= 3.0)) } else { ("(views do not repeat)", None) };
             rep.row(format!("  speed-up of the deduplicated path, {th} thread(s)"), format!("{ratio:.1}x"), target, met);
-            let mm = c.matmul.iter().find(|m| m.0 == *th).map(|m| m.1).unwrap_or(f64::NAN);
+            let mm = compute::at_threads(&c.matmul, *th);
             let achieved = c.update_flops / d.median;
             rep.row(format!("  update {:.2} GFLOP/s vs matmul {:.1} GFLOP/s, {th} thread(s)", achieved / 1e9, mm / 1e9), format!("{:.2}", achieved / mm), ">= 0.5", Some(achieved / mm >= 0.5));
             // What libtorch's own convolution kernels reach at these shapes: a ceiling for the update.
-            let conv = c.conv_stack.iter().find(|m| m.0 == *th).map(|m| m.1).unwrap_or(f64::NAN);
+            let conv = compute::at_threads(&c.conv_stack, *th);
             rep.row(format!("  conv stack alone (one encoder, fwd + bwd) {:.2} GFLOP/s vs matmul, {th} thread(s)", conv / 1e9), format!("{:.2}", conv / mm), "(ceiling)", None);
             per.push(json!({"threads": th, "dedup_update_s": d, "plain_update_s": p, "speedup": ratio, "updates_per_second": 1.0 / d.median,
                             "update_flops_per_s": achieved, "matmul_flops_per_s": mm, "efficiency": achieved / mm,
