@@ -22,10 +22,12 @@ pub struct Optim {
     steps: i64,
 }
 
-/// RMSProp in one pass over the values of a CPU f32 parameter, also zeroing the gradient:
-/// the tensor form needs seven passes over arrays larger than the caches. Returns false
-/// (and does nothing) for tensors it cannot address as plain slices (GPU, other kinds, strided).
-fn rmsprop_fused(p: &Tensor, g: &Tensor, sq: &Tensor, clip: f64, lr: f64, alpha: f64, eps: f64) -> bool {
+/// RMSProp in one pass over the values of a CPU f32 parameter, also zeroing the gradient
+/// when `zero` (a gradient accumulated in the variable): the tensor form needs seven passes over
+/// arrays larger than the caches. Returns false (and does nothing) for tensors it cannot
+/// address as plain slices (GPU, other kinds, strided).
+#[allow(clippy::too_many_arguments)]
+fn rmsprop_fused(p: &Tensor, g: &Tensor, sq: &Tensor, clip: f64, lr: f64, alpha: f64, eps: f64, zero: bool) -> bool {
     let plain = |t: &Tensor| t.device() == tch::Device::Cpu && t.kind() == tch::Kind::Float && t.is_contiguous();
     let n = p.numel();
     if !(plain(p) && plain(g) && plain(sq) && g.numel() == n && sq.numel() == n) {
@@ -45,7 +47,9 @@ fn rmsprop_fused(p: &Tensor, g: &Tensor, sq: &Tensor, clip: f64, lr: f64, alpha:
         let gi = *g * clip;
         *s = a * *s + (1.0 - a) * gi * gi;
         *p -= lr * gi / (s.sqrt() + eps);
-        *g = 0.0;
+        if zero {
+            *g = 0.0;
+        }
     }
     true
 }
@@ -83,6 +87,26 @@ impl Optim {
     /// million values: a fresh multi-MB tensor per operation cost page faults on every update.
     pub fn step(&mut self, max_norm: f64) -> Result<f64, NonFiniteGradient> {
         let mut grads: Vec<Tensor> = self.params.iter().map(|(_, p)| p.grad()).collect();
+        self.step_on(max_norm, &mut grads, true)
+    }
+
+    /// The variables it steps, in the order [`Optim::step_grads`] takes their gradients.
+    pub fn variables(&self) -> Vec<&Tensor> {
+        self.params.iter().map(|(_, p)| p).collect()
+    }
+
+    /// [`Optim::step`] on gradients computed apart from the variables, one per
+    /// [`Optim::variables`] entry (undefined: no gradient), as `Tensor::run_backward` gives
+    /// them. It may overwrite them and zeroes nothing: a backward that accumulates into the
+    /// variables costs a zeroing pass and an accumulating pass over every gradient that this
+    /// way does not.
+    pub fn step_grads(&mut self, max_norm: f64, grads: &mut [Tensor]) -> Result<f64, NonFiniteGradient> {
+        assert_eq!(grads.len(), self.params.len(), "one gradient per variable");
+        self.step_on(max_norm, grads, false)
+    }
+
+    /// `zero`: the gradients live in the variables and are zeroed for the next backward.
+    fn step_on(&mut self, max_norm: f64, grads: &mut [Tensor], zero: bool) -> Result<f64, NonFiniteGradient> {
         let sq_sum: f64 = tch::no_grad(|| {
             grads
                 .iter()
@@ -95,7 +119,9 @@ impl Optim {
         });
         let norm = sq_sum.sqrt();
         if !norm.is_finite() {
-            self.zero_grad();
+            if zero {
+                self.zero_grad();
+            }
             return Err(NonFiniteGradient);
         }
         let clip = (max_norm / (norm + 1e-6)).min(1.0);
@@ -106,7 +132,7 @@ impl Optim {
                     continue;
                 }
                 let p = &mut self.params[i].1;
-                if self.kind == Optimizer::Rmsprop && rmsprop_fused(p, g, &self.sq[i], clip, self.lr, self.alpha, self.eps) {
+                if self.kind == Optimizer::Rmsprop && rmsprop_fused(p, g, &self.sq[i], clip, self.lr, self.alpha, self.eps, zero) {
                     continue;
                 }
                 if clip < 1.0 {
@@ -141,7 +167,9 @@ impl Optim {
                         let _ = p.addcdiv_(m, buf);
                     }
                 }
-                let _ = g.zero_();
+                if zero {
+                    let _ = g.zero_();
+                }
             }
         });
         Ok(norm)
@@ -200,14 +228,47 @@ mod tests {
         tch::manual_seed(3);
         let (p0, g0, s0) = (Tensor::randn([1000], tch::kind::FLOAT_CPU), Tensor::randn([1000], tch::kind::FLOAT_CPU), Tensor::rand([1000], tch::kind::FLOAT_CPU));
         let (p, g, sq) = (p0.copy(), g0.copy(), s0.copy());
-        assert!(rmsprop_fused(&p, &g, &sq, 0.5, 0.01, 0.99, 1e-5));
+        assert!(rmsprop_fused(&p, &g, &sq, 0.5, 0.01, 0.99, 1e-5, true));
         let gc = &g0 * 0.5;
         let want_sq = &s0 * 0.99 + gc.square() * 0.01;
         let want_p = &p0 - &gc / (want_sq.sqrt() + 1e-5) * 0.01;
         assert!(f64::try_from((&p - want_p).abs().max()).unwrap() < 1e-6);
         assert!(f64::try_from((&sq - want_sq).abs().max()).unwrap() < 1e-6);
         assert_eq!(f64::try_from(g.abs().max()).unwrap(), 0.0, "the gradient is zeroed");
-        assert!(!rmsprop_fused(&p.to_kind(tch::Kind::Double), &g, &sq, 1.0, 0.01, 0.99, 1e-5), "not a plain f32 slice");
+        assert!(!rmsprop_fused(&p.to_kind(tch::Kind::Double), &g, &sq, 1.0, 0.01, 0.99, 1e-5, true), "not a plain f32 slice");
+    }
+
+    /// Three steps of a small network, by gradients accumulated in the variables and by fresh
+    /// ones: the same values bit for bit, with RMSProp (fused) and Adam (tensor form).
+    #[test]
+    fn fresh_gradients_step_exactly_as_accumulated_ones() {
+        for kind in [Optimizer::Rmsprop, Optimizer::Adam] {
+            let mut cfg = Config::default_config().learner;
+            cfg.optimizer = kind;
+            tch::manual_seed(11);
+            let make = || {
+                let vs = VarStore::new(tch::Device::Cpu);
+                let l1 = tch::nn::linear(vs.root() / "l1", 6, 5, Default::default());
+                let l2 = tch::nn::linear(vs.root() / "l2", 5, 2, Default::default());
+                (vs, l1, l2)
+            };
+            let (vs_a, a1, a2) = make();
+            let (mut vs_b, b1, b2) = make();
+            vs_b.copy(&vs_a).unwrap();
+            let (mut oa, mut ob) = (Optim::new(&vs_a, &cfg), Optim::new(&vs_b, &cfg));
+            use tch::nn::Module;
+            for step in 0..3 {
+                let x = Tensor::randn([4, 6], tch::kind::FLOAT_CPU);
+                let la = a2.forward(&a1.forward(&x).relu()).square().sum(Kind::Float);
+                let lb = b2.forward(&b1.forward(&x).relu()).square().sum(Kind::Float);
+                la.backward();
+                let na = oa.step(0.5).unwrap();
+                let mut grads = Tensor::run_backward(&[&lb], &ob.variables(), false, false);
+                let nb = ob.step_grads(0.5, &mut grads).unwrap();
+                assert_eq!(na, nb, "{kind:?} step {step}: the norms");
+                assert_eq!(navrl::model::weights::to_flat(&vs_a), navrl::model::weights::to_flat(&vs_b), "{kind:?} step {step}");
+            }
+        }
     }
 
     #[test]

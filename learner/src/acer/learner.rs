@@ -145,8 +145,9 @@ impl Acer {
             ..Default::default()
         };
         let step = if total.is_finite() {
-            navrl::stage!("backward", loss.total.backward());
-            navrl::stage!("optimizer", self.optim.step(self.cfg.max_grad_norm).ok())
+            // Fresh gradients, not accumulated into the variables: see `Optim::step_grads`.
+            let mut grads = navrl::stage!("backward", Tensor::run_backward(&[&loss.total], &self.optim.variables(), false, false));
+            navrl::stage!("optimizer", self.optim.step_grads(self.cfg.max_grad_norm, &mut grads).ok())
         } else {
             None
         };
@@ -160,7 +161,6 @@ impl Acer {
                 self.version += 1;
             }
             None => {
-                self.optim.zero_grad();
                 stats.skipped = true;
                 self.nonfinite_total += 1;
                 self.nonfinite_streak += 1;
