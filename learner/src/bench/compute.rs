@@ -1,7 +1,8 @@
 //! The learner's own speed, with no transport: updates per second on Town 02 replay batches
 //! with the deduplicated input path against the plain one, with 1 and 2 libtorch threads, and
 //! the achieved FLOP/s of an update against libtorch's own matrix multiply and against the
-//! network's conv stack alone at the batch's shapes (what libtorch's convolution kernels reach).
+//! network's conv stack alone, and each of its layers, at the batch's shapes (what libtorch's
+//! convolution kernels reach).
 
 use std::collections::HashSet;
 use std::sync::Arc;
@@ -37,6 +38,9 @@ pub struct ComputeResult {
     /// FLOP/s of one encoder's conv stack, forward and backward, over as many views as a batch
     /// has distinct views, per thread count.
     pub conv_stack: Vec<(i32, f64)>,
+    /// FLOP/s of each conv layer alone, forward and backward (the first without an input
+    /// gradient, as in the update), per thread count.
+    pub conv_layers: Vec<(i32, Vec<f64>)>,
 }
 
 /// The rate measured at `threads` libtorch threads (NaN if that count was not run).
@@ -66,6 +70,36 @@ fn conv_stack_flops_per_s(cfg: &Config, views: i64, reps: usize) -> f64 {
     }
     let (conv_macs, _) = flops::encoder_macs(&cfg.model, h, w);
     3.0 * 2.0 * (conv_macs * views as u64) as f64 / stats(&t).median
+}
+
+/// Each conv layer of one encoder alone (fresh weights, random inputs of its shape for `views`
+/// views), forward and backward: its FLOP/s, counting the work each backward does (the weight
+/// gradient, and the input gradient for every layer but the first). Median of `reps` passes.
+fn conv_layer_flops_per_s(cfg: &Config, views: i64, reps: usize) -> Vec<f64> {
+    let m = &cfg.model;
+    let shape = navrl::model::InputShape::new(cfg.env.image_height, cfg.env.image_width, m.downsample);
+    let (mut h, mut w, mut cin) = (shape.net_height() as i64, shape.net_width() as i64, 1i64);
+    let mut rates = Vec::new();
+    for (i, ((&c, &k), &s)) in m.conv_channels.iter().zip(&m.conv_kernels).zip(&m.conv_strides).enumerate() {
+        let opts = (Kind::Float, Device::Cpu);
+        let x = Tensor::rand([views, cin, h, w], opts).set_requires_grad(i > 0);
+        let weight = (Tensor::randn([c, cin, k, k], opts) * 0.1).set_requires_grad(true);
+        let bias = Tensor::zeros([c], opts).set_requires_grad(true);
+        let pass = || x.conv2d(&weight, Some(&bias), [s, s], [0, 0], [1, 1], 1).relu().sum(Kind::Float).backward();
+        pass();
+        let mut t = Vec::with_capacity(reps);
+        for _ in 0..reps {
+            let t0 = Instant::now();
+            pass();
+            t.push(t0.elapsed().as_secs_f64());
+        }
+        let (oh, ow) = ((h - k) / s + 1, (w - k) / s + 1);
+        let macs = (views * oh * ow * c * cin * k * k) as f64;
+        let passes = if i > 0 { 3.0 } else { 2.0 };
+        rates.push(passes * 2.0 * macs / stats(&t).median);
+        (h, w, cin) = (oh, ow, c);
+    }
+    rates
 }
 
 /// A replay buffer of real Town 02 trajectories from an untrained actor.
@@ -115,7 +149,7 @@ pub fn run(cfg: &Config, trials: usize, threads: &[i32]) -> Result<ComputeResult
     let passes = 3 + cfg.learner.trust_region as u64;
     let update_flops = shapes.iter().map(|&(s, g, r)| (passes * flops::forward_flops(&cfg.model, cfg.env.image_height, cfg.env.image_width, s, g, r)) as f64).sum::<f64>() / m;
 
-    let (mut dedup, mut plain, mut matmul, mut conv_stack) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut dedup, mut plain, mut matmul, mut conv_stack, mut conv_layers) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for &th in threads {
         tch::set_num_threads(th);
         let (mut d, mut p) = (Vec::new(), Vec::new());
@@ -140,7 +174,9 @@ pub fn run(cfg: &Config, trials: usize, threads: &[i32]) -> Result<ComputeResult
             let _ = std::hint::black_box(a.matmul(&a));
         }
         matmul.push((th, reps as f64 * 2.0 * 1024f64.powi(3) / t0.elapsed().as_secs_f64()));
-        conv_stack.push((th, conv_stack_flops_per_s(cfg, distinct_views.round().max(1.0) as i64, trials.max(5))));
+        let views = distinct_views.round().max(1.0) as i64;
+        conv_stack.push((th, conv_stack_flops_per_s(cfg, views, trials.max(5))));
+        conv_layers.push((th, conv_layer_flops_per_s(cfg, views, trials.max(5))));
     }
-    Ok(ComputeResult { dedup, plain, rows, distinct_views, update_flops, matmul, conv_stack })
+    Ok(ComputeResult { dedup, plain, rows, distinct_views, update_flops, matmul, conv_stack, conv_layers })
 }

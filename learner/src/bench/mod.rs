@@ -152,12 +152,21 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             // What libtorch's own convolution kernels reach at these shapes: a ceiling for the update.
             let conv = compute::at_threads(&c.conv_stack, *th);
             rep.row(format!("  conv stack alone (one encoder, fwd + bwd) {:.2} GFLOP/s vs matmul, {th} thread(s)", conv / 1e9), format!("{:.2}", conv / mm), "(ceiling)", None);
+            let layers = c.conv_layers.iter().find(|l| l.0 == *th).map(|l| l.1.clone()).unwrap_or_default();
+            let m = &cfg.model;
+            for (i, rate) in layers.iter().enumerate() {
+                let cin = if i == 0 { 1 } else { m.conv_channels[i - 1] };
+                let (k, s, cout) = (m.conv_kernels[i], m.conv_strides[i], m.conv_channels[i]);
+                rep.row(format!("    conv layer {} alone ({cin}->{cout}, {k}x{k} stride {s}) {:.2} GFLOP/s vs matmul", i + 1, rate / 1e9), format!("{:.2}", rate / mm), "", None);
+            }
             per.push(json!({"threads": th, "dedup_update_s": d, "plain_update_s": p, "speedup": ratio, "updates_per_second": 1.0 / d.median,
                             "update_flops_per_s": achieved, "matmul_flops_per_s": mm, "efficiency": achieved / mm,
-                            "conv_stack_flops_per_s": conv, "conv_stack_efficiency": conv / mm}));
+                            "conv_stack_flops_per_s": conv, "conv_stack_efficiency": conv / mm,
+                            "conv_layer_efficiency": layers.iter().map(|r| r / mm).collect::<Vec<f64>>()}));
         }
         if let (Some(a), Some(b)) = (c.dedup.first(), c.dedup.get(1)) {
-            rep.row("learner updates/s alone, 1 -> 2 threads", format!("{:.1} -> {:.1}", 1.0 / a.1.median, 1.0 / b.1.median), "", None);
+            let scaling = a.1.median / b.1.median;
+            rep.row(format!("learner updates/s alone, 1 -> 2 threads: {:.1} -> {:.1}", 1.0 / a.1.median, 1.0 / b.1.median), format!("{scaling:.2}x"), ">= 1.8x", Some(scaling >= 1.8));
         }
         rep.section("compute", json!({"rows": c.rows, "distinct_views": c.distinct_views, "update_flops": c.update_flops, "per_threads": per}))?;
     }
