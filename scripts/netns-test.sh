@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Two hosts on one machine: the learner (1 local actor) in one network namespace, an actor host
 # (navrl-bridge actors, 2 actors) in another, joined by a veth pair and Zenoh on the
-# namespaces' own 10.x addresses, with user/password authentication (--intruders: mutual TLS
-# with certificates made by `navrl-bridge certs` in the work folder). Checks from the run folders that remote actors' trajectories
+# namespaces' own 10.x addresses, over mutual TLS with certificates made by `navrl-bridge certs`
+# in the work folder (--password: user/password). Checks from the run folders that remote actors' trajectories
 # reached the learner through the bridge and that they acted with advancing weights (so weights
 # crossed too), and that nothing is left in shared memory. The namespaces are always removed.
 # Where namespaces are not allowed (not root, a container without CAP_SYS_ADMIN), it says so and
@@ -90,13 +90,11 @@ else
   addr=127.0.0.1 port=$((20000 + tag % 20000))
 fi
 certs="$work/certs"
-# zenoh-link-tls 1.10 reads and writes one rustls stream from two tasks through an UnsafeCell;
-# when the link fails mid-traffic (a killed host, a link taken down, a host joining and leaving)
-# the two race on rustls' error state, and a bridge has been seen aborting on a corrupted error
-# (docs/security.md, "Known problem"), twice in about a dozen TLS runs here. So only the intruders run,
-# which is about certificates, uses mutual TLS; the others use user/password.
-auth=password
-if ((intruders)); then auth=tls; fi
+# Mutual TLS, the mode the docs recommend, except for --password. The scenarios that break links
+# mid-traffic (a killed host, a link taken down) are where zenoh-link-tls's read/write race used
+# to abort a bridge; the workspace's patched copy (vendor/zenoh-link-tls) is what they exercise.
+auth=tls
+if ((password)); then auth=password; fi
 if [[ $auth == password ]]; then
   # User/password: the learner's host holds user:password lines, each actor host its own.
   endpoint="tcp/$addr:$port"

@@ -1,8 +1,7 @@
 //! Actors on another host, over Zenoh: `scripts/netns-test.sh` puts the learner and an actor
 //! host in two network namespaces joined by a veth pair (loopback where namespaces are not
-//! allowed), over user/password authentication (the intruders scenario: mutual TLS with
-//! certificates of `navrl-bridge certs`; see the script for why), and
-//! these tests check its run folders: remote actor ids delivered trajectories, through the
+//! allowed), over mutual TLS with certificates of `navrl-bridge certs` (user/password in the
+//! password scenario), and these tests check its run folders: remote actor ids delivered trajectories, through the
 //! learner-side bridge, with advancing policy versions (so weights crossed back); hosts without
 //! the run's certificate or password are refused, and a host with a valid certificate gets no
 //! further than its own keys and ids.
@@ -66,7 +65,7 @@ fn check_crossed(dir: &Path) {
 fn remote_actors_feed_the_learner_across_two_network_namespaces() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (tmp, text) = run_script(&[]);
-    assert!(text.contains("PASS") && text.contains("user/password"), "{text}");
+    assert!(text.contains("PASS") && text.contains("mutual TLS"), "{text}");
     if text.contains("falling back to 127.0.0.1") {
         eprintln!("network namespaces are not allowed here: the test ran on loopback");
     }
