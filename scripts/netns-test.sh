@@ -91,8 +91,8 @@ else
 fi
 certs="$work/certs"
 # Mutual TLS, the mode the docs recommend, except for --password. The scenarios that break links
-# mid-traffic (a killed host, a link taken down) are where zenoh-link-tls's read/write race used
-# to abort a bridge; the workspace's patched copy (vendor/zenoh-link-tls) is what they exercise.
+# mid-traffic (a killed host, a link taken down) are where zenoh-link-tls 1.10.2's read/write
+# race aborts a bridge; they exercise the workspace's patched copy (vendor/zenoh-link-tls).
 auth=tls
 if ((password)); then auth=password; fi
 if [[ $auth == password ]]; then
