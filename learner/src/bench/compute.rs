@@ -61,45 +61,43 @@ fn conv_stack_flops_per_s(cfg: &Config, views: i64, reps: usize) -> f64 {
         let y = enc.features(&x);
         y.sum(Kind::Float).backward();
     };
-    pass();
-    let mut t = Vec::with_capacity(reps);
-    for _ in 0..reps {
-        let t0 = Instant::now();
-        pass();
-        t.push(t0.elapsed().as_secs_f64());
-    }
     let (conv_macs, _) = flops::encoder_macs(&cfg.model, h, w);
-    3.0 * 2.0 * (conv_macs * views as u64) as f64 / stats(&t).median
+    3.0 * 2.0 * (conv_macs * views as u64) as f64 / median_seconds(reps, pass)
+}
+
+/// The median seconds of `reps` calls of `pass`, after one untimed warm-up call.
+fn median_seconds(reps: usize, pass: impl Fn()) -> f64 {
+    pass();
+    let t: Vec<f64> = (0..reps)
+        .map(|_| {
+            let t0 = Instant::now();
+            pass();
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    stats(&t).median
 }
 
 /// Each conv layer of one encoder alone (fresh weights, random inputs of its shape for `views`
 /// views), forward and backward: its FLOP/s, counting the work each backward does (the weight
 /// gradient, and the input gradient for every layer but the first). Median of `reps` passes.
 fn conv_layer_flops_per_s(cfg: &Config, views: i64, reps: usize) -> Vec<f64> {
-    let m = &cfg.model;
-    let shape = navrl::model::InputShape::new(cfg.env.image_height, cfg.env.image_width, m.downsample);
-    let (mut h, mut w, mut cin) = (shape.net_height() as i64, shape.net_width() as i64, 1i64);
-    let mut rates = Vec::new();
-    for (i, ((&c, &k), &s)) in m.conv_channels.iter().zip(&m.conv_kernels).zip(&m.conv_strides).enumerate() {
-        let opts = (Kind::Float, Device::Cpu);
-        let x = Tensor::rand([views, cin, h, w], opts).set_requires_grad(i > 0);
-        let weight = (Tensor::randn([c, cin, k, k], opts) * 0.1).set_requires_grad(true);
-        let bias = Tensor::zeros([c], opts).set_requires_grad(true);
-        let pass = || x.conv2d(&weight, Some(&bias), [s, s], [0, 0], [1, 1], 1).relu().sum(Kind::Float).backward();
-        pass();
-        let mut t = Vec::with_capacity(reps);
-        for _ in 0..reps {
-            let t0 = Instant::now();
-            pass();
-            t.push(t0.elapsed().as_secs_f64());
-        }
-        let (oh, ow) = ((h - k) / s + 1, (w - k) / s + 1);
-        let macs = (views * oh * ow * c * cin * k * k) as f64;
-        let passes = if i > 0 { 3.0 } else { 2.0 };
-        rates.push(passes * 2.0 * macs / stats(&t).median);
-        (h, w, cin) = (oh, ow, c);
-    }
-    rates
+    let opts = (Kind::Float, Device::Cpu);
+    let layers = flops::conv_layers(&cfg.model, cfg.env.image_height, cfg.env.image_width);
+    layers
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let [cin, c, k, s, h, w] = [l.in_channels, l.out_channels, l.kernel, l.stride, l.input.0, l.input.1].map(|v| v as i64);
+            let x = Tensor::rand([views, cin, h, w], opts).set_requires_grad(i > 0);
+            let weight = (Tensor::randn([c, cin, k, k], opts) * 0.1).set_requires_grad(true);
+            let bias = Tensor::zeros([c], opts).set_requires_grad(true);
+            let pass = || x.conv2d(&weight, Some(&bias), [s, s], [0, 0], [1, 1], 1).relu().sum(Kind::Float).backward();
+            let seconds = median_seconds(reps, pass);
+            let passes = if i > 0 { 3.0 } else { 2.0 };
+            passes * 2.0 * (l.macs() * views as u64) as f64 / seconds
+        })
+        .collect()
 }
 
 /// A replay buffer of real Town 02 trajectories from an untrained actor.

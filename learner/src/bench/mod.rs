@@ -153,10 +153,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             let conv = compute::at_threads(&c.conv_stack, *th);
             rep.row(format!("  conv stack alone (one encoder, fwd + bwd) {:.2} GFLOP/s vs matmul, {th} thread(s)", conv / 1e9), format!("{:.2}", conv / mm), "(ceiling)", None);
             let layers = c.conv_layers.iter().find(|l| l.0 == *th).map(|l| l.1.clone()).unwrap_or_default();
-            let m = &cfg.model;
-            for (i, rate) in layers.iter().enumerate() {
-                let cin = if i == 0 { 1 } else { m.conv_channels[i - 1] };
-                let (k, s, cout) = (m.conv_kernels[i], m.conv_strides[i], m.conv_channels[i]);
+            let shapes = navrl::model::flops::conv_layers(&cfg.model, cfg.env.image_height, cfg.env.image_width);
+            for (i, (rate, l)) in layers.iter().zip(&shapes).enumerate() {
+                let (cin, cout, k, s) = (l.in_channels, l.out_channels, l.kernel, l.stride);
                 rep.row(format!("    conv layer {} alone ({cin}->{cout}, {k}x{k} stride {s}) {:.2} GFLOP/s vs matmul", i + 1, rate / 1e9), format!("{:.2}", rate / mm), "", None);
             }
             per.push(json!({"threads": th, "dedup_update_s": d, "plain_update_s": p, "speedup": ratio, "updates_per_second": 1.0 / d.median,

@@ -5,18 +5,47 @@
 use crate::config::{Fusion, ModelConfig};
 use crate::map::NUM_ACTIONS;
 
-/// MACs of one encoder's conv stack on one view (after downsampling) and of its linear layer.
-pub fn encoder_macs(cfg: &ModelConfig, height: u32, width: u32) -> (u64, u64) {
+/// One conv layer's shape on one view.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConvLayer {
+    pub in_channels: u64,
+    pub out_channels: u64,
+    pub kernel: u64,
+    pub stride: u64,
+    /// Input height and width.
+    pub input: (u64, u64),
+    /// Output height and width.
+    pub output: (u64, u64),
+}
+
+impl ConvLayer {
+    /// Multiply-accumulates of its forward pass on one view.
+    pub fn macs(&self) -> u64 {
+        self.output.0 * self.output.1 * self.out_channels * self.in_channels * self.kernel * self.kernel
+    }
+}
+
+/// The encoder's conv layers on a `height x width` view (before downsampling).
+pub fn conv_layers(cfg: &ModelConfig, height: u32, width: u32) -> Vec<ConvLayer> {
     let (mut h, mut w) = ((height / cfg.downsample) as u64, (width / cfg.downsample) as u64);
-    let (mut cin, mut conv) = (1u64, 0u64);
+    let mut cin = 1u64;
+    let mut layers = Vec::new();
     for ((&c, &k), &s) in cfg.conv_channels.iter().zip(&cfg.conv_kernels).zip(&cfg.conv_strides) {
         let (k, s, c) = (k as u64, s as u64, c as u64);
-        h = (h - k) / s + 1;
-        w = (w - k) / s + 1;
-        conv += h * w * c * cin * k * k;
+        let output = ((h - k) / s + 1, (w - k) / s + 1);
+        layers.push(ConvLayer { in_channels: cin, out_channels: c, kernel: k, stride: s, input: (h, w), output });
+        (h, w) = output;
         cin = c;
     }
-    (conv, cin * h * w * cfg.embedding_size as u64)
+    layers
+}
+
+/// MACs of one encoder's conv stack on one view (after downsampling) and of its linear layer.
+pub fn encoder_macs(cfg: &ModelConfig, height: u32, width: u32) -> (u64, u64) {
+    let layers = conv_layers(cfg, height, width);
+    let conv = layers.iter().map(ConvLayer::macs).sum();
+    let features = layers.last().map_or(0, |l| l.out_channels * l.output.0 * l.output.1);
+    (conv, features * cfg.embedding_size as u64)
 }
 
 /// MACs of the fusion and the two heads for one sample.
@@ -57,6 +86,9 @@ mod tests {
         // 24x32 view -> 12x16; conv 4x4/2 -> 5x7x4: 5*7*4*1*16 = 2240; conv 3x3/1 -> 3x5x8:
         // 3*5*8*4*9 = 4320. fc: 8*3*5 = 120 inputs -> 16: 1920.
         assert_eq!(encoder_macs(&m, 24, 32), (2240 + 4320, 1920));
+        let l = conv_layers(&m, 24, 32);
+        assert_eq!(l[1], ConvLayer { in_channels: 4, out_channels: 8, kernel: 3, stride: 1, input: (5, 7), output: (3, 5) });
+        assert_eq!((l[0].input, l[0].macs()), ((12, 16), 2240));
         // concat: 32 -> 10 -> 3, twice: 2 * (320 + 30) = 700.
         assert_eq!(head_macs(&m), 700);
         assert_eq!(forward_flops(&m, 24, 32, 2, 3, 7), 2 * (6560 * 5 + 1920 * 5 + 700 * 7));
