@@ -22,12 +22,10 @@ pub struct Optim {
     steps: i64,
 }
 
-/// RMSProp in one pass over the values of a CPU f32 parameter, also zeroing the gradient
-/// when `zero` (a gradient accumulated in the variable): the tensor form needs seven passes over
-/// arrays larger than the caches. Returns false (and does nothing) for tensors it cannot
-/// address as plain slices (GPU, other kinds, strided).
-#[allow(clippy::too_many_arguments)]
-fn rmsprop_fused(p: &Tensor, g: &Tensor, sq: &Tensor, clip: f64, lr: f64, alpha: f64, eps: f64, zero: bool) -> bool {
+/// RMSProp in one pass over the values of a CPU f32 parameter: the tensor form needs seven
+/// passes over arrays larger than the caches. Returns false (and does nothing) for tensors it
+/// cannot address as plain slices (GPU, other kinds, strided).
+fn rmsprop_fused(p: &Tensor, g: &Tensor, sq: &Tensor, clip: f64, lr: f64, alpha: f64, eps: f64) -> bool {
     let plain = |t: &Tensor| t.device() == tch::Device::Cpu && t.kind() == tch::Kind::Float && t.is_contiguous();
     let n = p.numel();
     if !(plain(p) && plain(g) && plain(sq) && g.numel() == n && sq.numel() == n) {
@@ -47,9 +45,6 @@ fn rmsprop_fused(p: &Tensor, g: &Tensor, sq: &Tensor, clip: f64, lr: f64, alpha:
         let gi = *g * clip;
         *s = a * *s + (1.0 - a) * gi * gi;
         *p -= lr * gi / (s.sqrt() + eps);
-        if zero {
-            *g = 0.0;
-        }
     }
     true
 }
@@ -70,43 +65,22 @@ impl Optim {
         Optim { kind: cfg.optimizer, lr: cfg.lr, alpha: cfg.rmsprop_alpha, eps: cfg.rmsprop_eps, sq: zeros(&params), m: zeros(&params), buf: zeros(&params), params, steps: 0 }
     }
 
-    pub fn zero_grad(&mut self) {
-        for (_, p) in &self.params {
-            let mut g = p.grad();
-            if g.defined() {
-                let _ = g.zero_();
-            }
-        }
-    }
-
-    /// Clips to `max_norm`, steps, zeroes the gradients; returns the norm before clipping.
-    ///
-    /// Nothing is allocated: RMSProp on the CPU is one fused pass ([`rmsprop_fused`]), and
-    /// otherwise every operation works in place on the gradient, the state or one scratch
-    /// buffer per parameter. This matters because the encoders' linear layers hold over a
-    /// million values: a fresh multi-MB tensor per operation cost page faults on every update.
-    pub fn step(&mut self, max_norm: f64) -> Result<f64, NonFiniteGradient> {
-        let mut grads: Vec<Tensor> = self.params.iter().map(|(_, p)| p.grad()).collect();
-        self.step_on(max_norm, &mut grads, true)
-    }
-
     /// The variables it steps, in the order [`Optim::step_grads`] takes their gradients.
     pub fn variables(&self) -> Vec<&Tensor> {
         self.params.iter().map(|(_, p)| p).collect()
     }
 
-    /// [`Optim::step`] on gradients computed apart from the variables, one per
-    /// [`Optim::variables`] entry (undefined: no gradient), as `Tensor::run_backward` gives
-    /// them. It may overwrite them and zeroes nothing: a backward that accumulates into the
-    /// variables costs a zeroing pass and an accumulating pass over every gradient that this
-    /// way does not.
+    /// Clips to `max_norm` and steps on `grads`, one per [`Optim::variables`] entry (undefined:
+    /// no gradient), as `Tensor::run_backward` gives them; returns the norm before clipping.
+    /// It may overwrite them. Fresh gradients save the zeroing pass and the accumulating pass
+    /// over every gradient that a backward into the variables' own gradients costs.
+    ///
+    /// Nothing is allocated: RMSProp on the CPU is one fused pass ([`rmsprop_fused`]), and
+    /// otherwise every operation works in place on the gradient, the state or one scratch
+    /// buffer per parameter. This matters because the encoders' linear layers hold over a
+    /// million values: a fresh multi-MB tensor per operation cost page faults on every update.
     pub fn step_grads(&mut self, max_norm: f64, grads: &mut [Tensor]) -> Result<f64, NonFiniteGradient> {
         assert_eq!(grads.len(), self.params.len(), "one gradient per variable");
-        self.step_on(max_norm, grads, false)
-    }
-
-    /// `zero`: the gradients live in the variables and are zeroed for the next backward.
-    fn step_on(&mut self, max_norm: f64, grads: &mut [Tensor], zero: bool) -> Result<f64, NonFiniteGradient> {
         let sq_sum: f64 = tch::no_grad(|| {
             grads
                 .iter()
@@ -119,9 +93,6 @@ impl Optim {
         });
         let norm = sq_sum.sqrt();
         if !norm.is_finite() {
-            if zero {
-                self.zero_grad();
-            }
             return Err(NonFiniteGradient);
         }
         let clip = (max_norm / (norm + 1e-6)).min(1.0);
@@ -132,7 +103,7 @@ impl Optim {
                     continue;
                 }
                 let p = &mut self.params[i].1;
-                if self.kind == Optimizer::Rmsprop && rmsprop_fused(p, g, &self.sq[i], clip, self.lr, self.alpha, self.eps, zero) {
+                if self.kind == Optimizer::Rmsprop && rmsprop_fused(p, g, &self.sq[i], clip, self.lr, self.alpha, self.eps) {
                     continue;
                 }
                 if clip < 1.0 {
@@ -166,9 +137,6 @@ impl Optim {
                         let _ = buf.g_mul_scalar_(-bc1 / self.lr);
                         let _ = p.addcdiv_(m, buf);
                     }
-                }
-                if zero {
-                    let _ = g.zero_();
                 }
             }
         });
@@ -205,6 +173,11 @@ mod tests {
     use navrl::config::Config;
     use tch::Kind;
 
+    /// The gradients of `loss` for `o`'s variables, as the learner computes them.
+    fn grads(loss: &Tensor, o: &Optim) -> Vec<Tensor> {
+        Tensor::run_backward(&[loss], &o.variables(), false, false)
+    }
+
     #[test]
     fn rmsprop_step_by_hand_and_clipping() {
         let vs = VarStore::new(tch::Device::Cpu);
@@ -215,8 +188,8 @@ mod tests {
         cfg.rmsprop_eps = 0.0;
         let mut o = Optim::new(&vs, &cfg);
         // loss = 3·w0 + 4·w1: gradient (3, 4), norm 5; clipped to norm 1 → (0.6, 0.8).
-        (&w * Tensor::from_slice(&[3.0f32, 4.0])).sum(Kind::Float).backward();
-        let norm = o.step(1.0).unwrap();
+        let mut g = grads(&(&w * Tensor::from_slice(&[3.0f32, 4.0])).sum(Kind::Float), &o);
+        let norm = o.step_grads(1.0, &mut g).unwrap();
         assert!((norm - 5.0).abs() < 1e-5);
         // sq = 0.1·g²; step = lr·g/sqrt(0.1·g²) = 0.1/sqrt(0.1) = 0.316228 for both entries.
         let v = Vec::<f32>::try_from(&w).unwrap();
@@ -228,18 +201,19 @@ mod tests {
         tch::manual_seed(3);
         let (p0, g0, s0) = (Tensor::randn([1000], tch::kind::FLOAT_CPU), Tensor::randn([1000], tch::kind::FLOAT_CPU), Tensor::rand([1000], tch::kind::FLOAT_CPU));
         let (p, g, sq) = (p0.copy(), g0.copy(), s0.copy());
-        assert!(rmsprop_fused(&p, &g, &sq, 0.5, 0.01, 0.99, 1e-5, true));
+        assert!(rmsprop_fused(&p, &g, &sq, 0.5, 0.01, 0.99, 1e-5));
         let gc = &g0 * 0.5;
         let want_sq = &s0 * 0.99 + gc.square() * 0.01;
         let want_p = &p0 - &gc / (want_sq.sqrt() + 1e-5) * 0.01;
         assert!(f64::try_from((&p - want_p).abs().max()).unwrap() < 1e-6);
         assert!(f64::try_from((&sq - want_sq).abs().max()).unwrap() < 1e-6);
-        assert_eq!(f64::try_from(g.abs().max()).unwrap(), 0.0, "the gradient is zeroed");
-        assert!(!rmsprop_fused(&p.to_kind(tch::Kind::Double), &g, &sq, 1.0, 0.01, 0.99, 1e-5, true), "not a plain f32 slice");
+        assert!(g.equal(&g0), "the gradient is left as given");
+        assert!(!rmsprop_fused(&p.to_kind(tch::Kind::Double), &g, &sq, 1.0, 0.01, 0.99, 1e-5), "not a plain f32 slice");
     }
 
-    /// Three steps of a small network, by gradients accumulated in the variables and by fresh
-    /// ones: the same values bit for bit, with RMSProp (fused) and Adam (tensor form).
+    /// Three steps of a small network, on gradients accumulated in the variables (zeroed
+    /// between steps) and on fresh ones: the same values bit for bit, with RMSProp (fused) and
+    /// Adam (tensor form).
     #[test]
     fn fresh_gradients_step_exactly_as_accumulated_ones() {
         for kind in [Optimizer::Rmsprop, Optimizer::Adam] {
@@ -262,9 +236,12 @@ mod tests {
                 let la = a2.forward(&a1.forward(&x).relu()).square().sum(Kind::Float);
                 let lb = b2.forward(&b1.forward(&x).relu()).square().sum(Kind::Float);
                 la.backward();
-                let na = oa.step(0.5).unwrap();
-                let mut grads = Tensor::run_backward(&[&lb], &ob.variables(), false, false);
-                let nb = ob.step_grads(0.5, &mut grads).unwrap();
+                let mut accumulated: Vec<Tensor> = oa.variables().iter().map(|p| p.grad()).collect();
+                let na = oa.step_grads(0.5, &mut accumulated).unwrap();
+                for mut g in accumulated {
+                    let _ = g.zero_();
+                }
+                let nb = ob.step_grads(0.5, &mut grads(&lb, &ob)).unwrap();
                 assert_eq!(na, nb, "{kind:?} step {step}: the norms");
                 assert_eq!(navrl::model::weights::to_flat(&vs_a), navrl::model::weights::to_flat(&vs_b), "{kind:?} step {step}");
             }
@@ -282,8 +259,8 @@ mod tests {
         // Gradient (2, -0.5) twice: with bias correction m/bc1 = g and v/bc2 = g^2 after each
         // step, so each moves by lr * g / (|g| + 1e-8) = 0.01 * sign(g).
         for _ in 0..2 {
-            (&w * Tensor::from_slice(&[2.0f32, -0.5])).sum(Kind::Float).backward();
-            o.step(100.0).unwrap();
+            let mut g = grads(&(&w * Tensor::from_slice(&[2.0f32, -0.5])).sum(Kind::Float), &o);
+            o.step_grads(100.0, &mut g).unwrap();
         }
         let v = Vec::<f32>::try_from(&w).unwrap();
         assert!((v[0] - 0.98).abs() < 1e-5 && (v[1] + 0.98).abs() < 1e-5, "{v:?}");
@@ -294,8 +271,8 @@ mod tests {
         let vs = VarStore::new(tch::Device::Cpu);
         let w = vs.root().var_copy("w", &Tensor::from_slice(&[1.0f32]));
         let mut o = Optim::new(&vs, &Config::default_config().learner);
-        (&w * f64::NAN).sum(Kind::Float).backward();
-        assert!(o.step(10.0).is_err());
+        let mut g = grads(&(&w * f64::NAN).sum(Kind::Float), &o);
+        assert!(o.step_grads(10.0, &mut g).is_err());
         assert_eq!(Vec::<f32>::try_from(&w).unwrap(), vec![1.0]);
     }
 }
