@@ -2,7 +2,8 @@
 //! with the deduplicated input path against the plain one, with 1 and 2 libtorch threads, and
 //! the achieved FLOP/s of an update against libtorch's own matrix multiply and against the
 //! network's conv stack alone, and each of its layers, at the batch's shapes (what libtorch's
-//! convolution kernels reach).
+//! convolution kernels reach); and the update's own convolutions alone, which bound what the
+//! update can reach with these kernels.
 
 use std::collections::HashSet;
 use std::sync::Arc;
@@ -41,6 +42,11 @@ pub struct ComputeResult {
     /// FLOP/s of each conv layer alone, forward and backward (the first without an input
     /// gradient, as in the update), per thread count.
     pub conv_layers: Vec<(i32, Vec<f64>)>,
+    /// FLOPs of the convolutions in one update (counted as in `update_flops`).
+    pub update_conv_flops: f64,
+    /// Seconds the convolutions of one update take alone, at the update's own shapes, per
+    /// thread count: see [`update_convs_seconds`].
+    pub update_convs: Vec<(i32, f64)>,
 }
 
 /// The rate measured at `threads` libtorch threads (NaN if that count was not run).
@@ -63,6 +69,27 @@ fn conv_stack_flops_per_s(cfg: &Config, views: i64, reps: usize) -> f64 {
     };
     let (conv_macs, _) = flops::encoder_macs(&cfg.model, h, w);
     3.0 * 2.0 * (conv_macs * views as u64) as f64 / median_seconds(reps, pass)
+}
+
+/// The convolutions one update runs, alone and at the update's own shapes: the state encoder's
+/// conv stack over `state_views` views and the goal encoder's over `goal_views`, forward and
+/// backward, and (trust region) both forward again for the average network. Median seconds of
+/// `reps` passes. Whatever the rest of an update costs, it cannot take less than this.
+fn update_convs_seconds(cfg: &Config, state_views: i64, goal_views: i64, reps: usize) -> f64 {
+    let vs = tch::nn::VarStore::new(Device::Cpu);
+    let (h, w) = (cfg.env.image_height, cfg.env.image_width);
+    let state = navrl::model::encoder::Encoder::new(&(vs.root() / "state"), &cfg.model, h, w);
+    let goal = navrl::model::encoder::Encoder::new(&(vs.root() / "goal"), &cfg.model, h, w);
+    let shape = navrl::model::InputShape::new(h, w, cfg.model.downsample);
+    let input = |n: i64| Tensor::rand([n.max(1), 1, shape.net_height() as i64, shape.net_width() as i64], (Kind::Float, Device::Cpu));
+    let (xs, xg) = (input(state_views), input(goal_views));
+    let pass = || {
+        (state.features(&xs).sum(Kind::Float) + goal.features(&xg).sum(Kind::Float)).backward();
+        if cfg.learner.trust_region {
+            let _ = tch::no_grad(|| std::hint::black_box((state.features(&xs), goal.features(&xg))));
+        }
+    };
+    median_seconds(reps, pass)
 }
 
 /// The median seconds of `reps` calls of `pass`, after one untimed warm-up call.
@@ -145,9 +172,13 @@ pub fn run(cfg: &Config, trials: usize, threads: &[i32]) -> Result<ComputeResult
     let rows = shapes.iter().map(|s| s.2 as f64).sum::<f64>() / m;
     let distinct_views = shapes.iter().map(|s| (s.0 + s.1) as f64).sum::<f64>() / m;
     let passes = 3 + cfg.learner.trust_region as u64;
+    let (conv_macs, _) = flops::encoder_macs(&cfg.model, cfg.env.image_height, cfg.env.image_width);
+    let update_conv_flops = shapes.iter().map(|&(s, g, _)| (passes * 2 * conv_macs * (s + g)) as f64).sum::<f64>() / m;
+    let state_views = (shapes.iter().map(|s| s.0 as f64).sum::<f64>() / m).round() as i64;
+    let goal_views = (shapes.iter().map(|s| s.1 as f64).sum::<f64>() / m).round() as i64;
     let update_flops = shapes.iter().map(|&(s, g, r)| (passes * flops::forward_flops(&cfg.model, cfg.env.image_height, cfg.env.image_width, s, g, r)) as f64).sum::<f64>() / m;
 
-    let (mut dedup, mut plain, mut matmul, mut conv_stack, mut conv_layers) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut dedup, mut plain, mut matmul, mut conv_stack, mut conv_layers, mut update_convs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for &th in threads {
         tch::set_num_threads(th);
         let (mut d, mut p) = (Vec::new(), Vec::new());
@@ -175,6 +206,7 @@ pub fn run(cfg: &Config, trials: usize, threads: &[i32]) -> Result<ComputeResult
         let views = distinct_views.round().max(1.0) as i64;
         conv_stack.push((th, conv_stack_flops_per_s(cfg, views, trials.max(5))));
         conv_layers.push((th, conv_layer_flops_per_s(cfg, views, trials.max(5))));
+        update_convs.push((th, update_convs_seconds(cfg, state_views, goal_views, trials.max(5))));
     }
-    Ok(ComputeResult { dedup, plain, rows, distinct_views, update_flops, matmul, conv_stack, conv_layers })
+    Ok(ComputeResult { dedup, plain, rows, distinct_views, update_flops, matmul, conv_stack, conv_layers, update_conv_flops, update_convs })
 }

@@ -158,7 +158,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 let (cin, cout, k, s) = (l.in_channels, l.out_channels, l.kernel, l.stride);
                 rep.row(format!("    conv layer {} alone ({cin}->{cout}, {k}x{k} stride {s}) {:.2} GFLOP/s vs matmul", i + 1, rate / 1e9), format!("{:.2}", rate / mm), "", None);
             }
-            per.push(json!({"threads": th, "dedup_update_s": d, "plain_update_s": p, "speedup": ratio, "updates_per_second": 1.0 / d.median,
+            // The bound today's kernels set: the update's convolutions alone, at its own shapes,
+            // and every other FLOP at the matmul's rate.
+            let convs_s = compute::at_threads(&c.update_convs, *th);
+            let bound = c.update_flops / (convs_s + (c.update_flops - c.update_conv_flops) / mm) / mm;
+            rep.row(
+                format!("  the update's convolutions alone {:.2} ms of {:.2} ms; bound, the rest at matmul speed, {th} thread(s)", convs_s * 1e3, d.median * 1e3),
+                format!("{bound:.2}"),
+                "(ceiling)",
+                None,
+            );
+            per.push(json!({"threads": th, "dedup_update_s": d, "update_convs_s": convs_s, "efficiency_bound": bound, "plain_update_s": p, "speedup": ratio, "updates_per_second": 1.0 / d.median,
                             "update_flops_per_s": achieved, "matmul_flops_per_s": mm, "efficiency": achieved / mm,
                             "conv_stack_flops_per_s": conv, "conv_stack_efficiency": conv / mm,
                             "conv_layer_efficiency": layers.iter().map(|r| r / mm).collect::<Vec<f64>>()}));
