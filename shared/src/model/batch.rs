@@ -5,7 +5,7 @@
 
 use std::collections::HashMap;
 
-use tch::{Device, Tensor};
+use tch::{Device, Kind, Tensor};
 
 use super::input::{dequantize, InputShape};
 
@@ -31,63 +31,70 @@ pub struct ViewBatch {
 }
 
 /// Collects network inputs per sample, keyed by a caller-chosen view key (a view-store id, a
-/// node…).
-pub struct ViewBatchBuilder {
+/// node…). It holds the views by reference until [`ViewBatchBuilder::build`], which writes each
+/// distinct one once, straight into the batch tensor.
+pub struct ViewBatchBuilder<'a> {
     shape: InputShape,
     dedup: bool,
-    state: Column,
-    goal: Column,
+    state: Column<'a>,
+    goal: Column<'a>,
 }
 
 #[derive(Default)]
-struct Column {
+struct Column<'a> {
     rows: HashMap<u64, i64>,
-    inputs: Vec<f32>,
+    inputs: Vec<Input<'a>>,
     idx: Vec<i64>,
-    n_rows: i64,
 }
 
-impl Column {
-    fn push(&mut self, key: u64, input: Input, dedup: bool) {
+impl<'a> Column<'a> {
+    fn push(&mut self, key: u64, input: Input<'a>, dedup: bool) {
         let row = match self.rows.get(&key) {
             Some(&row) if dedup => row,
             _ => {
-                match input {
-                    Input::Values(x) => self.inputs.extend_from_slice(x),
-                    Input::Pooled(q) => self.inputs.extend(q.iter().map(|&v| dequantize(v))),
-                }
-                self.rows.insert(key, self.n_rows);
-                self.n_rows += 1;
-                self.n_rows - 1
+                let row = self.inputs.len() as i64;
+                self.inputs.push(input);
+                self.rows.insert(key, row);
+                row
             }
         };
         self.idx.push(row);
     }
 
     fn build(self, shape: InputShape, device: Device) -> (Tensor, Tensor) {
-        let (n, h, w) = (self.n_rows, shape.net_height() as i64, shape.net_width() as i64);
-        let views = Tensor::from_slice(&self.inputs).view([n, 1, h, w]).to_device(device);
-        (views, Tensor::from_slice(&self.idx).to_device(device))
+        let (n, h, w) = (self.inputs.len() as i64, shape.net_height() as i64, shape.net_width() as i64);
+        let len = shape.input_len();
+        let views = Tensor::empty([n, 1, h, w], (Kind::Float, Device::Cpu));
+        if n > 0 {
+            // SAFETY: a fresh contiguous CPU f32 tensor of n * len values (n > 0, so its
+            // pointer is not null), not yet shared with anything.
+            let out = unsafe { std::slice::from_raw_parts_mut(views.data_ptr() as *mut f32, n as usize * len) };
+            for (row, input) in out.chunks_exact_mut(len).zip(&self.inputs) {
+                match *input {
+                    Input::Values(x) => row.copy_from_slice(x),
+                    Input::Pooled(q) => row.iter_mut().zip(q).for_each(|(o, &v)| *o = dequantize(v)),
+                }
+            }
+        }
+        (views.to_device(device), Tensor::from_slice(&self.idx).to_device(device))
     }
 }
 
-impl ViewBatchBuilder {
+impl<'a> ViewBatchBuilder<'a> {
     pub fn new(shape: InputShape, dedup: bool) -> Self {
         ViewBatchBuilder { shape, dedup, state: Column::default(), goal: Column::default() }
     }
 
     /// Adds one sample (network inputs of `shape`); equal keys must mean equal inputs.
-    pub fn push(&mut self, state_key: u64, state: &[f32], goal_key: u64, goal: &[f32]) {
-        debug_assert_eq!(state.len(), self.shape.input_len());
-        debug_assert_eq!(goal.len(), self.shape.input_len());
+    pub fn push(&mut self, state_key: u64, state: &'a [f32], goal_key: u64, goal: &'a [f32]) {
+        assert_eq!((state.len(), goal.len()), (self.shape.input_len(), self.shape.input_len()), "network inputs of the builder's shape");
         self.state.push(state_key, Input::Values(state), self.dedup);
         self.goal.push(goal_key, Input::Values(goal), self.dedup);
     }
 
     /// Adds one sample given as pooled views ([`crate::viewstore::ViewStore::pooled`]).
-    pub fn push_pooled(&mut self, state_key: u64, state: &[u8], goal_key: u64, goal: &[u8]) {
-        debug_assert_eq!(state.len(), self.shape.input_len());
-        debug_assert_eq!(goal.len(), self.shape.input_len());
+    pub fn push_pooled(&mut self, state_key: u64, state: &'a [u8], goal_key: u64, goal: &'a [u8]) {
+        assert_eq!((state.len(), goal.len()), (self.shape.input_len(), self.shape.input_len()), "pooled views of the builder's shape");
         self.state.push(state_key, Input::Pooled(state), self.dedup);
         self.goal.push(goal_key, Input::Pooled(goal), self.dedup);
     }

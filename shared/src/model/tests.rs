@@ -199,3 +199,38 @@ fn cached_parts_give_the_probabilities_of_the_full_forward_until_cleared() {
         close(&vals(&cache.probs(&model.net, &inputs, &pairs, Device::Cpu)), &fresh);
     }
 }
+
+/// A batch of pooled views holds each distinct view once, in first-seen order, as its network
+/// values, and every sample's row of it; without dedup, one row per sample. Values given as
+/// floats land in the same places.
+#[test]
+fn a_pooled_batch_holds_each_view_once_as_network_values() {
+    let shape = InputShape::new(4, 6, 2);
+    let pooled: Vec<Vec<u8>> = (0..3u8).map(|k| (0..6u8).map(|i| k * 80 + i * 5).collect()).collect();
+    let values: Vec<Vec<f32>> = pooled.iter().map(|p| p.iter().map(|&q| input::dequantize(q)).collect()).collect();
+    let samples = [(2usize, 0usize), (1, 0), (2, 1), (2, 0)];
+    for dedup in [true, false] {
+        let mut from_pooled = ViewBatchBuilder::new(shape, dedup);
+        let mut from_values = ViewBatchBuilder::new(shape, dedup);
+        for &(s, g) in &samples {
+            from_pooled.push_pooled(s as u64, &pooled[s], g as u64, &pooled[g]);
+            from_values.push(s as u64, &values[s], g as u64, &values[g]);
+        }
+        let (a, b) = (from_pooled.build(Device::Cpu), from_values.build(Device::Cpu));
+        let (state_rows, goal_rows, state_idx, goal_idx): (Vec<usize>, Vec<usize>, Vec<i64>, Vec<i64>) = if dedup {
+            (vec![2, 1], vec![0, 1], vec![0, 1, 0, 0], vec![0, 0, 1, 0])
+        } else {
+            (samples.iter().map(|s| s.0).collect(), samples.iter().map(|s| s.1).collect(), vec![0, 1, 2, 3], vec![0, 1, 2, 3])
+        };
+        let want = |rows: &[usize]| rows.iter().flat_map(|&r| values[r].clone()).collect::<Vec<f32>>();
+        for batch in [&a, &b] {
+            assert_eq!(batch.state_views.size(), [state_rows.len() as i64, 1, 2, 3]);
+            assert_eq!(vals(&batch.state_views), want(&state_rows), "dedup {dedup}");
+            assert_eq!(vals(&batch.goal_views), want(&goal_rows), "dedup {dedup}");
+            assert_eq!(Vec::<i64>::try_from(&batch.state_idx).unwrap(), state_idx);
+            assert_eq!(Vec::<i64>::try_from(&batch.goal_idx).unwrap(), goal_idx);
+        }
+    }
+    let empty = ViewBatchBuilder::new(shape, true).build(Device::Cpu);
+    assert_eq!(empty.state_views.size(), [0, 1, 2, 3]);
+}
