@@ -44,6 +44,10 @@ fn mistakes_name_the_file_and_key() {
     assert!(err_of("[model\n").starts_with("my.toml: not valid TOML"));
     let e = err_of("[model]\nconv_kernels = [8, 4]");
     assert!(e.starts_with("my.toml: `model.conv_kernels`: needs one entry per conv layer"), "{e}");
+    // The third layer's input is 6 x 20: a 7 x 7 kernel does not fit, whatever the stride.
+    let e = err_of("[model]\nconv_kernels = [8, 4, 7]\nconv_strides = [4, 2, 2]");
+    assert!(e.starts_with("my.toml: `model.conv_kernels`: a kernel is larger than its layer's input"), "{e}");
+    assert!(e.contains("64x172"), "{e}");
 }
 
 #[test]

@@ -51,14 +51,9 @@ pub(super) fn validate(c: &Config) -> Check {
     ensure(m.conv_channels.iter().all(|&x| x >= 1), "model.conv_channels", "every entry must be at least 1")?;
     ensure(m.conv_kernels.iter().all(|&x| x >= 1), "model.conv_kernels", "every entry must be at least 1")?;
     ensure(m.conv_strides.iter().all(|&x| x >= 1), "model.conv_strides", "every entry must be at least 1")?;
-    let (mut h, mut w) = ((e.image_height / m.downsample) as i64, (e.image_width / m.downsample) as i64);
-    for (k, s) in m.conv_kernels.iter().zip(&m.conv_strides) {
-        h = (h - k) / s + 1;
-        w = (w - k) / s + 1;
-        ensure(h >= 1 && w >= 1, "model.conv_kernels", format!(
-            "the conv stack shrinks the {}x{} input (after downsample {}) below 1 pixel; use smaller kernels or strides, or less downsampling",
-            e.image_height / m.downsample, e.image_width / m.downsample, m.downsample))?;
-    }
+    ensure(crate::model::flops::checked_conv_layers(m, e.image_height, e.image_width).is_some(), "model.conv_kernels", format!(
+        "a kernel is larger than its layer's input: the conv stack does not fit the {}x{} input (after downsample {}); use smaller kernels or strides, or less downsampling",
+        e.image_height / m.downsample, e.image_width / m.downsample, m.downsample))?;
     ensure(m.embedding_size >= 1, "model.embedding_size", "must be at least 1")?;
     ensure(m.hidden_size >= 1, "model.hidden_size", "must be at least 1")?;
 

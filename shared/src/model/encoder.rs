@@ -16,12 +16,9 @@ pub struct Encoder {
 
 /// Spatial size after the downsampling and the conv stack.
 pub fn feature_size(cfg: &ModelConfig, height: u32, width: u32) -> (i64, i64) {
-    let (mut h, mut w) = ((height / cfg.downsample) as i64, (width / cfg.downsample) as i64);
-    for (k, s) in cfg.conv_kernels.iter().zip(&cfg.conv_strides) {
-        h = (h - k) / s + 1;
-        w = (w - k) / s + 1;
-    }
-    (h, w)
+    let last = super::flops::conv_layers(cfg, height, width).last().map(|l| l.output);
+    let (h, w) = last.unwrap_or(((height / cfg.downsample) as u64, (width / cfg.downsample) as u64));
+    (h as i64, w as i64)
 }
 
 impl Encoder {

@@ -25,19 +25,32 @@ impl ConvLayer {
     }
 }
 
-/// The encoder's conv layers on a `height x width` view (before downsampling).
-pub fn conv_layers(cfg: &ModelConfig, height: u32, width: u32) -> Vec<ConvLayer> {
+/// The encoder's conv layers on a `height x width` view (before downsampling), or `None` when
+/// the stack does not fit it: a kernel larger than its layer's input, or a zero downsampling,
+/// kernel or stride. Config validation refuses such a stack with this.
+pub fn checked_conv_layers(cfg: &ModelConfig, height: u32, width: u32) -> Option<Vec<ConvLayer>> {
+    if cfg.downsample == 0 {
+        return None;
+    }
     let (mut h, mut w) = ((height / cfg.downsample) as u64, (width / cfg.downsample) as u64);
     let mut cin = 1u64;
     let mut layers = Vec::new();
     for ((&c, &k), &s) in cfg.conv_channels.iter().zip(&cfg.conv_kernels).zip(&cfg.conv_strides) {
-        let (k, s, c) = (k as u64, s as u64, c as u64);
+        let (k, s, c) = (u64::try_from(k).ok()?, u64::try_from(s).ok()?, u64::try_from(c).ok()?);
+        if k == 0 || s == 0 || k > h || k > w {
+            return None;
+        }
         let output = ((h - k) / s + 1, (w - k) / s + 1);
         layers.push(ConvLayer { in_channels: cin, out_channels: c, kernel: k, stride: s, input: (h, w), output });
         (h, w) = output;
         cin = c;
     }
-    layers
+    Some(layers)
+}
+
+/// The encoder's conv layers of a validated model config ([`checked_conv_layers`]).
+pub fn conv_layers(cfg: &ModelConfig, height: u32, width: u32) -> Vec<ConvLayer> {
+    checked_conv_layers(cfg, height, width).expect("validated model config: the conv stack fits the view")
 }
 
 /// MACs of one encoder's conv stack on one view (after downsampling) and of its linear layer.
