@@ -36,12 +36,12 @@ fn rmsprop_fused(p: &Tensor, g: &Tensor, sq: &Tensor, clip: f64, lr: f64, alpha:
     let (p, g, sq) = unsafe {
         (
             std::slice::from_raw_parts_mut(p.data_ptr() as *mut f32, n),
-            std::slice::from_raw_parts_mut(g.data_ptr() as *mut f32, n),
+            std::slice::from_raw_parts(g.data_ptr() as *const f32, n),
             std::slice::from_raw_parts_mut(sq.data_ptr() as *mut f32, n),
         )
     };
     let (clip, lr, a, eps) = (clip as f32, lr as f32, alpha as f32, eps as f32);
-    for ((p, g), s) in p.iter_mut().zip(g.iter_mut()).zip(sq.iter_mut()) {
+    for ((p, g), s) in p.iter_mut().zip(g).zip(sq.iter_mut()) {
         let gi = *g * clip;
         *s = a * *s + (1.0 - a) * gi * gi;
         *p -= lr * gi / (s.sqrt() + eps);

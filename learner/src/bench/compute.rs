@@ -54,20 +54,25 @@ pub fn at_threads(rates: &[(i32, f64)], threads: i32) -> f64 {
     rates.iter().find(|m| m.0 == threads).map_or(f64::NAN, |m| m.1)
 }
 
+/// A fresh encoder under `path` and `views` random network inputs of the config's view shape.
+fn encoder_and_inputs(cfg: &Config, path: &tch::nn::Path, views: i64) -> (navrl::model::encoder::Encoder, Tensor) {
+    let (h, w) = (cfg.env.image_height, cfg.env.image_width);
+    let enc = navrl::model::encoder::Encoder::new(path, &cfg.model, h, w);
+    let shape = navrl::model::InputShape::new(h, w, cfg.model.downsample);
+    (enc, Tensor::rand([views, 1, shape.net_height() as i64, shape.net_width() as i64], (Kind::Float, Device::Cpu)))
+}
+
 /// One encoder's conv stack (fresh weights) forward and backward over `views` random inputs:
 /// its FLOP/s, counting the backward as twice the forward as the update's count does. The
 /// median of `reps` passes after one warm-up.
 fn conv_stack_flops_per_s(cfg: &Config, views: i64, reps: usize) -> f64 {
     let vs = tch::nn::VarStore::new(Device::Cpu);
-    let (h, w) = (cfg.env.image_height, cfg.env.image_width);
-    let enc = navrl::model::encoder::Encoder::new(&vs.root(), &cfg.model, h, w);
-    let shape = navrl::model::InputShape::new(h, w, cfg.model.downsample);
-    let x = Tensor::rand([views, 1, shape.net_height() as i64, shape.net_width() as i64], (Kind::Float, Device::Cpu));
+    let (enc, x) = encoder_and_inputs(cfg, &vs.root(), views);
     let pass = || {
         let y = enc.features(&x);
         y.sum(Kind::Float).backward();
     };
-    let (conv_macs, _) = flops::encoder_macs(&cfg.model, h, w);
+    let (conv_macs, _) = flops::encoder_macs(&cfg.model, cfg.env.image_height, cfg.env.image_width);
     3.0 * 2.0 * (conv_macs * views as u64) as f64 / median_seconds(reps, pass)
 }
 
@@ -77,12 +82,8 @@ fn conv_stack_flops_per_s(cfg: &Config, views: i64, reps: usize) -> f64 {
 /// `reps` passes. Whatever the rest of an update costs, it cannot take less than this.
 fn update_convs_seconds(cfg: &Config, state_views: i64, goal_views: i64, reps: usize) -> f64 {
     let vs = tch::nn::VarStore::new(Device::Cpu);
-    let (h, w) = (cfg.env.image_height, cfg.env.image_width);
-    let state = navrl::model::encoder::Encoder::new(&(vs.root() / "state"), &cfg.model, h, w);
-    let goal = navrl::model::encoder::Encoder::new(&(vs.root() / "goal"), &cfg.model, h, w);
-    let shape = navrl::model::InputShape::new(h, w, cfg.model.downsample);
-    let input = |n: i64| Tensor::rand([n.max(1), 1, shape.net_height() as i64, shape.net_width() as i64], (Kind::Float, Device::Cpu));
-    let (xs, xg) = (input(state_views), input(goal_views));
+    let (state, xs) = encoder_and_inputs(cfg, &(vs.root() / "state"), state_views.max(1));
+    let (goal, xg) = encoder_and_inputs(cfg, &(vs.root() / "goal"), goal_views.max(1));
     let pass = || {
         (state.features(&xs).sum(Kind::Float) + goal.features(&xg).sum(Kind::Float)).backward();
         if cfg.learner.trust_region {
