@@ -5,6 +5,7 @@
 //! (outside the range it announced). `tests/remote.rs` checks that none of it got in.
 
 use anyhow::Result;
+use zenoh::qos::CongestionControl;
 use zenoh::{Session, Wait};
 
 use navrl::protocol::{TrajectoryHeader, TrajectoryShape, LAYOUT_VERSION, TRAJECTORY_MAGIC};
@@ -52,9 +53,12 @@ pub fn attempt(session: &Session, run_id: &str, own_tag: &str, (victim, victim_i
     session.put(key(run_id, "weights"), w).wait().map_err(err)?;
     session.put(key(run_id, "end"), "end").wait().map_err(err)?;
     let token = session.liveliness().declare_token(host_token(run_id, victim, *victim_id, 1)).wait().map_err(err)?;
+    // Blocking, as a real host publishes trajectories: a put that may be dropped on a busy link
+    // would leave the learner host fewer forgeries to refuse than the test counts.
     for seq in 0..FORGED {
-        session.put(key(run_id, &format!("trajectories/{victim}")), forged_trajectory(shape, *victim_id, seq)?).wait().map_err(err)?;
-        session.put(key(run_id, &format!("trajectories/{own_tag}")), forged_trajectory(shape, *victim_id, seq)?).wait().map_err(err)?;
+        for tag in [victim.as_str(), own_tag] {
+            session.put(key(run_id, &format!("trajectories/{tag}")), forged_trajectory(shape, *victim_id, seq)?).congestion_control(CongestionControl::Block).wait().map_err(err)?;
+        }
     }
     tracing::warn!(victim, victim_id, "intrude: sent weights, end, a token as {victim}, and {FORGED} trajectories each under {victim}'s key and under this host's own key with id {victim_id}");
     Ok(token)
