@@ -129,7 +129,7 @@ start_refused_host() {  # start_refused_host NAME FLAGS...: a host the learner's
 start_actor_host
 
 "${in_l[@]}" "$bin/learner" train --quiet --actors 1 --run-id "$run_id" --out "$work/learner" \
-  --config "$root/tests/fixtures/configs/tiny.toml" --map "$root/shared/maps/example/map.toml" \
+  --config "$root/tests/fixtures/configs/tiny.toml" --map "$root/world/maps/example/map.toml" \
   "${learner_auth[@]}" --set "protocol.train_episodes=$episodes" --set "remote.listen=[\"$endpoint\"]" >"$work/learner.log" 2>&1 &
 learner=$!
 pids+=("$learner")

@@ -110,7 +110,7 @@ fn render_map_round_trips_through_its_own_map_file() {
 
 #[test]
 fn the_example_dataset_map_loads() {
-    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/maps/example/map.toml");
+    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("../world/maps/example/map.toml");
     let tmp = tempfile::tempdir().unwrap();
     let ok = learner(&["render-map", "--map", map.to_str().unwrap(), "--out", tmp.path().to_str().unwrap(), "--set", "env.image_height=64", "--set", "env.image_width=173", "--set", "model.downsample=1"]);
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));

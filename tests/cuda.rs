@@ -295,7 +295,7 @@ fn the_learner_binary_trains_on_cuda() {
     let out = Command::new(env!("CARGO_BIN_EXE_learner"))
         .args(["train", "--local", "--quiet", "--out", dir.to_str().unwrap()])
         .args(["--config", root().join("tests/fixtures/configs/tiny.toml").to_str().unwrap()])
-        .args(["--map", root().join("shared/maps/example/map.toml").to_str().unwrap()])
+        .args(["--map", root().join("world/maps/example/map.toml").to_str().unwrap()])
         .args(["--set", "learner.device=\"cuda\"", "--set", "protocol.train_episodes=200"])
         .env("RUST_LOG", "warn")
         .output()

@@ -23,7 +23,7 @@ fn learner_cmd(dir: &Path, id: &str, episodes: u32) -> Command {
         .arg("--config")
         .arg(root().join("tests/fixtures/configs/tiny.toml"))
         .arg("--map")
-        .arg(root().join("shared/maps/example/map.toml"))
+        .arg(root().join("world/maps/example/map.toml"))
         .args(["--set", &format!("protocol.train_episodes={episodes}")])
         .env("RUST_LOG", "warn");
     c
@@ -384,7 +384,7 @@ fn bench_protocol_pairs_time_both_modes_each_in_its_own_folder() {
             .arg("--config")
             .arg(root().join("tests/fixtures/configs/tiny.toml"))
             .arg("--map")
-            .arg(root().join("shared/maps/example/map.toml"))
+            .arg(root().join("world/maps/example/map.toml"))
             .args(["--set", "protocol.train_episodes=12", "--set", "protocol.eval_every=6", "--set", "protocol.eval_episodes=4", "--set", "protocol.test_episodes=4"])
             .env("RUST_LOG", "warn")
             .stdout(Stdio::null())

@@ -28,7 +28,7 @@ fn a_trained_run_is_reported_and_evaluated() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run");
     let tiny = root().join("tests/fixtures/configs/tiny.toml");
-    let map = root().join("shared/maps/example/map.toml");
+    let map = root().join("world/maps/example/map.toml");
     let r = run.to_str().unwrap();
     ok(&["train", "--local", "--quiet", "--out", r, "--config", tiny.to_str().unwrap(), "--map", map.to_str().unwrap(), "--set", "protocol.train_episodes=200"]);
 
@@ -69,7 +69,7 @@ fn a_trained_run_is_reported_and_evaluated() {
     assert!(ev2.join("routes/route_010.png").is_file() || ev2.join("routes/route_008.png").is_file());
 
     // The same agent in a world whose pictures change at every visit, on held-out conditions.
-    let planner = root().join("shared/maps/example/two_blocks_planner.txt");
+    let planner = root().join("world/maps/example/two_blocks_planner.txt");
     let ev3 = tmp.path().join("eval-per-visit");
     let said = ok(&["eval", "--checkpoint", r, "--map", planner.to_str().unwrap(), "--set", "env.appearance=per_visit", "--split", "unseen_conditions", "--episodes", "10", "--out", ev3.to_str().unwrap()]);
     assert!(said.contains("(per_visit, unseen_conditions)"), "{said}");
@@ -120,7 +120,7 @@ fn bad_checkpoints_are_errors_that_name_the_path() {
 fn predict_reproduces_its_calibration_run_and_refuses_what_it_cannot_read() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run");
-    let (r, tiny, map) = (run.to_str().unwrap(), root().join("tests/fixtures/configs/tiny.toml"), root().join("shared/maps/example/map.toml"));
+    let (r, tiny, map) = (run.to_str().unwrap(), root().join("tests/fixtures/configs/tiny.toml"), root().join("world/maps/example/map.toml"));
     ok(&["train", "--local", "--quiet", "--out", r, "--config", tiny.to_str().unwrap(), "--map", map.to_str().unwrap(), "--set", "protocol.train_episodes=100"]);
     let out = tmp.path().join("predict.json");
     let text = ok(&["predict", "--calibrate", r, "--check", r, "--out", out.to_str().unwrap()]);

@@ -496,7 +496,7 @@ fn tiny_flags() -> Vec<String> {
         "--config".into(),
         root().join("tests/fixtures/configs/tiny.toml").display().to_string(),
         "--map".into(),
-        root().join("shared/maps/example/map.toml").display().to_string(),
+        root().join("world/maps/example/map.toml").display().to_string(),
     ]
 }
 
@@ -514,7 +514,7 @@ fn run_cheap(target: &Target, k: usize, tmp: &Path, trained: &mut Option<PathBuf
     let args = absolute_repository_paths(args);
     let help = args.iter().any(|a| a == "--help" || a == "-h") || args[0] == "help";
     let out = tmp.join(format!("example-{k}"));
-    let example_map = root().join("shared/maps/example/map.toml").display().to_string();
+    let example_map = root().join("world/maps/example/map.toml").display().to_string();
     let args = if help {
         args
     } else {
@@ -526,7 +526,7 @@ fn run_cheap(target: &Target, k: usize, tmp: &Path, trained: &mut Option<PathBuf
                     with_flag(&a, "--map", &example_map)
                 } else {
                     // Contact sheets need rendered views: the example's planner map, its node 0.
-                    let planner = root().join("shared/maps/example/two_blocks_planner.txt").display().to_string();
+                    let planner = root().join("world/maps/example/two_blocks_planner.txt").display().to_string();
                     let a = with_flag(&a, "--map", &planner);
                     if values(&a, "--nodes").is_empty() { a } else { with_flag(&a, "--nodes", "0") }
                 }

@@ -59,7 +59,7 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
         "--config",
         "tests/fixtures/configs/tiny.toml",
         "--map",
-        "shared/maps/example/map.toml",
+        "world/maps/example/map.toml",
         "--set",
         "protocol.train_episodes=200",
         "--parallel",
@@ -76,7 +76,7 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
     }
     let cfg = std::fs::read_to_string(out.join("runs").join(RUNS[3]).join("config.toml")).unwrap();
     assert!(cfg.contains("fusion = \"hadamard\"") && cfg.contains("trust_region = false") && cfg.contains("train_episodes = 200"), "{cfg}");
-    let abs_map = std::fs::canonicalize(root().join("shared/maps/example/map.toml")).unwrap();
+    let abs_map = std::fs::canonicalize(root().join("world/maps/example/map.toml")).unwrap();
     assert!(cfg.contains(&format!("map = \"{}\"", abs_map.display())), "the map is saved as an absolute path:\n{cfg}");
     assert!(out.join("grid.toml").is_file() && out.join("config.toml").is_file());
     // The sweep ends with its report, and its last line says where it is.
@@ -172,7 +172,7 @@ fn a_sweep_beyond_the_papers_world_reports_its_columns_and_held_out_tests() {
     ok(&[
         "sweep", "--grid", grid.to_str().unwrap(),
         "--config", "tests/fixtures/configs/tiny.toml",
-        "--map", "shared/maps/example/two_blocks_planner.txt",
+        "--map", "world/maps/example/two_blocks_planner.txt",
         "--set", "env.appearance=per_visit",
         "--set", "env.held_out_goals=0.25",
         "--set", "protocol.train_episodes=100",
@@ -219,7 +219,7 @@ fn bad_grid_files_fail_before_anything_runs() {
 #[test]
 fn failed_runs_are_named_and_the_report_covers_the_rest_or_is_not_written() {
     let tmp = tempfile::tempdir().unwrap();
-    let example = root().join("shared/maps/example/map.toml");
+    let example = root().join("world/maps/example/map.toml");
     // The configuration is valid; the map named here is not there, which only the runs find out.
     let missing = tmp.path().join("no-such-map.toml");
     let grid = |name: &str, maps: &[&Path]| {

@@ -14,7 +14,7 @@ fn root() -> PathBuf {
 
 fn train(out: &Path, extra: &[&str]) {
     let tiny = root().join("tests/fixtures/configs/tiny.toml");
-    let map = root().join("shared/maps/example/map.toml");
+    let map = root().join("world/maps/example/map.toml");
     let o = Command::new(env!("CARGO_BIN_EXE_learner"))
         .args(["train", "--local", "--quiet", "--out", out.to_str().unwrap(), "--config", tiny.to_str().unwrap(), "--map", map.to_str().unwrap()])
         .args(extra)

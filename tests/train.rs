@@ -16,7 +16,7 @@ fn tiny_args() -> Vec<String> {
         "--config".into(),
         root().join("tests/fixtures/configs/tiny.toml").display().to_string(),
         "--map".into(),
-        root().join("shared/maps/example/map.toml").display().to_string(),
+        root().join("world/maps/example/map.toml").display().to_string(),
     ]
 }
 
@@ -143,7 +143,7 @@ fn without_a_terminal_progress_comes_as_plain_lines_at_each_evaluation() {
 fn held_out_conditions_and_goals_never_appear_in_training() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    let planner = root().join("shared/maps/example/two_blocks_planner.txt").display().to_string();
+    let planner = root().join("world/maps/example/two_blocks_planner.txt").display().to_string();
     let tiny = root().join("tests/fixtures/configs/tiny.toml").display().to_string();
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
     cmd.args(["train", "--local", "--quiet", "--out", dir.to_str().unwrap(), "--config", &tiny, "--map", &planner]).env("RUST_LOG", "warn");

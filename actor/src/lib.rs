@@ -48,7 +48,7 @@ pub fn run(args: &Args) -> Result<()> {
         }
     }
     tch::manual_seed(cfg.run.seed as i64 + 1000 + args.actor_id as i64);
-    let world = Arc::new(World::from_config(&cfg)?);
+    let world = Arc::new(World::from_config(&cfg.world())?);
     let world_map = world.map.clone();
     let device = tch::Device::Cpu;
     let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, device);
@@ -70,7 +70,7 @@ pub fn run(args: &Args) -> Result<()> {
         seed: cfg.run.seed ^ ((args.actor_id as u64 + 1) << 40) ^ std::process::id() as u64,
     };
     let mut actor: Actor<LoanedTrajectory> =
-        Actor::new(world, EnvSettings::from_config(&cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), model, device);
+        Actor::new(world, EnvSettings::from_config(&cfg.world()), settings, ExplorationPolicy::new(cfg.exploration.clone()), model, device);
 
     // Wait for the learner's first weights: acting with random weights would waste the data.
     let deadline = Instant::now() + Duration::from_secs(cfg.distributed.connect_timeout_s as u64);

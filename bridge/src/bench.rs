@@ -28,7 +28,7 @@ pub struct BenchArgs {
     /// Config layers over configs/default.toml (repeatable): the view size sets the trajectory size.
     #[arg(long = "config", value_name = "FILE")]
     configs: Vec<PathBuf>,
-    /// Override one key (repeatable), e.g. --set env.map=shared/maps/example/map.toml.
+    /// Override one key (repeatable), e.g. --set env.map=world/maps/example/map.toml.
     #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
     sets: Vec<String>,
     /// Actor processes in each phase.

@@ -340,7 +340,7 @@ mod tests {
         let a = ConfigArgs {
             configs: vec![format!("{dir}/../tests/fixtures/configs/tiny.toml").into()],
             sets: vec!["model.fusion=hadamard".into()],
-            map: Some(format!("{dir}/../shared/maps/example/map.toml")),
+            map: Some(format!("{dir}/../world/maps/example/map.toml")),
         };
         let mut l = ConfigLoader::new();
         let flags = a.to_flags();

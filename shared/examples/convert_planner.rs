@@ -1,6 +1,6 @@
 //! Converts a CARLA planner file into the project's TOML map format (views rendered from the
-//! geometry). This is how `shared/maps/town02/town02.toml` was made:
-//! `cargo run --release -p shared --example convert_planner -- shared/maps/town02/Town02_planner.txt town02`
+//! geometry). This is how `world/maps/town02/town02.toml` was made:
+//! `cargo run --release -p shared --example convert_planner -- world/maps/town02/Town02_planner.txt town02`
 use navrl::map::{dataset, planner};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

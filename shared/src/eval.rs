@@ -181,13 +181,13 @@ mod tests {
         l.set("env.appearance=per_visit").unwrap();
         l.set("env.goal_condition=random").unwrap();
         let cfg = l.finish().unwrap();
-        let world = Arc::new(World::from_config(&cfg).unwrap());
+        let world = Arc::new(World::from_config(&cfg.world()).unwrap());
         tch::manual_seed(3);
         let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, Device::Cpu);
         // Sampled actions, so that the sampling stream's order matters too.
         let run = |threads| {
             let s = EvalSettings { episodes: 12, greedy: false, seed: 5, split: Split::TRAIN, threads };
-            evaluate(&model.net, &world, EnvSettings::from_config(&cfg), s, Device::Cpu)
+            evaluate(&model.net, &world, EnvSettings::from_config(&cfg.world()), s, Device::Cpu)
         };
         let one = run(1);
         assert!(one.episodes.iter().map(|e| e.path.len()).sum::<usize>() > 12, "episodes took steps");

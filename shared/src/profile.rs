@@ -16,7 +16,7 @@ use tracing_subscriber::registry::LookupSpan;
 use tracing_subscriber::Layer;
 
 /// The target of stage spans: `tracing::info_span!(target: navrl::profile::TARGET, "forward")`.
-pub const TARGET: &str = "stage";
+pub use navworld::profile::TARGET;
 
 /// The stages of one learner update; together they are its whole time.
 pub const UPDATE_STAGES: [&str; 8] = ["batch", "forward", "avg_forward", "retrace", "loss", "backward", "optimizer", "avg_update"];
@@ -85,15 +85,6 @@ pub fn write_with(path: &std::path::Path, wall_seconds: f64, measures: serde_jso
     crate::fsutil::write_atomic(path, &text)
 }
 
-/// Runs `f` inside a stage span named `name`.
-#[macro_export]
-macro_rules! stage {
-    ($name:literal, $body:expr) => {{
-        let _stage = tracing::info_span!(target: $crate::profile::TARGET, $name).entered();
-        $body
-    }};
-}
-
 struct Entered(Instant);
 
 /// The layer behind [`snapshot`].
@@ -130,7 +121,7 @@ mod tests {
         let subscriber = tracing_subscriber::registry().with(StageLayer);
         tracing::subscriber::with_default(subscriber, || {
             for _ in 0..3 {
-                stage!("profile_test_sleep", std::thread::sleep(std::time::Duration::from_millis(5)));
+                crate::stage!("profile_test_sleep", std::thread::sleep(std::time::Duration::from_millis(5)));
             }
             let _other = tracing::info_span!("profile_test_not_a_stage").entered();
         });

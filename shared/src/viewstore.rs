@@ -13,10 +13,7 @@
 
 use std::collections::HashMap;
 
-/// The content hash of a view's bytes, as the store and the transport's view slots use it.
-pub fn view_hash(bytes: &[u8]) -> u64 {
-    xxhash_rust::xxh3::xxh3_64(bytes)
-}
+pub use navworld::hash::view_hash;
 
 use crate::model::input::InputShape;
 

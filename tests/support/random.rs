@@ -11,10 +11,10 @@ use rand::{Rng, SeedableRng};
 pub fn random_policy_success(root: &Path) -> f64 {
     let mut l = ConfigLoader::new();
     l.file(&root.join("tests/fixtures/configs/tiny.toml")).unwrap();
-    l.set(&format!("env.map={}", root.join("shared/maps/example/map.toml").display())).unwrap();
+    l.set(&format!("env.map={}", root.join("world/maps/example/map.toml").display())).unwrap();
     let cfg = l.finish().unwrap();
-    let world = std::sync::Arc::new(World::from_config(&cfg).unwrap());
-    let mut env = NavEnv::new(world, EnvSettings::from_config(&cfg), 1);
+    let world = std::sync::Arc::new(World::from_config(&cfg.world()).unwrap());
+    let mut env = NavEnv::new(world, EnvSettings::from_config(&cfg.world()), 1);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
     let n = 4000;
     let mut ok = 0;

@@ -133,7 +133,7 @@ fn filled_replay(cfg: &Config, world: &Arc<World>, acer: &Acer, trajectories: us
     let mut replay = Replay::new(cfg.learner.replay_capacity as usize, acer.model.net.input_shape());
     let settings = ActorSettings { actor_id: 0, envs: cfg.actor.envs, rollout_len: cfg.learner.rollout_len, seed: cfg.run.seed };
     let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, Device::Cpu);
-    let mut actor: Actor<OwnedBuffer> = Actor::new(world.clone(), EnvSettings::from_config(cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), model, Device::Cpu);
+    let mut actor: Actor<OwnedBuffer> = Actor::new(world.clone(), EnvSettings::from_config(&cfg.world()), settings, ExplorationPolicy::new(cfg.exploration.clone()), model, Device::Cpu);
     let mut sink = LocalSink::default();
     while replay.len() < trajectories {
         let Ok(_) = actor.step(0, &mut sink);
@@ -158,7 +158,7 @@ fn batch_shape(batch: &[&ReplayTrajectory]) -> (u64, u64, u64) {
 }
 
 pub fn run(cfg: &Config, trials: usize, threads: &[i32]) -> Result<ComputeResult> {
-    let world = Arc::new(World::from_config(cfg)?);
+    let world = Arc::new(World::from_config(&cfg.world())?);
     tch::manual_seed(cfg.run.seed as i64);
     let mut plain_cfg = cfg.clone();
     plain_cfg.learner.dedup_views = false;

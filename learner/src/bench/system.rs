@@ -78,7 +78,7 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
         // hashes (with `held_views = 0`, pixels, as for views that never repeat).
         let tch_ = channels::trajectory_channel(&cfg, &scope);
         let mut held = if tch_.held_views > 0 {
-            let world = navrl::env::World::from_config(&cfg)?;
+            let world = navrl::env::World::from_config(&cfg.world())?;
             let mut hashes = navrl::model::NodeInputs::new(&world.views, cfg.model.downsample).hashes();
             hashes.sort_unstable();
             hashes.dedup();

@@ -93,14 +93,14 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     if cfg.learner.threads > 0 {
         tch::set_num_threads(cfg.learner.threads as i32);
     }
-    let world = Arc::new(World::from_config(&cfg).with_context(|| format!("loading map {} for {}", cfg.env.map, agent.checkpoint.display()))?);
+    let world = Arc::new(World::from_config(&cfg.world()).with_context(|| format!("loading map {} for {}", cfg.env.map, agent.checkpoint.display()))?);
     tracing::info!("{}", world.summary());
     if args.split == "unseen_goals" && !world.holds_out_goals() {
         // Without held-out goals every goal was a training goal: the test would be the seen one.
         bail!("--split unseen_goals: {} holds no goals out of training (env.held_out_goals = {}); train with env.held_out_goals > 0, or test with --split seen", agent.checkpoint.display(), cfg.env.held_out_goals);
     }
     let settings = EvalSettings { split: split_named(&args.split), ..test_settings(&cfg, args.episodes) };
-    let r = evaluate(&agent.model.net, &world, EnvSettings::from_config(&cfg), settings, agent.device);
+    let r = evaluate(&agent.model.net, &world, EnvSettings::from_config(&cfg.world()), settings, agent.device);
 
     let id = |i: usize| world.map.nodes[i].id;
     let per_episode = r

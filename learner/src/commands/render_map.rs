@@ -14,7 +14,7 @@ use crate::cli::RenderMapArgs;
 pub fn run(args: &RenderMapArgs) -> Result<()> {
     let cfg = args.config.resolve()?;
     let started = std::time::Instant::now();
-    let world = World::from_config(&cfg)?;
+    let world = World::from_config(&cfg.world())?;
     tracing::info!("{}", world.summary());
     tracing::info!("views ready in {:.3} s", started.elapsed().as_secs_f64());
     for (a, b) in world.views.identical_pairs() {
@@ -34,7 +34,7 @@ pub fn run(args: &RenderMapArgs) -> Result<()> {
     let mut sheets = 0;
     if args.conditions > 0 {
         let started = std::time::Instant::now();
-        for (id, sheet) in contact::sheets(&world, &render_settings(&cfg), args.conditions, args.nodes.as_deref())? {
+        for (id, sheet) in contact::sheets(&world, &render_settings(&cfg.world()), args.conditions, args.nodes.as_deref())? {
             let encoded = png(&image::DynamicImage::ImageRgb8(sheet))?;
             files.push((PathBuf::from(format!("contact/node{id:03}.png")), encoded));
             sheets += 1;

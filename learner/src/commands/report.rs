@@ -261,8 +261,8 @@ fn route_figures(g: &Group, h: &str, files: &mut Files) -> Result<String> {
     };
     let agent = TrainedAgent::load(&run.dir)?;
     let cfg = &agent.config;
-    let world = std::sync::Arc::new(World::from_config(cfg).with_context(|| format!("{}: loading the run's map", run.dir.display()))?);
-    let r = evaluate(&agent.model.net, &world, navrl::env::EnvSettings::from_config(cfg), test_settings(cfg, None), agent.device);
+    let world = std::sync::Arc::new(World::from_config(&cfg.world()).with_context(|| format!("{}: loading the run's map", run.dir.display()))?);
+    let r = evaluate(&agent.model.net, &world, navrl::env::EnvSettings::from_config(&cfg.world()), test_settings(cfg, None), agent.device);
     let painter = RoutePainter::new(&world.map);
     let mut md = format!(
         "{h} Routes\n\nGreedy test episodes of the best run, `{}` (test success {:.1}% at the end of training; {:.1}% when its last checkpoint is evaluated again here), on `{}`:\n\n",

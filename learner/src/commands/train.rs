@@ -77,7 +77,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         tch::set_num_threads(threads as i32);
     }
     // Everything that can fail on bad input happens before the run folder is created.
-    let world = Arc::new(World::from_config(&cfg)?);
+    let world = Arc::new(World::from_config(&cfg.world())?);
     tracing::info!("{}", world.summary());
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     navrl::fsutil::write_atomic(&run_dir.join("config.toml"), cfg.to_toml().as_bytes())?;
@@ -139,7 +139,7 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
         rollout_len: cfg.learner.rollout_len,
         seed: cfg.run.seed ^ trainer.progress.episodes,
     };
-    let mut actor: Actor<OwnedBuffer> = Actor::new(world, EnvSettings::from_config(cfg), settings, ExplorationPolicy::new(cfg.exploration.clone()), actor_model, device);
+    let mut actor: Actor<OwnedBuffer> = Actor::new(world, EnvSettings::from_config(&cfg.world()), settings, ExplorationPolicy::new(cfg.exploration.clone()), actor_model, device);
     actor.copy_weights(&trainer.acer.model.vs, trainer.acer.version);
 
     let total = cfg.protocol.train_episodes;

@@ -162,7 +162,7 @@ mod tests {
 
     #[test]
     fn draws_the_route_and_the_caption() {
-        let map = Map::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/maps/example/map.toml")).unwrap();
+        let map = Map::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../world/maps/example/map.toml")).unwrap();
         let painter = RoutePainter::new(&map);
         // From node index 0, one step to its first reachable neighbour, then off the road.
         let next = map.nodes[0].next.iter().find_map(|t| match t {

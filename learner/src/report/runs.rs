@@ -125,7 +125,7 @@ impl Run {
 
     /// The run's success rule in words: its summary's, else its config's.
     pub fn success_rule(&self) -> String {
-        self.summary.as_ref().and_then(|s| s.success_rule.clone()).unwrap_or_else(|| SuccessRule::from_config(&self.config).describe())
+        self.summary.as_ref().and_then(|s| s.success_rule.clone()).unwrap_or_else(|| SuccessRule::from_config(&self.config.world()).describe())
     }
 }
 
@@ -262,7 +262,7 @@ mod tests {
     #[test]
     fn map_labels_are_short_file_names() {
         assert_eq!(map_label("builtin:town02"), "town02");
-        assert_eq!(map_label("shared/maps/example/map.toml"), "example");
+        assert_eq!(map_label("world/maps/example/map.toml"), "example");
         assert_eq!(map_label("/data/My Town.txt"), "my_town");
         assert_eq!(map_label(""), "map");
     }

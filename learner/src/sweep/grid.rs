@@ -234,7 +234,7 @@ mod tests {
 
     #[test]
     fn a_grid_file_narrows_and_round_trips() {
-        let g = Grid::parse("[sweep]\nfusions = [\"concat\", \"hadamard\"]\nexplorations = [\"categorical\"]\nseeds = [4, 9]\nmaps = [\"builtin:town02\", \"shared/maps/example/map.toml\"]\n", "g.toml").unwrap();
+        let g = Grid::parse("[sweep]\nfusions = [\"concat\", \"hadamard\"]\nexplorations = [\"categorical\"]\nseeds = [4, 9]\nmaps = [\"builtin:town02\", \"world/maps/example/map.toml\"]\n", "g.toml").unwrap();
         assert_eq!(g.trust_region, vec![true, false], "left-out keys keep the paper's grid");
         let jobs = g.jobs();
         // maps × fusions × trust region × seeds (one exploration).

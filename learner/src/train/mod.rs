@@ -363,7 +363,7 @@ impl Trainer {
     }
 
     pub fn evaluate_split(&self, episodes: u32, salt: u64, split: Split) -> EvalResult {
-        let env = EnvSettings::from_config(&self.cfg);
+        let env = EnvSettings::from_config(&self.cfg.world());
         navrl::stage!("evaluation", evaluate(&self.acer.model.net, &self.world, env, self.eval_settings(episodes, salt, split), self.device))
     }
 
@@ -495,7 +495,7 @@ impl Trainer {
             peak_rss_mb: peak_rss_mb(),
             trajectories_after_end: self.after_end,
             appearance: c.env.appearance.name().into(),
-            success_rule: navrl::env::SuccessRule::from_config(c).describe(),
+            success_rule: navrl::env::SuccessRule::from_config(&c.world()).describe(),
             test_unseen_conditions: unseen_conditions.map(|x| x.0),
             test_unseen_goals: unseen_goals.map(|x| x.0),
             held_out_goals: (0..map.len()).filter(|&n| world.held_out_goals[n]).map(|n| map.nodes[n].id).collect(),

@@ -11,6 +11,8 @@ use serde::{Deserialize, Serialize};
 pub use load::{ConfigError, ConfigLoader};
 pub use remote_files::{check_remote_files, RemoteFileError, RemoteSecrets, Side};
 pub use validate::{host_tag, link_endpoint, tcp_endpoint, LinkProtocol};
+// The world's sections are the world crate's own (the Python package reads them too).
+pub use navworld::config::{AppearanceMode, EnvConfig, GoalCondition, ProtocolConfig, RenderConfig, SuccessKind, WorldConfig};
 
 /// The built-in defaults; the single place where default values are written.
 pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
@@ -37,81 +39,6 @@ pub struct RunConfig {
     pub seed: u64,
     /// Parent folder of run folders when `--out` is not given.
     pub out_root: String,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EnvConfig {
-    /// `builtin:town02`, `generate:NxM[:seed=S]` (a generated town), a `.toml` map or a CARLA
-    /// planner file.
-    pub map: String,
-    pub image_height: u32,
-    pub image_width: u32,
-    pub step_reward: f32,
-    pub offroad_reward: f32,
-    pub goal_reward: f32,
-    /// Actions after which an episode is truncated.
-    pub max_episode_steps: u32,
-    /// How a place looks from visit to visit.
-    pub appearance: AppearanceMode,
-    /// Conditions per node with `variants`.
-    pub variants: u32,
-    /// The goal's picture.
-    pub goal_condition: GoalCondition,
-    /// Condition families never shown in training.
-    pub held_out_families: Vec<String>,
-    /// Fraction of the nodes never a goal in training.
-    pub held_out_goals: f64,
-}
-
-/// How a place looks from visit to visit (`env.appearance`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AppearanceMode {
-    /// One picture per node.
-    Fixed,
-    /// `env.variants` conditions per node, rendered at start; each visit draws one.
-    Variants,
-    /// A fresh condition rendered at every step.
-    PerVisit,
-}
-
-impl AppearanceMode {
-    pub fn name(self) -> &'static str {
-        match self {
-            AppearanceMode::Fixed => "fixed",
-            AppearanceMode::Variants => "variants",
-            AppearanceMode::PerVisit => "per_visit",
-        }
-    }
-}
-
-/// The goal's picture (`env.goal_condition`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum GoalCondition {
-    /// The fixed world's view of the goal node.
-    Reference,
-    /// A condition drawn like the states'.
-    Random,
-}
-
-/// How success is judged (`protocol.success`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SuccessKind {
-    /// The goal in fewer than `success_below_actions` actions (the paper's rule).
-    BelowActions,
-    /// The goal in at most shortest path + `success_slack` actions.
-    ShortestPlus,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RenderConfig {
-    pub seed: u64,
-    pub fov_deg: f32,
-    pub camera_height_m: f32,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -267,34 +194,6 @@ pub struct DistributedConfig {
     pub max_abs_reward: f32,
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ProtocolConfig {
-    pub train_episodes: u64,
-    pub eval_every: u64,
-    pub eval_episodes: u32,
-    pub test_episodes: u32,
-    /// How success is judged.
-    pub success: SuccessKind,
-    pub success_below_actions: u32,
-    /// Extra actions over the shortest path with `shortest_plus`.
-    pub success_slack: u32,
-    pub eval_greedy: bool,
-    /// Threads an evaluation steps its environments on (0: one per core).
-    pub eval_threads: u32,
-    pub checkpoint_every: u64,
-}
-
-impl ProtocolConfig {
-    /// `eval_threads` resolved: 0 is one per core.
-    pub fn eval_threads(&self) -> usize {
-        match self.eval_threads {
-            0 => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
-            n => n as usize,
-        }
-    }
-}
-
 /// Actors on other hosts, joined to the learner's host over Zenoh by `navrl-bridge`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -386,6 +285,11 @@ impl Config {
     /// The built-in defaults.
     pub fn default_config() -> Config {
         ConfigLoader::new().finish().expect("configs/default.toml is valid (tested)")
+    }
+
+    /// The sections the world is built from (`[env]`, `[render]`, `[protocol]`, the run's seed).
+    pub fn world(&self) -> WorldConfig {
+        WorldConfig { seed: self.run.seed, env: self.env.clone(), render: self.render.clone(), protocol: self.protocol.clone() }
     }
 
     pub fn to_toml(&self) -> String {

@@ -16,7 +16,7 @@ use std::sync::Arc;
 
 use rand::Rng;
 
-use crate::config::{AppearanceMode, Config, GoalCondition};
+use crate::config::{AppearanceMode, GoalCondition, WorldConfig};
 use crate::map::{CameraPose, Map, ViewSource};
 use crate::render::{Condition, Family, Renderer};
 
@@ -128,7 +128,7 @@ impl Appearance {
 
     /// The configured appearance of `map`, without a renderer (`per_visit` worlds get the
     /// map's town once its variants, if any, are rendered).
-    pub fn new(cfg: &Config, map: &Map) -> Appearance {
+    pub fn new(cfg: &WorldConfig, map: &Map) -> Appearance {
         let held: Vec<Family> = cfg.env.held_out_families.iter().filter_map(|f| Family::from_name(f)).collect();
         let seen_families: Vec<Family> = Family::ALL.into_iter().filter(|f| !held.contains(f)).collect();
         let unseen_families = if held.is_empty() { Family::ALL.to_vec() } else { held };

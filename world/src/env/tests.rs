@@ -129,7 +129,7 @@ fn a_map_with_no_reachable_pair_is_refused() {
 
 #[test]
 fn town02_world_loads_from_the_default_config() {
-    let cfg = crate::config::Config::default_config();
+    let cfg = crate::config::WorldConfig::default_config();
     let w = World::from_config(&cfg).unwrap();
     assert_eq!(w.views.len(), 32);
     assert_eq!((w.views.height, w.views.width), (256, 691));
@@ -140,15 +140,17 @@ fn town02_world_loads_from_the_default_config() {
 
 /// The example planner map (rendered views) at a small size, with `sets` applied.
 fn rendered_world(sets: &[&str]) -> Arc<World> {
-    let mut l = crate::config::ConfigLoader::new();
+    let mut cfg = crate::config::WorldConfig::default_config();
     let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/example/two_blocks_planner.txt");
-    l.set(&format!("env.map={}", map.display())).unwrap();
-    // 32x86 views and a small network.
-    l.file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/configs/tiny.toml")).unwrap();
+    cfg.set(&format!("env.map={}", map.display())).unwrap();
+    // 32x86 views, as tests/fixtures/configs/tiny.toml sets them.
+    cfg.set("env.image_height=32").unwrap();
+    cfg.set("env.image_width=86").unwrap();
+    cfg.set("env.max_episode_steps=12").unwrap();
     for s in sets {
-        l.set(s).unwrap();
+        cfg.set(s).unwrap();
     }
-    Arc::new(World::from_config(&l.finish().unwrap()).unwrap())
+    Arc::new(World::from_config(&cfg).unwrap())
 }
 
 fn settings() -> EnvSettings {

@@ -13,7 +13,7 @@ use std::sync::Arc;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{Config, SuccessKind};
+use crate::config::{SuccessKind, WorldConfig};
 use crate::map::graph::Distances;
 use crate::map::{Action, Map, MapError, Target};
 pub use appearance::{Appearance, Conditions, Drawn, Goals, Shown, Split};
@@ -29,7 +29,7 @@ pub enum SuccessRule {
 }
 
 impl SuccessRule {
-    pub fn from_config(cfg: &Config) -> SuccessRule {
+    pub fn from_config(cfg: &WorldConfig) -> SuccessRule {
         match cfg.protocol.success {
             SuccessKind::BelowActions => SuccessRule::BelowActions(cfg.protocol.success_below_actions),
             SuccessKind::ShortestPlus => SuccessRule::ShortestPlus(cfg.protocol.success_slack),
@@ -64,7 +64,7 @@ pub struct EnvSettings {
 }
 
 impl EnvSettings {
-    pub fn from_config(cfg: &Config) -> Self {
+    pub fn from_config(cfg: &WorldConfig) -> Self {
         EnvSettings {
             step_reward: cfg.env.step_reward,
             offroad_reward: cfg.env.offroad_reward,
@@ -111,7 +111,7 @@ impl World {
     }
 
     /// Loads the configured map, its views and its appearance.
-    pub fn from_config(cfg: &Config) -> Result<World, MapError> {
+    pub fn from_config(cfg: &WorldConfig) -> Result<World, MapError> {
         let map = Map::load(&cfg.env.map)?;
         let settings = views::render_settings(cfg);
         let mut views = ViewSet::load(&map, cfg.env.image_height, cfg.env.image_width, &settings)?;
@@ -140,7 +140,7 @@ impl World {
         if appearance.mode == crate::config::AppearanceMode::PerVisit {
             appearance.renderer = renderer;
         }
-        let held = appearance::held_out_goals(map.len(), cfg.env.held_out_goals, cfg.run.seed);
+        let held = appearance::held_out_goals(map.len(), cfg.env.held_out_goals, cfg.seed);
         World::with(map, views, appearance, held)
     }
 

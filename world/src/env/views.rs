@@ -3,7 +3,7 @@
 use image::imageops::FilterType;
 use image::GrayImage;
 
-use crate::config::Config;
+use crate::config::WorldConfig;
 use crate::map::{Map, MapError, ViewSource};
 use crate::render::{render_views, Condition, RenderSettings};
 
@@ -112,7 +112,7 @@ impl ViewSet {
 }
 
 /// The renderer settings a configuration asks for.
-pub fn render_settings(cfg: &Config) -> RenderSettings {
+pub fn render_settings(cfg: &WorldConfig) -> RenderSettings {
     RenderSettings {
         width: cfg.env.image_width,
         height: cfg.env.image_height,

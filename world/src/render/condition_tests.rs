@@ -6,7 +6,7 @@ use image::GrayImage;
 use super::{Condition, Family, RenderSettings, Renderer};
 use crate::env::ViewSet;
 use crate::map::{CameraPose, Map};
-use crate::viewstore::view_hash;
+use crate::hash::view_hash;
 
 /// xxh3 of all 32 Town 02 views (691x256, default settings) concatenated, node after node,
 /// as the renderer drew them before conditions had any effect besides the camera offsets.
