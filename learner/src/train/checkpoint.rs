@@ -23,10 +23,11 @@ pub struct Progress {
     pub wall_seconds: f64,
 }
 
-pub fn save(run_dir: &Path, acer: &Acer, progress: &Progress) -> Result<PathBuf> {
+/// Writes a checkpoint named `ep{point:07}`: the protocol point it stands for.
+pub fn save(run_dir: &Path, acer: &Acer, progress: &Progress, point: u64) -> Result<PathBuf> {
     let root = run_dir.join("checkpoints");
     std::fs::create_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
-    let name = format!("ep{:07}", progress.episodes);
+    let name = format!("ep{point:07}");
     let tmp = root.join(format!(".{name}.partial"));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp)?;

@@ -376,10 +376,16 @@ impl Trainer {
             self.progress.next_eval += self.cfg.protocol.eval_every;
         }
         if self.progress.episodes >= self.progress.next_checkpoint {
-            self.checkpoint()?;
+            // Episodes end in batches of environment copies, so the batch that crosses a
+            // checkpoint point may end past it (301 for 300), and where depends on float
+            // results that differ between CPUs. The folder is named for the point it stands
+            // for; progress.json holds the exact count.
+            let mut point = self.progress.next_checkpoint;
             while self.progress.next_checkpoint <= self.progress.episodes {
+                point = self.progress.next_checkpoint;
                 self.progress.next_checkpoint += self.cfg.protocol.checkpoint_every;
             }
+            self.checkpoint_at(point)?;
         }
         Ok(())
     }
@@ -440,9 +446,15 @@ impl Trainer {
         Ok(())
     }
 
+    /// A checkpoint named for the episodes trained so far (the end of training, an interruption).
     pub fn checkpoint(&mut self) -> Result<PathBuf> {
+        self.checkpoint_at(self.progress.episodes)
+    }
+
+    /// A checkpoint named for the protocol point `point` (`epNNNNNNN`).
+    fn checkpoint_at(&mut self, point: u64) -> Result<PathBuf> {
         self.progress.wall_seconds = self.wall_seconds();
-        navrl::stage!("checkpoint", checkpoint::save(&self.run_dir, &self.acer, &self.progress))
+        navrl::stage!("checkpoint", checkpoint::save(&self.run_dir, &self.acer, &self.progress, point))
     }
 
     /// The final test episodes, the last checkpoint and `summary.json`.
