@@ -1,10 +1,19 @@
 #!/usr/bin/env bash
-# Runs the whole test suite (unit and integration tests), after any missing set-up.
+# Runs the whole test suite (unit and integration tests), after any missing set-up, and ends
+# with one summary line: passed / failed / ignored and the names of the failures.
 # Release mode, so the build is shared with ./launch.sh and the training smoke tests are quick.
+# Every test binary runs even when an earlier one fails (--no-fail-fast), so all failures show
+# at once. Extra arguments go to `cargo test` (a test name filter, `-p world`, ...).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 source scripts/env.sh
 # The distributed tests start the real actor binary next to the learner; cargo test alone does
 # not build another package's binaries.
 cargo build --release --bins
-cargo test --release --workspace "$@"
+log="$(mktemp "${TMPDIR:-/tmp}/navrl-test.XXXXXX")"
+trap 'rm -f "$log"' EXIT
+set +e
+cargo test --release --workspace --no-fail-fast "$@" 2>&1 | tee "$log"
+status=${PIPESTATUS[0]}
+set -e
+scripts/test-summary.sh "$log" "$status"
