@@ -70,10 +70,12 @@ fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
 }
 
 /// The metrics without the columns that measure time.
-fn strip_wall(metrics: &str) -> Vec<String> {
+fn strip_varying(metrics: &str) -> Vec<String> {
     let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
-    let timed: Vec<usize> = header.iter().enumerate().filter(|(_, h)| **h == "perf/wall_seconds" || **h == "perf/updates_per_second").map(|(i, _)| i).collect();
-    assert_eq!(timed.len(), 2, "both timed columns exist");
+    // Times and the process's resident memory differ between two runs of the same seed.
+    let varying = ["perf/wall_seconds", "perf/updates_per_second", "perf/rss_mb"];
+    let timed: Vec<usize> = header.iter().enumerate().filter(|(_, h)| varying.contains(h)).map(|(i, _)| i).collect();
+    assert_eq!(timed.len(), varying.len(), "the timed and memory columns exist");
     metrics.lines().map(|l| l.split(',').enumerate().filter(|(i, _)| !timed.contains(i)).map(|(_, v)| v).collect::<Vec<_>>().join(",")).collect()
 }
 
@@ -85,7 +87,7 @@ fn the_same_seed_gives_the_same_metrics() {
     train(&a, &args);
     train(&b, &args);
     train(&c, &["--set", "protocol.train_episodes=200", "--set", "run.seed=2"]);
-    let read = |d: &Path| strip_wall(&std::fs::read_to_string(d.join("metrics.csv")).unwrap());
+    let read = |d: &Path| strip_varying(&std::fs::read_to_string(d.join("metrics.csv")).unwrap());
     assert_eq!(read(&a), read(&b));
     assert_ne!(read(&a), read(&c), "another seed gives another run");
     assert_eq!(summary(&a)["test_success_rate"], summary(&b)["test_success_rate"]);

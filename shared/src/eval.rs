@@ -176,7 +176,7 @@ mod tests {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let mut l = ConfigLoader::new();
         l.file(&root.join("../tests/fixtures/configs/tiny.toml")).unwrap();
-        l.set(&format!("env.map={}", root.join("maps/example/two_blocks_planner.txt").display())).unwrap();
+        l.set(&format!("env.map={}", root.join("../world/maps/example/two_blocks_planner.txt").display())).unwrap();
         // Fresh pictures at every step and for every goal: each step renders.
         l.set("env.appearance=per_visit").unwrap();
         l.set("env.goal_condition=random").unwrap();

@@ -36,6 +36,7 @@ pub const COLUMNS: &[&str] = &[
     "perf/actor_restarts",
     "perf/replay_trajectories",
     "perf/replay_mb",
+    "perf/rss_mb",
     "perf/wall_seconds",
 ];
 

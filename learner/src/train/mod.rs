@@ -147,9 +147,19 @@ pub struct SplitResult {
 
 /// This process's peak resident set size in MB, from /proc/self/status.
 pub fn peak_rss_mb() -> f64 {
+    status_mb("VmHWM:")
+}
+
+/// This process's resident set size now, in MB (`perf/rss_mb`).
+pub fn rss_mb() -> f64 {
+    status_mb("VmRSS:")
+}
+
+/// A `kB` line of /proc/self/status in MB; 0 where /proc is missing.
+fn status_mb(field: &str) -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
+        .and_then(|s| s.lines().find(|l| l.starts_with(field)).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
         .map(|kb| kb / 1024.0)
         .unwrap_or(0.0)
 }
@@ -428,6 +438,7 @@ impl Trainer {
             self.transport.actor_restarts as f64,
             self.replay.len() as f64,
             self.replay.memory_bytes() as f64 / 1e6,
+            rss_mb(),
             wall,
         ];
         (self.lag_sum, self.lag_n, self.lag_max, self.lag_min) = (0.0, 0.0, 0, u64::MAX);
