@@ -88,6 +88,57 @@ impl WorldConfig {
     }
 }
 
+
+/// A key that failed [`WorldConfig::validate`] (dotted, `env.variants`) and why.
+pub type Invalid = (&'static str, String);
+
+fn ensure(ok: bool, key: &'static str, message: impl Into<String>) -> Result<(), Invalid> {
+    if ok {
+        Ok(())
+    } else {
+        Err((key, message.into()))
+    }
+}
+
+impl WorldConfig {
+    /// Range checks of the world's keys that their types alone cannot express; the first
+    /// failure names its dotted key. The agent's configuration runs these same checks on its
+    /// `[env]`, `[render]` and `[protocol]` sections, and the Python package on its keyword
+    /// arguments.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        use crate::map::generate;
+        use crate::render::Family;
+        let e = &self.env;
+        ensure(!e.map.is_empty(), "env.map", "must name a map (builtin:town02, generate:NxM[:seed=S] or a file)")?;
+        if generate::is_spec(&e.map) {
+            // Refused here, with the key, rather than when the environment loads the map.
+            generate::TownSpec::parse(&e.map).map_err(|err| ("env.map", err.to_string()))?;
+        }
+        ensure((16..=4096).contains(&e.image_height), "env.image_height", format!("must be 16..=4096 pixels, got {}", e.image_height))?;
+        ensure((16..=4096).contains(&e.image_width), "env.image_width", format!("must be 16..=4096 pixels, got {}", e.image_width))?;
+        ensure(e.max_episode_steps >= 1, "env.max_episode_steps", "must be at least 1")?;
+        for (key, v) in [("env.step_reward", e.step_reward), ("env.offroad_reward", e.offroad_reward), ("env.goal_reward", e.goal_reward)] {
+            ensure(v.is_finite(), key, "must be a finite number")?;
+        }
+        ensure((1..=256).contains(&e.variants), "env.variants", format!("must be 1..=256 conditions per node, got {}", e.variants))?;
+        for f in &e.held_out_families {
+            ensure(Family::from_name(f).is_some(), "env.held_out_families", format!("`{f}` is not a condition family (expected clear, overcast, fog, rain or dusk)"))?;
+        }
+        ensure(e.held_out_families.len() < Family::ALL.len(), "env.held_out_families", "must leave at least one family for training")?;
+        ensure((0.0..1.0).contains(&e.held_out_goals), "env.held_out_goals", format!("must be a fraction in [0, 1), got {}", e.held_out_goals))?;
+        let r = &self.render;
+        ensure(r.fov_deg > 1.0 && r.fov_deg < 179.0, "render.fov_deg", format!("must be between 1 and 179 degrees, got {}", r.fov_deg))?;
+        let h = r.camera_height_m as f64;
+        ensure(h > 0.0 && h.is_finite(), "render.camera_height_m", format!("must be a positive number, got {h}"))?;
+        let p = &self.protocol;
+        ensure(p.train_episodes >= 1, "protocol.train_episodes", "must be at least 1")?;
+        ensure(p.eval_every >= 1, "protocol.eval_every", "must be at least 1")?;
+        ensure(p.success_below_actions >= 1, "protocol.success_below_actions", "must be at least 1")?;
+        ensure(p.checkpoint_every >= 1, "protocol.checkpoint_every", "must be at least 1")?;
+        Ok(())
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvConfig {
@@ -191,3 +242,57 @@ impl ProtocolConfig {
     }
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refused(sets: &[&str]) -> Invalid {
+        let mut c = WorldConfig::default_config();
+        for s in sets {
+            c.set(s).unwrap();
+        }
+        c.validate().expect_err("refused")
+    }
+
+    #[test]
+    fn the_defaults_and_the_harder_world_are_valid() {
+        let mut c = WorldConfig::default_config();
+        assert_eq!(c.validate(), Ok(()));
+        for s in ["env.appearance=variants", "env.goal_condition=random", "env.held_out_families=[\"fog\"]", "env.held_out_goals=0.25", "env.map=generate:4x3:seed=2"] {
+            c.set(s).unwrap();
+        }
+        assert_eq!(c.validate(), Ok(()));
+    }
+
+    #[test]
+    fn each_range_is_refused_with_its_key_and_the_value() {
+        let cases: &[(&[&str], &str, &str)] = &[
+            (&["env.map="], "env.map", "must name a map"),
+            (&["env.map=generate:1x3"], "env.map", ""),
+            (&["env.image_height=8"], "env.image_height", "got 8"),
+            (&["env.image_width=5000"], "env.image_width", "got 5000"),
+            (&["env.max_episode_steps=0"], "env.max_episode_steps", "at least 1"),
+            (&["env.step_reward=nan"], "env.step_reward", "finite"),
+            (&["env.offroad_reward=-inf"], "env.offroad_reward", "finite"),
+            (&["env.goal_reward=inf"], "env.goal_reward", "finite"),
+            (&["env.variants=0"], "env.variants", "got 0"),
+            (&["env.variants=257"], "env.variants", "got 257"),
+            (&["env.held_out_families=[\"snow\"]"], "env.held_out_families", "`snow` is not a condition family"),
+            (&["env.held_out_families=[\"clear\",\"overcast\",\"fog\",\"rain\",\"dusk\"]"], "env.held_out_families", "at least one family"),
+            (&["env.held_out_goals=1.0"], "env.held_out_goals", "got 1"),
+            (&["env.held_out_goals=-0.1"], "env.held_out_goals", "got -0.1"),
+            (&["render.fov_deg=180"], "render.fov_deg", "got 180"),
+            (&["render.camera_height_m=0"], "render.camera_height_m", "got 0"),
+            (&["protocol.train_episodes=0"], "protocol.train_episodes", "at least 1"),
+            (&["protocol.eval_every=0"], "protocol.eval_every", "at least 1"),
+            (&["protocol.success_below_actions=0"], "protocol.success_below_actions", "at least 1"),
+            (&["protocol.checkpoint_every=0"], "protocol.checkpoint_every", "at least 1"),
+        ];
+        for (sets, key, part) in cases {
+            let (k, m) = refused(sets);
+            assert_eq!(k, *key, "{sets:?}: {m}");
+            assert!(m.contains(part), "{sets:?}: `{m}` lacks `{part}`");
+        }
+    }
+}

@@ -6,6 +6,8 @@
 //! [`Split`]: training's conditions and goals, or the held-out ones of a test.
 
 pub mod appearance;
+pub mod batch;
+pub mod episodes;
 pub mod views;
 
 use std::sync::Arc;
