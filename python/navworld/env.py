@@ -152,9 +152,10 @@ class NavEnv(gym.Env):
         self._last: dict[str, np.ndarray] | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
         if seed is not None:
             seed = check_seed(seed)
+        super().reset(seed=seed)
+        if seed is not None:
             self._env = _core.Env(self.world, seed, self.split)
         elif self._env is None:
             # No seed yet: one drawn from Gymnasium's own entropy-seeded generator.

@@ -66,7 +66,6 @@ class NavVectorEnv(VectorEnv):
         self._batch = _core.Batch(self.world, seeds, self.split, min(self.num_threads, self.num_envs))
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
-        super().reset(seed=seed)
         if isinstance(seed, (list, tuple)):
             if len(seed) != self.num_envs:
                 raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seed)}")
@@ -76,6 +75,8 @@ class NavVectorEnv(VectorEnv):
         else:
             s = check_seed(seed)
             seeds = [(s + i) % 2**64 for i in range(self.num_envs)]
+        # Gymnasium's own generator (used for unseeded copies) follows the first seed given.
+        super().reset(seed=next((s for s in seeds if s is not None), None))
         if self._batch is None:
             self._new_batch([int(self.np_random.integers(0, 2**63)) if s is None else s for s in seeds])
         self._batch.reset(seeds, self._views, self._goals, self._rewards, self._terminated, self._truncated, self._info)
