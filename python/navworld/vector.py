@@ -13,7 +13,7 @@ from gymnasium.vector.utils import batch_space
 from . import _core
 from .env import NavEnv, check_seed, check_split, make_world
 
-_INFO_KEYS = ("node", "goal", "shortest", "steps", "outcome", "success")
+_INFO_KEYS = ("node", "goal", "shortest", "steps", "outcome")
 
 
 class NavVectorEnv(VectorEnv):
@@ -58,8 +58,14 @@ class NavVectorEnv(VectorEnv):
         self._rewards = np.zeros(n, np.float64)
         self._terminated = np.zeros(n, np.bool_)
         self._truncated = np.zeros(n, np.bool_)
-        self._info = np.zeros((n, 6), np.int64)
+        self._info = np.zeros((len(_INFO_KEYS), n), np.int64)
+        self._success = np.zeros(n, np.bool_)
         self._mask = np.ones(n, np.bool_)
+        # The info dict of copy=False: views of the buffers, built once.
+        self._info_views = {k: self._info[j] for j, k in enumerate(_INFO_KEYS)}
+        self._info_views["success"] = self._success
+        for k in list(self._info_views):
+            self._info_views["_" + k] = self._mask
         self._batch: _core.Batch | None = None
 
     def _new_batch(self, seeds: list[int]) -> None:
@@ -79,7 +85,7 @@ class NavVectorEnv(VectorEnv):
         super().reset(seed=next((s for s in seeds if s is not None), None))
         if self._batch is None:
             self._new_batch([int(self.np_random.integers(0, 2**63)) if s is None else s for s in seeds])
-        self._batch.reset(seeds, self._views, self._goals, self._rewards, self._terminated, self._truncated, self._info)
+        self._batch.reset(seeds, self._views, self._goals, self._rewards, self._terminated, self._truncated, self._info, self._success)
         return self._obs(), self._infos()
 
     def step(self, actions):
@@ -90,7 +96,7 @@ class NavVectorEnv(VectorEnv):
             raise ValueError(f"actions: expected {self.num_envs} integer actions in 0..3, got {a.dtype} array of shape {a.shape}")
         if a.dtype != np.int64:
             a = a.astype(np.int64)
-        self._batch.step(a, self._views, self._goals, self._rewards, self._terminated, self._truncated, self._info)
+        self._batch.step(a, self._views, self._goals, self._rewards, self._terminated, self._truncated, self._info, self._success)
         if self.copy:
             return self._obs(), self._rewards.copy(), self._terminated.copy(), self._truncated.copy(), self._infos()
         return self._obs(), self._rewards, self._terminated, self._truncated, self._infos()
@@ -101,12 +107,9 @@ class NavVectorEnv(VectorEnv):
         return {"view": self._views, "goal": self._goals}
 
     def _infos(self) -> dict[str, np.ndarray]:
-        info: dict[str, np.ndarray] = {}
-        for j, k in enumerate(_INFO_KEYS):
-            col = self._info[:, j]
-            info[k] = col.astype(np.bool_) if k == "success" else col.copy()
-            info["_" + k] = self._mask
-        return info
+        if not self.copy:
+            return self._info_views
+        return {k: (v if k.startswith("_") else v.copy()) for k, v in self._info_views.items()}
 
 
 __all__ = ["NavVectorEnv", "NavEnv"]

@@ -204,6 +204,7 @@ struct Out<'a, 'py> {
     terminated: PyReadwriteArray1<'py, bool>,
     truncated: PyReadwriteArray1<'py, bool>,
     info: PyReadwriteArray2<'py, i64>,
+    success: PyReadwriteArray1<'py, bool>,
     _p: std::marker::PhantomData<&'a ()>,
 }
 
@@ -222,16 +223,28 @@ impl Batch {
                 return Err(PyValueError::new_err(format!("{what}: expected {want} elements, got {len}")));
             }
         }
-        let info_out = out.info.as_slice_mut().map_err(|_| bad("info", format!("{n}x6 int64")))?;
-        if info_out.len() != n * 6 {
-            return Err(PyValueError::new_err(format!("info: expected {n}x6 elements, got {}", info_out.len())));
+        let info_out = out.info.as_slice_mut().map_err(|_| bad("info", format!("5x{n} int64")))?;
+        if info_out.len() != n * 5 {
+            return Err(PyValueError::new_err(format!("info: expected 5x{n} elements, got {}", info_out.len())));
+        }
+        let success = out.success.as_slice_mut().map_err(|_| bad("success", format!("{n} bool")))?;
+        if success.len() != n {
+            return Err(PyValueError::new_err(format!("success: expected {n} elements, got {}", success.len())));
         }
         let (batch, info) = (&mut self.batch, &mut self.info);
         py.detach(|| {
             guarded("the batch step", || {
                 f(batch, Slots { views, goals, rewards, terminated, truncated, info });
-                for (row, i) in info_out.chunks_exact_mut(6).zip(info.iter()) {
-                    row.copy_from_slice(&[i.node as i64, i.goal as i64, i.shortest as i64, i.steps as i64, i.outcome as i64, i.success as i64]);
+                // One row per field (node, goal, shortest, steps, outcome), so that each is a
+                // contiguous array on the Python side.
+                let fields: [fn(&StepInfo) -> i64; 5] = [|i| i.node as i64, |i| i.goal as i64, |i| i.shortest as i64, |i| i.steps as i64, |i| i.outcome as i64];
+                for (row, field) in info_out.chunks_exact_mut(n).zip(fields) {
+                    for (o, i) in row.iter_mut().zip(info.iter()) {
+                        *o = field(i);
+                    }
+                }
+                for (o, i) in success.iter_mut().zip(info.iter()) {
+                    *o = i.success;
                 }
                 Ok(())
             })
@@ -268,11 +281,12 @@ impl Batch {
         terminated: PyReadwriteArray1<'py, bool>,
         truncated: PyReadwriteArray1<'py, bool>,
         info: PyReadwriteArray2<'py, i64>,
+        success: PyReadwriteArray1<'py, bool>,
     ) -> PyResult<()> {
         if seeds.len() != self.batch.len() {
             return Err(PyValueError::new_err(format!("seed: expected {} seeds (or None), got {}", self.batch.len(), seeds.len())));
         }
-        let out = Out { views, goals, rewards, terminated, truncated, info, _p: Default::default() };
+        let out = Out { views, goals, rewards, terminated, truncated, info, success, _p: Default::default() };
         self.run(py, out, move |b, s| b.reset(&seeds, s))
     }
 
@@ -287,13 +301,14 @@ impl Batch {
         terminated: PyReadwriteArray1<'py, bool>,
         truncated: PyReadwriteArray1<'py, bool>,
         info: PyReadwriteArray2<'py, i64>,
+        success: PyReadwriteArray1<'py, bool>,
     ) -> PyResult<()> {
         let a = actions.as_slice().map_err(|_| PyValueError::new_err("actions: expected a contiguous int64 array"))?;
         if a.len() != self.batch.len() {
             return Err(PyValueError::new_err(format!("actions: expected {} actions, got {}", self.batch.len(), a.len())));
         }
         let acts = a.iter().map(|&x| action_of(x)).collect::<PyResult<Vec<_>>>()?;
-        let out = Out { views, goals, rewards, terminated, truncated, info, _p: Default::default() };
+        let out = Out { views, goals, rewards, terminated, truncated, info, success, _p: Default::default() };
         self.run(py, out, move |b, s| b.step(&acts, s))
     }
 

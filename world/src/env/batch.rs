@@ -133,11 +133,20 @@ pub struct Batch {
 }
 
 impl Batch {
-    /// `threads` is clamped to 1..=copies; the results never depend on it.
+    /// `threads` is clamped to 1..=copies; the results never depend on it. Only steps that
+    /// render (`per_visit` worlds) use more than the calling thread: elsewhere a step is a few
+    /// copies of stored bytes, microseconds for the whole batch, less than starting a thread.
     pub fn new(envs: Vec<NavEnv>, writer: ObsWriter, threads: usize) -> Batch {
         assert!(!envs.is_empty(), "a batch needs at least one copy");
         let n = envs.len();
-        Batch { envs, ended: vec![true; n], writer, threads: threads.clamp(1, n) }
+        let renders = envs[0].world().appearance.mode == crate::config::AppearanceMode::PerVisit;
+        let threads = if renders { threads.clamp(1, n) } else { 1 };
+        Batch { envs, ended: vec![true; n], writer, threads }
+    }
+
+    /// The threads a step runs on.
+    pub fn threads(&self) -> usize {
+        self.threads
     }
 
     pub fn len(&self) -> usize {
