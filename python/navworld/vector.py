@@ -91,11 +91,11 @@ class NavVectorEnv(VectorEnv):
     def step(self, actions):
         if self._batch is None:
             raise RuntimeError("step() before reset(): call reset() first")
-        a = np.asarray(actions)
-        if a.shape != (self.num_envs,) or not np.issubdtype(a.dtype, np.integer):
+        a = actions if type(actions) is np.ndarray and actions.dtype == np.int64 else np.asarray(actions)
+        if a.shape != (self.num_envs,) or a.dtype.kind not in "iu":
             raise ValueError(f"actions: expected {self.num_envs} integer actions in 0..3, got {a.dtype} array of shape {a.shape}")
-        if a.dtype != np.int64:
-            a = a.astype(np.int64)
+        if a.dtype != np.int64 or not a.flags.c_contiguous:
+            a = np.ascontiguousarray(a, dtype=np.int64)
         self._batch.step(a, self._views, self._goals, self._rewards, self._terminated, self._truncated, self._info, self._success)
         if self.copy:
             return self._obs(), self._rewards.copy(), self._terminated.copy(), self._truncated.copy(), self._infos()

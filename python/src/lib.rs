@@ -12,7 +12,7 @@ use navworld::config::WorldConfig;
 use navworld::env::batch::{Batch as RustBatch, ObsWriter, Slots, StepInfo};
 use navworld::env::{episodes, EnvSettings, NavEnv, Observation, Split, World as RustWorld};
 use navworld::map::Action;
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2, PyReadwriteArray3};
+use numpy::{PyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
@@ -197,39 +197,64 @@ struct Batch {
     info: Vec<StepInfo>,
 }
 
-struct Out<'a, 'py> {
-    views: PyReadwriteArray3<'py, u8>,
-    goals: PyReadwriteArray3<'py, u8>,
-    rewards: PyReadwriteArray1<'py, f64>,
-    terminated: PyReadwriteArray1<'py, bool>,
-    truncated: PyReadwriteArray1<'py, bool>,
-    info: PyReadwriteArray2<'py, i64>,
-    success: PyReadwriteArray1<'py, bool>,
-    _p: std::marker::PhantomData<&'a ()>,
+/// The caller's output arrays of one reset or step.
+struct Out<'py> {
+    views: Bound<'py, PyArray3<u8>>,
+    goals: Bound<'py, PyArray3<u8>>,
+    rewards: Bound<'py, PyArray1<f64>>,
+    terminated: Bound<'py, PyArray1<bool>>,
+    truncated: Bound<'py, PyArray1<bool>>,
+    info: Bound<'py, PyArray2<i64>>,
+    success: Bound<'py, PyArray1<bool>>,
+}
+
+/// A writable, C-contiguous array's elements (checked: `len` of them).
+fn writable<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(a: &'a Bound<'_, PyArray<T, D>>, what: &str, len: usize) -> PyResult<&'a mut [T]> {
+    if !a.is_contiguous() || a.len() != len || !a.readwrite_is_ok() {
+        return Err(PyValueError::new_err(format!("{what}: expected a writable C-contiguous array of {len} elements")));
+    }
+    // SAFETY: contiguous, writable, of `len` elements; the arrays are checked pairwise disjoint
+    // in `Batch::run` before any is written, and stay alive (bound) until the step returns.
+    unsafe { a.as_slice_mut() }.map_err(|_| PyValueError::new_err(format!("{what}: expected a C-contiguous array")))
+}
+
+trait ReadwriteOk {
+    fn readwrite_is_ok(&self) -> bool;
+}
+
+impl<T: numpy::Element, D: numpy::ndarray::Dimension> ReadwriteOk for Bound<'_, PyArray<T, D>> {
+    /// numpy's WRITEABLE flag (read-only views and frozen arrays lack it).
+    fn readwrite_is_ok(&self) -> bool {
+        // Through Python: the limited API hides the array struct's fields.
+        let py = self.py();
+        self.getattr(pyo3::intern!(py, "flags")).and_then(|f| f.getattr(pyo3::intern!(py, "writeable"))).and_then(|w| w.is_truthy()).unwrap_or(false)
+    }
 }
 
 impl Batch {
-    fn run<'py>(&mut self, py: Python<'py>, mut out: Out<'_, 'py>, f: impl FnOnce(&mut RustBatch, Slots<'_>) + Send) -> PyResult<()> {
+    fn run<'py>(&mut self, py: Python<'py>, out: Out<'py>, f: impl FnOnce(&mut RustBatch, Slots<'_>) + Send) -> PyResult<()> {
         let n = self.batch.len();
         let k = self.batch.writer().len();
-        let bad = |what: &str, want: String| PyValueError::new_err(format!("{what}: expected a C-contiguous array of {want}"));
-        let views = out.views.as_slice_mut().map_err(|_| bad("views", format!("{n} views of {k} bytes")))?;
-        let goals = out.goals.as_slice_mut().map_err(|_| bad("goals", format!("{n} views of {k} bytes")))?;
-        let rewards = out.rewards.as_slice_mut().map_err(|_| bad("rewards", format!("{n} float64")))?;
-        let terminated = out.terminated.as_slice_mut().map_err(|_| bad("terminated", format!("{n} bool")))?;
-        let truncated = out.truncated.as_slice_mut().map_err(|_| bad("truncated", format!("{n} bool")))?;
-        for (what, len, want) in [("views", views.len(), n * k), ("goals", goals.len(), n * k), ("rewards", rewards.len(), n), ("terminated", terminated.len(), n), ("truncated", truncated.len(), n)] {
-            if len != want {
-                return Err(PyValueError::new_err(format!("{what}: expected {want} elements, got {len}")));
-            }
-        }
-        let info_out = out.info.as_slice_mut().map_err(|_| bad("info", format!("5x{n} int64")))?;
-        if info_out.len() != n * 5 {
-            return Err(PyValueError::new_err(format!("info: expected 5x{n} elements, got {}", info_out.len())));
-        }
-        let success = out.success.as_slice_mut().map_err(|_| bad("success", format!("{n} bool")))?;
-        if success.len() != n {
-            return Err(PyValueError::new_err(format!("success: expected {n} elements, got {}", success.len())));
+        let views = writable(&out.views, "views", n * k)?;
+        let goals = writable(&out.goals, "goals", n * k)?;
+        let rewards = writable(&out.rewards, "rewards", n)?;
+        let terminated = writable(&out.terminated, "terminated", n)?;
+        let truncated = writable(&out.truncated, "truncated", n)?;
+        let info_out = writable(&out.info, "info", 5 * n)?;
+        let success = writable(&out.success, "success", n)?;
+        // Seven distinct buffers: two views of one array would alias the slices above.
+        let mut spans = [
+            (views.as_ptr() as usize, std::mem::size_of_val(views)),
+            (goals.as_ptr() as usize, std::mem::size_of_val(goals)),
+            (rewards.as_ptr() as usize, std::mem::size_of_val(rewards)),
+            (terminated.as_ptr() as usize, std::mem::size_of_val(terminated)),
+            (truncated.as_ptr() as usize, std::mem::size_of_val(truncated)),
+            (info_out.as_ptr() as usize, std::mem::size_of_val(info_out)),
+            (success.as_ptr() as usize, std::mem::size_of_val(success)),
+        ];
+        spans.sort_unstable();
+        if spans.windows(2).any(|w| w[0].0 + w[0].1 > w[1].0) {
+            return Err(PyValueError::new_err("the output arrays must not share memory"));
         }
         let (batch, info) = (&mut self.batch, &mut self.info);
         py.detach(|| {
@@ -275,18 +300,18 @@ impl Batch {
         &mut self,
         py: Python<'py>,
         seeds: Vec<Option<u64>>,
-        views: PyReadwriteArray3<'py, u8>,
-        goals: PyReadwriteArray3<'py, u8>,
-        rewards: PyReadwriteArray1<'py, f64>,
-        terminated: PyReadwriteArray1<'py, bool>,
-        truncated: PyReadwriteArray1<'py, bool>,
-        info: PyReadwriteArray2<'py, i64>,
-        success: PyReadwriteArray1<'py, bool>,
+        views: Bound<'py, PyArray3<u8>>,
+        goals: Bound<'py, PyArray3<u8>>,
+        rewards: Bound<'py, PyArray1<f64>>,
+        terminated: Bound<'py, PyArray1<bool>>,
+        truncated: Bound<'py, PyArray1<bool>>,
+        info: Bound<'py, PyArray2<i64>>,
+        success: Bound<'py, PyArray1<bool>>,
     ) -> PyResult<()> {
         if seeds.len() != self.batch.len() {
             return Err(PyValueError::new_err(format!("seed: expected {} seeds (or None), got {}", self.batch.len(), seeds.len())));
         }
-        let out = Out { views, goals, rewards, terminated, truncated, info, success, _p: Default::default() };
+        let out = Out { views, goals, rewards, terminated, truncated, info, success };
         self.run(py, out, move |b, s| b.reset(&seeds, s))
     }
 
@@ -295,20 +320,20 @@ impl Batch {
         &mut self,
         py: Python<'py>,
         actions: PyReadonlyArray1<'py, i64>,
-        views: PyReadwriteArray3<'py, u8>,
-        goals: PyReadwriteArray3<'py, u8>,
-        rewards: PyReadwriteArray1<'py, f64>,
-        terminated: PyReadwriteArray1<'py, bool>,
-        truncated: PyReadwriteArray1<'py, bool>,
-        info: PyReadwriteArray2<'py, i64>,
-        success: PyReadwriteArray1<'py, bool>,
+        views: Bound<'py, PyArray3<u8>>,
+        goals: Bound<'py, PyArray3<u8>>,
+        rewards: Bound<'py, PyArray1<f64>>,
+        terminated: Bound<'py, PyArray1<bool>>,
+        truncated: Bound<'py, PyArray1<bool>>,
+        info: Bound<'py, PyArray2<i64>>,
+        success: Bound<'py, PyArray1<bool>>,
     ) -> PyResult<()> {
         let a = actions.as_slice().map_err(|_| PyValueError::new_err("actions: expected a contiguous int64 array"))?;
         if a.len() != self.batch.len() {
             return Err(PyValueError::new_err(format!("actions: expected {} actions, got {}", self.batch.len(), a.len())));
         }
         let acts = a.iter().map(|&x| action_of(x)).collect::<PyResult<Vec<_>>>()?;
-        let out = Out { views, goals, rewards, terminated, truncated, info, success, _p: Default::default() };
+        let out = Out { views, goals, rewards, terminated, truncated, info, success };
         self.run(py, out, move |b, s| b.step(&acts, s))
     }
 
