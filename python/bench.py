@@ -3,7 +3,7 @@
 gymnasium.vector.AsyncVectorEnv over single NavEnvs, on the `fixed` and `per_visit` worlds with 1
 and 2 threads. Rounds alternate the order of the three, and the median round counts.
 
-    python python/bench.py [--envs-fixed 128] [--envs-per-visit 8] [--seconds 2] [--rounds 3]
+    python python/bench.py [--envs-fixed 32,128] [--envs-per-visit 8] [--seconds 2] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -70,16 +70,18 @@ def bench_async(appearance: str, n: int, seconds: float) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--envs-fixed", type=int, default=128)
-    ap.add_argument("--envs-per-visit", type=int, default=8)
+    ap.add_argument("--envs-fixed", default="32,128", help="copies on the fixed world (comma-separated)")
+    ap.add_argument("--envs-per-visit", default="8", help="copies on the per_visit world (comma-separated)")
+    ap.add_argument("--async-max-envs", type=int, default=32, help="AsyncVectorEnv starts a process per copy: only up to this many")
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--rounds", type=int, default=3)
     a = ap.parse_args()
     binary = rust_bin()
+    cases = [("fixed", int(n)) for n in a.envs_fixed.split(",")] + [("per_visit", int(n)) for n in a.envs_per_visit.split(",")]
     rows = []
-    for appearance, n in (("fixed", a.envs_fixed), ("per_visit", a.envs_per_visit)):
-        # AsyncVectorEnv's processes do not use our threads: measured once per world, in every round.
-        async_rates = []
+    for appearance, n in cases:
+        with_async = n <= a.async_max_envs
+        async_rates: list[float] = []
         for threads in (1, 2):
             vec, rust = [], []
             for r in range(a.rounds):
@@ -89,14 +91,17 @@ def main() -> None:
                         vec.append(bench_vector(appearance, n, threads, a.seconds))
                     elif which == "rust":
                         rust.append(bench_rust(binary, appearance, n, threads, a.seconds))
-                    elif threads == 1 or not async_rates:
+                    elif with_async and threads == 1:
+                        # AsyncVectorEnv's processes do not use our threads: measured in the 1-thread rounds.
                         async_rates.append(bench_async(appearance, n, a.seconds))
-            rows.append((appearance, n, threads, statistics.median(vec), statistics.median(rust)))
-        asy = statistics.median(async_rates)
-        rows = [(*row, asy) if row[0] == appearance else row for row in rows]
-    print(f"{'world':<10} {'copies':>6} {'threads':>7} {'vector':>12} {'rust':>12} {'async':>10} {'vector/rust':>11} {'vector/async':>12}")
+            rows.append([appearance, n, threads, statistics.median(vec), statistics.median(rust), None])
+        for row in rows:
+            if row[0] == appearance and row[1] == n and async_rates:
+                row[5] = statistics.median(async_rates)
+    print(f"{'world':<10} {'copies':>6} {'threads':>7} {'vector':>10} {'rust':>10} {'async':>8} {'vector/rust':>11} {'vector/async':>12}")
     for appearance, n, threads, vec, rust, asy in rows:
-        print(f"{appearance:<10} {n:>6} {threads:>7} {vec:>12.0f} {rust:>12.0f} {asy:>10.0f} {vec / rust:>11.2f} {vec / asy:>12.1f}")
+        asy_s, ratio = ("-", "-") if asy is None else (f"{asy:.0f}", f"{vec / asy:.1f}")
+        print(f"{appearance:<10} {n:>6} {threads:>7} {vec:>10.0f} {rust:>10.0f} {asy_s:>8} {vec / rust:>11.2f} {ratio:>12}")
 
 
 if __name__ == "__main__":
