@@ -12,8 +12,8 @@ if [[ ! -x "$venv/bin/python" ]]; then
 fi
 "$venv/bin/python" -m pip install -q --upgrade pip
 "$venv/bin/python" -m pip install -q "maturin>=1.5,<2" "gymnasium>=1,<2" numpy pytest
-# The package itself, built from python/ (its Rust crate depends on world/ by path).
+# The package itself, built from python/ (its Rust crate depends on world/ by path); its
+# dependencies (gymnasium, numpy) are the ones installed above.
 "$venv/bin/python" -m pip install -q --force-reinstall --no-deps ./python
-"$venv/bin/python" -m pip install -q ./python
 # The trace example the byte-equality tests compare against is built by the tests (cargo -p world).
 "$venv/bin/python" -m pytest -q python/tests "$@"
