@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Runs the whole test suite (unit and integration tests), after any missing set-up, and ends
-# with one summary line: passed / failed / ignored and the names of the failures.
+# Runs the whole test suite (unit and integration tests, then the Python package's pytest
+# suite), after any missing set-up, and ends with one summary line: passed / failed / ignored
+# (pytest's skipped) and the names of the failures.
 # Release mode, so the build is shared with ./launch.sh and the training smoke tests are quick.
 # Every test binary runs even when an earlier one fails (--no-fail-fast), so all failures show
 # at once. Extra arguments go to `cargo test` (a test name filter, `-p world`, ...).
@@ -15,5 +16,10 @@ trap 'rm -f "$log"' EXIT
 set +e
 cargo test --release --workspace --no-fail-fast "$@" 2>&1 | tee "$log"
 status=${PIPESTATUS[0]}
+# The Python package in a virtual environment of its own (.venv-python/); -rfE lists each
+# failure and error by name for the summary.
+scripts/test-python.sh -rfE 2>&1 | tee -a "$log"
+python_status=${PIPESTATUS[0]}
+[[ $python_status -ne 0 && $status -eq 0 ]] && status=$python_status
 set -e
 scripts/test-summary.sh "$log" "$status"

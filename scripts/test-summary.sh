@@ -14,6 +14,16 @@ awk -v status="$status" '
       if ($(i + 1) ~ /^ignored;?$/) ignored += $i
     }
   }
+  # The closing line of pytest (`3 failed, 40 passed, 1 skipped in 9.1s`) and its -rfE list.
+  /^(=+ )?[0-9]+ (passed|failed|skipped|errors?|deselected|xfailed|xpassed)(, [0-9]+ [a-z]+)* in [0-9.]+s( \([0-9:]+\))?( =+)?$/ {
+    for (i = 1; i <= NF; i++) {
+      w = $(i + 1); sub(/,$/, "", w)
+      if (w == "passed") passed += $i
+      if (w == "failed" || w == "error" || w == "errors") pyfailed += $i
+      if (w == "skipped") ignored += $i
+    }
+  }
+  /^(FAILED|ERROR) [^ ]+/ { n = $2; names = names (names ? ", " : "") n; pynamed++ }
   /^test .* \.\.\. FAILED$/ { sub(/^test /, ""); sub(/ \.\.\. FAILED$/, ""); names = names (names ? ", " : "") $0 }
   # A binary that crashed or could not start prints no FAILED line of its own; cargo names
   # each failed binary once per run, and again in its closing list.
@@ -22,6 +32,7 @@ awk -v status="$status" '
   /^error: [0-9]+ targets? failed:$/ { listing = 1; next }
   { listing = 0 }
   END {
+    failed += pyfailed
     line = sprintf("SUMMARY: %d passed, %d failed, %d ignored", passed, failed, ignored)
     if (names) line = line "; failed: " names
     if (binaries) line = line "; failing test binaries: " bins

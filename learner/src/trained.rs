@@ -74,7 +74,7 @@ pub fn test_settings(cfg: &Config, episodes: Option<u32>) -> EvalSettings {
     EvalSettings {
         episodes: episodes.unwrap_or(cfg.protocol.test_episodes),
         greedy: cfg.protocol.eval_greedy,
-        seed: cfg.run.seed.wrapping_mul(7919).wrapping_add(u64::MAX / 2),
+        seed: navrl::env::episodes::eval_seed(cfg.run.seed, navrl::env::episodes::test_salt()),
         split: navrl::env::Split::TRAIN,
         threads: cfg.protocol.eval_threads(),
     }

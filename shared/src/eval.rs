@@ -10,6 +10,7 @@ use tch::{Device, Kind};
 
 use crate::acting::{fresh_input, input_of, InputOf};
 use crate::env::{DrawLog, EnvSettings, NavEnv, Outcome, Shown, Split, Step, World};
+use crate::env::episodes::episode_seed;
 use crate::map::Action;
 use crate::model::batch::ViewBatchBuilder;
 use crate::model::{NodeInputs, ViewInput};
@@ -93,7 +94,7 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
     let mut state_in: Vec<Option<ViewInput>> = Vec::new();
     let mut goal_in: Vec<Option<ViewInput>> = Vec::new();
     for i in 0..s.episodes as u64 {
-        let mut e = NavEnv::with_split(world.clone(), env, s.seed.wrapping_mul(1_000_003).wrapping_add(i), s.split);
+        let mut e = NavEnv::with_split(world.clone(), env, episode_seed(s.seed, i), s.split);
         let o = e.reset(None);
         records.push(EpisodeRecord { start: o.node, goal: o.goal, path: Vec::new(), outcome: Outcome::Moved, episode_return: 0.0, success: false });
         state_in.push(fresh_input(&inputs, &o.state, o.state_view()));

@@ -361,7 +361,7 @@ impl Trainer {
         EvalSettings {
             episodes,
             greedy: self.cfg.protocol.eval_greedy,
-            seed: self.cfg.run.seed.wrapping_mul(7919).wrapping_add(salt),
+            seed: navrl::env::episodes::eval_seed(self.cfg.run.seed, salt),
             split,
             threads: self.cfg.protocol.eval_threads(),
         }
@@ -471,9 +471,9 @@ impl Trainer {
     /// The final test episodes, the last checkpoint and `summary.json`.
     pub fn finish(&mut self) -> Result<Summary> {
         let tests = self.cfg.protocol.test_episodes;
-        let r = self.evaluate(tests, u64::MAX / 2);
+        let r = self.evaluate(tests, navrl::env::episodes::test_salt());
         let split = |t: &Trainer, split: Split| {
-            let r = t.evaluate_split(tests, u64::MAX / 2, split);
+            let r = t.evaluate_split(tests, navrl::env::episodes::test_salt(), split);
             let result = SplitResult { success_rate: r.success_rate, mean_return: r.mean_return, mean_length: r.mean_length, episodes: r.episodes.len() };
             (result, r.draws)
         };

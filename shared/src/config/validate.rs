@@ -1,7 +1,6 @@
 //! Range checks that types alone cannot express. Each failure names the dotted key.
 
 use super::{Config, DeviceKind, LinkMode, RemoteConfig};
-use crate::map::generate;
 
 type Check = Result<(), (&'static str, String)>;
 
@@ -22,26 +21,10 @@ fn positive(x: f64, key: &'static str) -> Check {
 }
 
 pub(super) fn validate(c: &Config) -> Check {
+    // The world's own keys ([env], [render], [protocol]) are checked by the world crate, with
+    // the same rules the Python package applies to its arguments.
+    c.world().validate()?;
     let e = &c.env;
-    ensure(!e.map.is_empty(), "env.map", "must name a map (builtin:town02, generate:NxM[:seed=S] or a file)")?;
-    if generate::is_spec(&e.map) {
-        // Refused here, with the key, rather than when the environment loads the map.
-        generate::TownSpec::parse(&e.map).map_err(|err| ("env.map", err.to_string()))?;
-    }
-    ensure((16..=4096).contains(&e.image_height), "env.image_height", format!("must be 16..=4096 pixels, got {}", e.image_height))?;
-    ensure((16..=4096).contains(&e.image_width), "env.image_width", format!("must be 16..=4096 pixels, got {}", e.image_width))?;
-    ensure(e.max_episode_steps >= 1, "env.max_episode_steps", "must be at least 1")?;
-    for (key, v) in [("env.step_reward", e.step_reward), ("env.offroad_reward", e.offroad_reward), ("env.goal_reward", e.goal_reward)] {
-        ensure(v.is_finite(), key, "must be a finite number")?;
-    }
-    ensure((1..=256).contains(&e.variants), "env.variants", format!("must be 1..=256 conditions per node, got {}", e.variants))?;
-    for f in &e.held_out_families {
-        ensure(crate::render::Family::from_name(f).is_some(), "env.held_out_families", format!("`{f}` is not a condition family (expected clear, overcast, fog, rain or dusk)"))?;
-    }
-    ensure(e.held_out_families.len() < crate::render::Family::ALL.len(), "env.held_out_families", "must leave at least one family for training")?;
-    ensure((0.0..1.0).contains(&e.held_out_goals), "env.held_out_goals", format!("must be a fraction in [0, 1), got {}", e.held_out_goals))?;
-    ensure(c.render.fov_deg > 1.0 && c.render.fov_deg < 179.0, "render.fov_deg", format!("must be between 1 and 179 degrees, got {}", c.render.fov_deg))?;
-    positive(c.render.camera_height_m as f64, "render.camera_height_m")?;
 
     let m = &c.model;
     ensure(m.downsample >= 1 && m.downsample <= e.image_height.min(e.image_width) / 8, "model.downsample", format!("must be 1..={} for {}x{} views, got {}", e.image_height.min(e.image_width) / 8, e.image_height, e.image_width, m.downsample))?;
@@ -120,12 +103,6 @@ pub(super) fn validate(c: &Config) -> Check {
     ensure(r.listen.is_empty() || d.actors < d.max_actors, "distributed.actors", format!("must leave one of distributed.max_actors ({}) to the bridge of remote.listen, got {}", d.max_actors, d.actors))?;
     ensure((1..=d.max_actors).contains(&r.actors), "remote.actors", format!("must be 1..={} (distributed.max_actors), got {}", d.max_actors, r.actors))?;
     ensure(r.connect_timeout_s >= 1, "remote.connect_timeout_s", "must be at least 1")?;
-
-    let p = &c.protocol;
-    ensure(p.train_episodes >= 1, "protocol.train_episodes", "must be at least 1")?;
-    ensure(p.eval_every >= 1, "protocol.eval_every", "must be at least 1")?;
-    ensure(p.success_below_actions >= 1, "protocol.success_below_actions", "must be at least 1")?;
-    ensure(p.checkpoint_every >= 1, "protocol.checkpoint_every", "must be at least 1")?;
     Ok(())
 }
 
