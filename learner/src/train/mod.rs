@@ -150,6 +150,19 @@ pub fn peak_rss_mb() -> f64 {
     status_mb("VmHWM:")
 }
 
+/// Hands the free pages of glibc's heap back to the system. Batches of ever-changing shapes
+/// (their count of distinct views varies) leave freed blocks that glibc keeps: on a `per_visit`
+/// world the learner's heap held 1.7 GB of which about 0.1 GB was in use by episode 800, and
+/// `malloc_trim` gave 1.5 GB of it back. Called at each evaluation, it keeps the resident memory
+/// near what is in use; it changes no allocation's contents, so no result.
+fn release_free_heap() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns free pages of the allocator's own heaps to the kernel.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 /// This process's resident set size now, in MB (`perf/rss_mb`).
 pub fn rss_mb() -> f64 {
     status_mb("VmRSS:")
@@ -382,6 +395,7 @@ impl Trainer {
         while self.progress.episodes >= self.progress.next_eval {
             let at = self.progress.next_eval;
             let r = self.evaluate(self.cfg.protocol.eval_episodes, at);
+            release_free_heap();
             self.write_row(at, &r)?;
             self.progress.next_eval += self.cfg.protocol.eval_every;
         }
