@@ -70,3 +70,13 @@ pub fn pool(shape: InputShape, pixels: &[u8], out: &mut [u8]) {
 pub fn dequantize(q: u8) -> f32 {
     q as f32 / 255.0
 }
+
+/// Every view of `views` pooled, one `shape.input_len()` row per view in view order.
+pub fn pool_views(shape: InputShape, views: &crate::env::ViewSet) -> Vec<u8> {
+    let n = shape.input_len();
+    let mut pooled = vec![0u8; views.len() * n];
+    for (i, out) in pooled.chunks_exact_mut(n.max(1)).enumerate().take(views.len()) {
+        pool(shape, views.view(i), out);
+    }
+    pooled
+}

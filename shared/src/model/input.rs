@@ -7,7 +7,7 @@
 
 use crate::env::ViewSet;
 
-pub use navworld::pooled::{dequantize, pool, InputShape};
+pub use navworld::pooled::{dequantize, pool, pool_views, InputShape};
 
 /// Writes the network input of `pixels` into `out`: the [`pool`]ed view scaled to [0, 1].
 pub fn preprocess(shape: InputShape, pixels: &[u8], out: &mut [f32]) {
@@ -42,11 +42,7 @@ pub struct NodeInputs {
 impl NodeInputs {
     pub fn new(views: &ViewSet, downsample: u32) -> NodeInputs {
         let shape = InputShape::new(views.height, views.width, downsample);
-        let n = shape.input_len();
-        let mut pooled = vec![0u8; views.len() * n];
-        for (node, out) in pooled.chunks_exact_mut(n.max(1)).enumerate().take(views.len()) {
-            pool(shape, views.view(node), out);
-        }
+        let pooled = pool_views(shape, views);
         let data = pooled.iter().map(|&q| dequantize(q)).collect();
         NodeInputs { shape, pooled, data }
     }

@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use super::{NavEnv, Observation, Outcome, Shown, Step, World};
 use crate::map::Action;
-use crate::pooled::{pool, InputShape};
+use crate::pooled::{pool, pool_views, InputShape};
 
 /// Views as an observation shows them: whole (`downsample` 1) or pooled, with every stored
 /// picture pooled once up front so that only fresh pictures are pooled per step.
@@ -24,13 +24,7 @@ pub struct ObsWriter {
 impl ObsWriter {
     pub fn new(world: &World, downsample: u32) -> ObsWriter {
         let shape = InputShape::new(world.views.height, world.views.width, downsample);
-        let mut stored = Vec::new();
-        if downsample > 1 {
-            stored = vec![0u8; shape.input_len() * world.views.len()];
-            for (i, out) in stored.chunks_exact_mut(shape.input_len()).enumerate() {
-                pool(shape, world.views.view(i), out);
-            }
-        }
+        let stored = if downsample > 1 { pool_views(shape, &world.views) } else { Vec::new() };
         ObsWriter { shape, stored: Arc::new(stored) }
     }
 
@@ -219,13 +213,7 @@ impl Batch {
         assert_eq!(seeds.len(), self.envs.len(), "one seed (or None) per copy");
         let slots = self.split(slots);
         let writer = self.writer.clone();
-        self.each(slots, |i, e, ended, s| {
-            let o = e.reset(seeds[i]);
-            writer.write_obs(&o, s.view, s.goal);
-            (*s.reward, *s.terminated, *s.truncated) = (0.0, false, false);
-            *s.info = StepInfo::of_reset(e, &o);
-            *ended = false;
-        });
+        self.each(slots, |i, e, ended, s| start(&writer, e, seeds[i], ended, s));
     }
 
     /// One step of every copy (`actions[i]` for copy i); a copy whose episode ended on its last
@@ -236,12 +224,7 @@ impl Batch {
         let writer = self.writer.clone();
         self.each(slots, |i, e, ended, s| {
             if *ended {
-                let o = e.reset(None);
-                writer.write_obs(&o, s.view, s.goal);
-                (*s.reward, *s.terminated, *s.truncated) = (0.0, false, false);
-                *s.info = StepInfo::of_reset(e, &o);
-                *ended = false;
-                return;
+                return start(&writer, e, None, ended, s);
             }
             let st = e.step(actions[i]);
             writer.write_obs(&st.obs, s.view, s.goal);
@@ -250,6 +233,15 @@ impl Batch {
             *ended = st.terminated || st.truncated;
         });
     }
+}
+
+/// Starts a new episode on one copy and writes its first observation (reward 0, no flag set).
+fn start(writer: &ObsWriter, e: &mut NavEnv, seed: Option<u64>, ended: &mut bool, s: Slot<'_>) {
+    let o = e.reset(seed);
+    writer.write_obs(&o, s.view, s.goal);
+    (*s.reward, *s.terminated, *s.truncated) = (0.0, false, false);
+    *s.info = StepInfo::of_reset(e, &o);
+    *ended = false;
 }
 
 #[cfg(test)]
