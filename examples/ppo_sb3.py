@@ -15,7 +15,9 @@ import time
 
 import gymnasium as gym
 import numpy as np
+import torch
 from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
 import navworld
@@ -32,6 +34,30 @@ class Channels(gym.ObservationWrapper):
         return {k: v[None] for k, v in obs.items()}
 
 
+class Progress(BaseCallback):
+    """Prints the training's rate and its recent episodes' return and length every `every` steps."""
+
+    def __init__(self, every: int, total: int, csv: str | None):
+        super().__init__()
+        self.every, self.total, self.next = every, total, every
+        self.start = time.time()
+        self.csv = open(csv, "w", buffering=1) if csv else None
+        if self.csv:
+            self.csv.write("steps,seconds,episodes_mean_return,episodes_mean_length\n")
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.next:
+            self.next += self.every
+            eps = list(self.model.ep_info_buffer)
+            ret = np.mean([e["r"] for e in eps]) if eps else float("nan")
+            length = np.mean([e["l"] for e in eps]) if eps else float("nan")
+            rate = self.num_timesteps / max(time.time() - self.start, 1e-9)
+            if self.csv:
+                self.csv.write(f"{self.num_timesteps},{time.time() - self.start:.1f},{ret:.4f},{length:.3f}\n")
+            print(f"{self.num_timesteps}/{self.total} steps  {rate:.0f} steps/s  last {len(eps)} episodes: mean return {ret:.2f}, mean length {length:.1f}", flush=True)
+        return True
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--env", default="navrl/Town02-v0")
@@ -41,7 +67,11 @@ def main() -> None:
     ap.add_argument("--downsample", type=int, default=4)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--test-episodes", type=int, default=100)
+    ap.add_argument("--threads", type=int, default=1, help="torch's CPU threads")
+    ap.add_argument("--progress-every", type=int, default=10_000, help="print progress every this many steps")
+    ap.add_argument("--csv", default=None, help="also write the progress rows to this CSV file")
     a = ap.parse_args()
+    torch.set_num_threads(a.threads)
     env_kwargs = {"downsample": a.downsample}
     # cnn: (1, H, W) images, one Nature CNN per view; mlp: SB3's CombinedExtractor flattens the
     # (H, W) boxes, which it does not take for images.
@@ -49,7 +79,7 @@ def main() -> None:
     venv = make_vec_env(a.env, n_envs=a.envs, seed=a.seed, env_kwargs=env_kwargs, wrapper_class=wrapper)
     model = PPO("MultiInputPolicy", venv, n_steps=128, batch_size=256, n_epochs=4, learning_rate=3e-4, ent_coef=0.01, gamma=0.99, seed=a.seed, verbose=0)
     start = time.time()
-    model.learn(total_timesteps=a.steps)
+    model.learn(total_timesteps=a.steps, callback=Progress(a.progress_every, a.steps, a.csv))
     trained = time.time() - start
 
     def policy(obs):

@@ -1,9 +1,10 @@
 """Steps per second, side by side in one run: the vector environment from Python
 (NavVectorEnv), the same copies driven directly from Rust (world/examples/bench_env.rs) and
 gymnasium.vector.AsyncVectorEnv over single NavEnvs, on the `fixed` and `per_visit` worlds with 1
-and 2 threads. Rounds alternate the order of the three, and the median round counts.
+and 2 threads. Rounds alternate the order of the three; rates are the median round's, and
+vector/rust the median of the rounds' own ratios.
 
-    python python/bench.py [--envs-fixed 32,128] [--envs-per-visit 8] [--seconds 2] [--rounds 3]
+    python python/bench.py [--envs-fixed 32,128] [--envs-per-visit 8] [--seconds 2] [--rounds 5]
 """
 
 from __future__ import annotations
@@ -41,10 +42,13 @@ def actions(n: int) -> np.ndarray:
 
 def timed(step, n: int, seconds: float) -> float:
     acts = actions(n)
+    rows = list(acts)
     start, k = time.perf_counter(), 0
+    # The clock is read every 16 steps, as the Rust loop's own overhead is a few instructions.
     while time.perf_counter() - start < seconds:
-        step(acts[k % len(acts)])
-        k += 1
+        for a in rows[k % len(rows) : k % len(rows) + 16]:
+            step(a)
+        k += 16
     return k * n / (time.perf_counter() - start)
 
 
@@ -74,7 +78,7 @@ def main() -> None:
     ap.add_argument("--envs-per-visit", default="8", help="copies on the per_visit world (comma-separated)")
     ap.add_argument("--async-max-envs", type=int, default=32, help="AsyncVectorEnv starts a process per copy: only up to this many")
     ap.add_argument("--seconds", type=float, default=2.0)
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=5)
     a = ap.parse_args()
     binary = rust_bin()
     cases = [("fixed", int(n)) for n in a.envs_fixed.split(",")] + [("per_visit", int(n)) for n in a.envs_per_visit.split(",")]
@@ -94,14 +98,16 @@ def main() -> None:
                     elif with_async and threads == 1:
                         # AsyncVectorEnv's processes do not use our threads: measured in the 1-thread rounds.
                         async_rates.append(bench_async(appearance, n, a.seconds))
-            rows.append([appearance, n, threads, statistics.median(vec), statistics.median(rust), None])
+            # The ratio of each round's two rates (measured minutes apart at most), then the median.
+            ratio = statistics.median(v / r for v, r in zip(vec, rust))
+            rows.append([appearance, n, threads, statistics.median(vec), statistics.median(rust), None, ratio])
         for row in rows:
             if row[0] == appearance and row[1] == n and async_rates:
                 row[5] = statistics.median(async_rates)
     print(f"{'world':<10} {'copies':>6} {'threads':>7} {'vector':>10} {'rust':>10} {'async':>8} {'vector/rust':>11} {'vector/async':>12}")
-    for appearance, n, threads, vec, rust, asy in rows:
+    for appearance, n, threads, vec, rust, asy, vr in rows:
         asy_s, ratio = ("-", "-") if asy is None else (f"{asy:.0f}", f"{vec / asy:.1f}")
-        print(f"{appearance:<10} {n:>6} {threads:>7} {vec:>10.0f} {rust:>10.0f} {asy_s:>8} {vec / rust:>11.2f} {ratio:>12}")
+        print(f"{appearance:<10} {n:>6} {threads:>7} {vec:>10.0f} {rust:>10.0f} {asy_s:>8} {vr:>11.2f} {ratio:>12}")
 
 
 if __name__ == "__main__":

@@ -52,24 +52,19 @@ class NavVectorEnv(VectorEnv):
         self.single_action_space = spaces.Discrete(3)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        n = self.num_envs
-        self._views = np.zeros((n, h, w), np.uint8)
-        self._goals = np.zeros((n, h, w), np.uint8)
-        self._rewards = np.zeros(n, np.float64)
-        self._terminated = np.zeros(n, np.bool_)
-        self._truncated = np.zeros(n, np.bool_)
-        self._info = np.zeros((len(_INFO_KEYS), n), np.int64)
-        self._success = np.zeros(n, np.bool_)
-        self._mask = np.ones(n, np.bool_)
-        # The info dict of copy=False: views of the buffers, built once.
-        self._info_views = {k: self._info[j] for j, k in enumerate(_INFO_KEYS)}
-        self._info_views["success"] = self._success
-        for k in list(self._info_views):
-            self._info_views["_" + k] = self._mask
         self._batch: _core.Batch | None = None
 
     def _new_batch(self, seeds: list[int]) -> None:
         self._batch = _core.Batch(self.world, seeds, self.split, min(self.num_threads, self.num_envs))
+        # The batch's own arrays, which every reset and step fills in place.
+        self._views, self._goals, self._rewards, self._terminated, self._truncated, info, self._success = self._batch.buffers()
+        mask = np.ones(self.num_envs, np.bool_)
+        # The observation and info dicts of copy=False: views of the buffers, built once.
+        self._obs_views = {"view": self._views, "goal": self._goals}
+        self._info_views = {k: info[j] for j, k in enumerate(_INFO_KEYS)}
+        self._info_views["success"] = self._success
+        for k in list(self._info_views):
+            self._info_views["_" + k] = mask
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         if isinstance(seed, (list, tuple)):
@@ -85,26 +80,32 @@ class NavVectorEnv(VectorEnv):
         super().reset(seed=next((s for s in seeds if s is not None), None))
         if self._batch is None:
             self._new_batch([int(self.np_random.integers(0, 2**63)) if s is None else s for s in seeds])
-        self._batch.reset(seeds, self._views, self._goals, self._rewards, self._terminated, self._truncated, self._info, self._success)
+        self._batch.reset(seeds)
         return self._obs(), self._infos()
 
     def step(self, actions):
-        if self._batch is None:
-            raise RuntimeError("step() before reset(): call reset() first")
-        a = actions if type(actions) is np.ndarray and actions.dtype == np.int64 else np.asarray(actions)
-        if a.shape != (self.num_envs,) or a.dtype.kind not in "iu":
-            raise ValueError(f"actions: expected {self.num_envs} integer actions in 0..3, got {a.dtype} array of shape {a.shape}")
-        if a.dtype != np.int64 or not a.flags.c_contiguous:
-            a = np.ascontiguousarray(a, dtype=np.int64)
-        self._batch.step(a, self._views, self._goals, self._rewards, self._terminated, self._truncated, self._info, self._success)
+        try:
+            # The common case, an int64 array of one action per copy, goes straight to Rust,
+            # which checks it; anything else is converted (or refused) below.
+            self._batch.step(actions)
+        except (AttributeError, TypeError, ValueError):
+            self._batch_step_converted(actions)
         if self.copy:
             return self._obs(), self._rewards.copy(), self._terminated.copy(), self._truncated.copy(), self._infos()
-        return self._obs(), self._rewards, self._terminated, self._truncated, self._infos()
+        return self._obs_views, self._rewards, self._terminated, self._truncated, self._info_views
+
+    def _batch_step_converted(self, actions) -> None:
+        if self._batch is None:
+            raise RuntimeError("step() before reset(): call reset() first")
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs,) or a.dtype.kind not in "iu":
+            raise ValueError(f"actions: expected {self.num_envs} integer actions in 0..3, got {a.dtype} array of shape {a.shape}")
+        self._batch.step(np.ascontiguousarray(a, dtype=np.int64))
 
     def _obs(self) -> dict[str, np.ndarray]:
         if self.copy:
             return {"view": self._views.copy(), "goal": self._goals.copy()}
-        return {"view": self._views, "goal": self._goals}
+        return self._obs_views
 
     def _infos(self) -> dict[str, np.ndarray]:
         if not self.copy:

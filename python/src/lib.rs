@@ -12,7 +12,7 @@ use navworld::config::WorldConfig;
 use navworld::env::batch::{Batch as RustBatch, ObsWriter, Slots, StepInfo};
 use navworld::env::{episodes, EnvSettings, NavEnv, Observation, Split, World as RustWorld};
 use navworld::map::Action;
-use numpy::{PyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
@@ -190,72 +190,51 @@ impl Env {
     }
 }
 
-/// N copies stepped on Rust threads, writing into the caller's numpy arrays.
+/// N copies stepped on Rust threads, writing into numpy arrays the batch owns.
+///
+/// The batch allocates its output arrays once and hands them to Python (`buffers`); each step
+/// writes into them. Owning them is what keeps a step's call short: no argument arrays to check
+/// for shape, contiguity, writability and aliasing on every call.
 #[pyclass(module = "navworld._core")]
 struct Batch {
     batch: RustBatch,
     info: Vec<StepInfo>,
+    out: Out,
 }
 
-/// The caller's output arrays of one reset or step.
-struct Out<'py> {
-    views: Bound<'py, PyArray3<u8>>,
-    goals: Bound<'py, PyArray3<u8>>,
-    rewards: Bound<'py, PyArray1<f64>>,
-    terminated: Bound<'py, PyArray1<bool>>,
-    truncated: Bound<'py, PyArray1<bool>>,
-    info: Bound<'py, PyArray2<i64>>,
-    success: Bound<'py, PyArray1<bool>>,
-}
-
-/// A writable, C-contiguous array's elements (checked: `len` of them).
-fn writable<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(a: &'a Bound<'_, PyArray<T, D>>, what: &str, len: usize) -> PyResult<&'a mut [T]> {
-    if !a.is_contiguous() || a.len() != len || !a.readwrite_is_ok() {
-        return Err(PyValueError::new_err(format!("{what}: expected a writable C-contiguous array of {len} elements")));
-    }
-    // SAFETY: contiguous, writable, of `len` elements; the arrays are checked pairwise disjoint
-    // in `Batch::run` before any is written, and stay alive (bound) until the step returns.
-    unsafe { a.as_slice_mut() }.map_err(|_| PyValueError::new_err(format!("{what}: expected a C-contiguous array")))
-}
-
-trait ReadwriteOk {
-    fn readwrite_is_ok(&self) -> bool;
-}
-
-impl<T: numpy::Element, D: numpy::ndarray::Dimension> ReadwriteOk for Bound<'_, PyArray<T, D>> {
-    /// numpy's WRITEABLE flag (read-only views and frozen arrays lack it).
-    fn readwrite_is_ok(&self) -> bool {
-        // Through Python: the limited API hides the array struct's fields.
-        let py = self.py();
-        self.getattr(pyo3::intern!(py, "flags")).and_then(|f| f.getattr(pyo3::intern!(py, "writeable"))).and_then(|w| w.is_truthy()).unwrap_or(false)
-    }
+/// The batch's output arrays: C-contiguous, writable, distinct, never resized (the batch holds
+/// a reference, so numpy refuses to resize them in place).
+struct Out {
+    views: Py<PyArray3<u8>>,
+    goals: Py<PyArray3<u8>>,
+    rewards: Py<PyArray1<f64>>,
+    terminated: Py<PyArray1<bool>>,
+    truncated: Py<PyArray1<bool>>,
+    info: Py<PyArray2<i64>>,
+    success: Py<PyArray1<bool>>,
 }
 
 impl Batch {
-    fn run<'py>(&mut self, py: Python<'py>, out: Out<'py>, f: impl FnOnce(&mut RustBatch, Slots<'_>) + Send) -> PyResult<()> {
+    fn run(&mut self, py: Python<'_>, f: impl FnOnce(&mut RustBatch, Slots<'_>) + Send) -> PyResult<()> {
         let n = self.batch.len();
-        let k = self.batch.writer().len();
-        let views = writable(&out.views, "views", n * k)?;
-        let goals = writable(&out.goals, "goals", n * k)?;
-        let rewards = writable(&out.rewards, "rewards", n)?;
-        let terminated = writable(&out.terminated, "terminated", n)?;
-        let truncated = writable(&out.truncated, "truncated", n)?;
-        let info_out = writable(&out.info, "info", 5 * n)?;
-        let success = writable(&out.success, "success", n)?;
-        // Seven distinct buffers: two views of one array would alias the slices above.
-        let mut spans = [
-            (views.as_ptr() as usize, std::mem::size_of_val(views)),
-            (goals.as_ptr() as usize, std::mem::size_of_val(goals)),
-            (rewards.as_ptr() as usize, std::mem::size_of_val(rewards)),
-            (terminated.as_ptr() as usize, std::mem::size_of_val(terminated)),
-            (truncated.as_ptr() as usize, std::mem::size_of_val(truncated)),
-            (info_out.as_ptr() as usize, std::mem::size_of_val(info_out)),
-            (success.as_ptr() as usize, std::mem::size_of_val(success)),
-        ];
-        spans.sort_unstable();
-        if spans.windows(2).any(|w| w[0].0 + w[0].1 > w[1].0) {
-            return Err(PyValueError::new_err("the output arrays must not share memory"));
-        }
+        let o = &self.out;
+        let (views, goals, rewards) = (o.views.bind(py), o.goals.bind(py), o.rewards.bind(py));
+        let (terminated, truncated, info_out, success) = (o.terminated.bind(py), o.truncated.bind(py), o.info.bind(py), o.success.bind(py));
+        let err = |what: &str| PyRuntimeError::new_err(format!("the batch's {what} array is no longer C-contiguous"));
+        // SAFETY: the arrays were made by `Batch::new`, C-contiguous and pairwise distinct, and
+        // stay alive (held by the batch and bound here) until the step returns. Python code can
+        // read them while the GIL is released, as with any buffer a native step fills.
+        let (views, goals, rewards, terminated, truncated, info_out, success) = unsafe {
+            (
+                views.as_slice_mut().map_err(|_| err("views"))?,
+                goals.as_slice_mut().map_err(|_| err("goals"))?,
+                rewards.as_slice_mut().map_err(|_| err("rewards"))?,
+                terminated.as_slice_mut().map_err(|_| err("terminated"))?,
+                truncated.as_slice_mut().map_err(|_| err("truncated"))?,
+                info_out.as_slice_mut().map_err(|_| err("info"))?,
+                success.as_slice_mut().map_err(|_| err("success"))?,
+            )
+        };
         let (batch, info) = (&mut self.batch, &mut self.info);
         py.detach(|| {
             guarded("the batch step", || {
@@ -281,7 +260,7 @@ impl Batch {
 impl Batch {
     /// Copy i is seeded `seeds[i]` and draws from `split`; `threads` step them (1..=len(seeds)).
     #[new]
-    fn new(world: Py<World>, seeds: Vec<u64>, split: &str, threads: usize) -> PyResult<Batch> {
+    fn new(py: Python<'_>, world: Py<World>, seeds: Vec<u64>, split: &str, threads: usize) -> PyResult<Batch> {
         let split = split_of(split)?;
         if seeds.is_empty() {
             return Err(PyValueError::new_err("num_envs: expected at least 1 copy"));
@@ -292,49 +271,49 @@ impl Batch {
         let w = world.get();
         let envs = seeds.iter().map(|&s| NavEnv::with_split(w.world.clone(), w.settings, s, split)).collect::<Vec<_>>();
         let n = envs.len();
-        Ok(Batch { batch: RustBatch::new(envs, w.writer.clone(), threads), info: vec![StepInfo::default(); n] })
+        let (h, wd) = (w.writer.shape.net_height(), w.writer.shape.net_width());
+        let out = Out {
+            views: PyArray3::zeros(py, [n, h, wd], false).unbind(),
+            goals: PyArray3::zeros(py, [n, h, wd], false).unbind(),
+            rewards: PyArray1::zeros(py, n, false).unbind(),
+            terminated: PyArray1::zeros(py, n, false).unbind(),
+            truncated: PyArray1::zeros(py, n, false).unbind(),
+            info: PyArray2::zeros(py, [5, n], false).unbind(),
+            success: PyArray1::zeros(py, n, false).unbind(),
+        };
+        Ok(Batch { batch: RustBatch::new(envs, w.writer.clone(), threads), info: vec![StepInfo::default(); n], out })
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn reset<'py>(
-        &mut self,
+    /// The arrays every reset and step writes: (views, goals, rewards, terminated, truncated,
+    /// info rows node/goal/shortest/steps/outcome, success).
+    #[allow(clippy::type_complexity)]
+    fn buffers<'py>(
+        &self,
         py: Python<'py>,
-        seeds: Vec<Option<u64>>,
-        views: Bound<'py, PyArray3<u8>>,
-        goals: Bound<'py, PyArray3<u8>>,
-        rewards: Bound<'py, PyArray1<f64>>,
-        terminated: Bound<'py, PyArray1<bool>>,
-        truncated: Bound<'py, PyArray1<bool>>,
-        info: Bound<'py, PyArray2<i64>>,
-        success: Bound<'py, PyArray1<bool>>,
-    ) -> PyResult<()> {
+    ) -> (Bound<'py, PyArray3<u8>>, Bound<'py, PyArray3<u8>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray2<i64>>, Bound<'py, PyArray1<bool>>)
+    {
+        let o = &self.out;
+        (o.views.bind(py).clone(), o.goals.bind(py).clone(), o.rewards.bind(py).clone(), o.terminated.bind(py).clone(), o.truncated.bind(py).clone(), o.info.bind(py).clone(), o.success.bind(py).clone())
+    }
+
+    fn reset(&mut self, py: Python<'_>, seeds: Vec<Option<u64>>) -> PyResult<()> {
         if seeds.len() != self.batch.len() {
             return Err(PyValueError::new_err(format!("seed: expected {} seeds (or None), got {}", self.batch.len(), seeds.len())));
         }
-        let out = Out { views, goals, rewards, terminated, truncated, info, success };
-        self.run(py, out, move |b, s| b.reset(&seeds, s))
+        self.run(py, move |b, s| b.reset(&seeds, s))
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        actions: PyReadonlyArray1<'py, i64>,
-        views: Bound<'py, PyArray3<u8>>,
-        goals: Bound<'py, PyArray3<u8>>,
-        rewards: Bound<'py, PyArray1<f64>>,
-        terminated: Bound<'py, PyArray1<bool>>,
-        truncated: Bound<'py, PyArray1<bool>>,
-        info: Bound<'py, PyArray2<i64>>,
-        success: Bound<'py, PyArray1<bool>>,
-    ) -> PyResult<()> {
-        let a = actions.as_slice().map_err(|_| PyValueError::new_err("actions: expected a contiguous int64 array"))?;
+    /// `actions`: a C-contiguous int64 array of one action per copy.
+    fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
+        let expected = || PyValueError::new_err(format!("actions: expected a C-contiguous int64 array of {} actions", self.batch.len()));
+        let a = actions.cast::<PyArray1<i64>>().map_err(|_| expected())?;
+        // SAFETY: read once, here, with the GIL held; the actions are copied before it is released.
+        let a = unsafe { a.as_slice() }.map_err(|_| expected())?;
         if a.len() != self.batch.len() {
             return Err(PyValueError::new_err(format!("actions: expected {} actions, got {}", self.batch.len(), a.len())));
         }
         let acts = a.iter().map(|&x| action_of(x)).collect::<PyResult<Vec<_>>>()?;
-        let out = Out { views, goals, rewards, terminated, truncated, info, success };
-        self.run(py, out, move |b, s| b.step(&acts, s))
+        self.run(py, move |b, s| b.step(&acts, s))
     }
 
     fn __len__(&self) -> usize {
