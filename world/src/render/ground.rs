@@ -10,45 +10,45 @@ use super::roads::{Roads, Seg};
 use crate::map::geometry::Vec2;
 
 /// Half width of painted lines, metres.
-const LINE_HW: f32 = 0.075;
+pub(crate) const LINE_HW: f32 = 0.075;
 /// Edge lines run this far inside the asphalt edge.
-const EDGE_INSET: f32 = 0.3;
-const DASH_PERIOD: f32 = 6.0;
-const DASH_ON: f32 = 3.0;
+pub(crate) const EDGE_INSET: f32 = 0.3;
+pub(crate) const DASH_PERIOD: f32 = 6.0;
+pub(crate) const DASH_ON: f32 = 3.0;
 /// Centre dashes end this far beyond the junction box.
-const DASH_GAP: f32 = 1.5;
-const STOP_HW: f32 = 0.2;
+pub(crate) const DASH_GAP: f32 = 1.5;
+pub(crate) const STOP_HW: f32 = 0.2;
 /// Stop lines sit this far outside the junction box.
-const STOP_GAP: f32 = 0.6;
-const CURB_W: f32 = 0.25;
-const SIDEWALK_TILE: f32 = 2.0;
+pub(crate) const STOP_GAP: f32 = 0.6;
+pub(crate) const CURB_W: f32 = 0.25;
+pub(crate) const SIDEWALK_TILE: f32 = 2.0;
 /// At most this many segments are considered for one point (junctions have 4 or fewer).
-const MAX_NEAR: usize = 16;
+pub(crate) const MAX_NEAR: usize = 16;
 
-const ASPHALT: f32 = 0.27;
-const PAINT: f32 = 0.84;
-const CENTRE_PAINT: f32 = 0.74;
-const CURB: f32 = 0.70;
-const SIDEWALK: f32 = 0.58;
-const VERGE: f32 = 0.42;
+pub(crate) const ASPHALT: f32 = 0.27;
+pub(crate) const PAINT: f32 = 0.84;
+pub(crate) const CENTRE_PAINT: f32 = 0.74;
+pub(crate) const CURB: f32 = 0.70;
+pub(crate) const SIDEWALK: f32 = 0.58;
+pub(crate) const VERGE: f32 = 0.42;
 
 /// Share of each material's brightness that soaking it takes away (wet asphalt darkens most).
-const WET_ASPHALT: f32 = 0.35;
-const WET_SIDEWALK: f32 = 0.22;
-const WET_CURB: f32 = 0.18;
-const WET_VERGE: f32 = 0.25;
-const WET_PAINT: f32 = 0.12;
+pub(crate) const WET_ASPHALT: f32 = 0.35;
+pub(crate) const WET_SIDEWALK: f32 = 0.22;
+pub(crate) const WET_CURB: f32 = 0.18;
+pub(crate) const WET_VERGE: f32 = 0.25;
+pub(crate) const WET_PAINT: f32 = 0.12;
 /// Extra amplitude of the asphalt's coarse and fine grain on a fully wet road.
-const WET_GRAIN: (f32, f32) = (0.04, 0.09);
+pub(crate) const WET_GRAIN: (f32, f32) = (0.04, 0.09);
 /// Puddles: noise frequency (per metre), the noise levels where they begin and are full, and
 /// how much darker their bottoms look.
-const PUDDLE_FREQ: f32 = 0.35;
-const PUDDLE_LEVELS: (f32, f32) = (0.58, 0.72);
-const PUDDLE_DARK: f32 = 0.35;
+pub(crate) const PUDDLE_FREQ: f32 = 0.35;
+pub(crate) const PUDDLE_LEVELS: (f32, f32) = (0.58, 0.72);
+pub(crate) const PUDDLE_DARK: f32 = 0.35;
 /// Gloss of wet asphalt outside puddles (puddles are fully glossy).
-const WET_SHEEN: f32 = 0.35;
+pub(crate) const WET_SHEEN: f32 = 0.35;
 /// Salt of the puddle noise.
-const PUDDLE_SALT: u32 = 0x00C0_FFEE;
+pub(crate) const PUDDLE_SALT: u32 = 0x00C0_FFEE;
 
 /// What a ground point looks like.
 pub(crate) struct Surface {

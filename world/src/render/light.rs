@@ -210,8 +210,8 @@ impl SunShadow {
 
 /// The fog of one distance.
 pub(crate) struct Fog {
-    keep: f32,
-    colour: f32,
+    pub(crate) keep: f32,
+    pub(crate) colour: f32,
 }
 
 impl Fog {

@@ -11,6 +11,7 @@
 
 mod cars;
 pub mod condition;
+pub mod fast;
 pub mod font;
 mod ground;
 mod light;
@@ -26,6 +27,7 @@ pub mod view;
 
 pub use overview::{edge_curve, node_pixels, render_overview, OverviewEdge, OverviewNode};
 pub use condition::{Condition, Family};
+pub use fast::FastRenderer;
 pub use view::{render_views, Renderer};
 
 /// Settings of the procedural camera renderer.

@@ -37,8 +37,8 @@ const fn mix(mut h: u32) -> u32 {
 
 /// Value noise reads its lattice from this table, which tiles every `LATTICE` units: hashing four
 /// corners per sample was the renderer's single largest cost.
-const LATTICE: u32 = 64;
-static TABLE: [f32; (LATTICE * LATTICE) as usize] = lattice_table();
+pub(crate) const LATTICE: u32 = 64;
+pub(crate) static TABLE: [f32; (LATTICE * LATTICE) as usize] = lattice_table();
 
 const fn lattice_table() -> [f32; (LATTICE * LATTICE) as usize] {
     let mut t = [0.0; (LATTICE * LATTICE) as usize];
@@ -65,7 +65,7 @@ pub(crate) fn lerp(a: f32, b: f32, t: f32) -> f32 {
     a + (b - a) * t
 }
 
-fn smooth(t: f32) -> f32 {
+pub(crate) fn smooth(t: f32) -> f32 {
     t * t * (3.0 - 2.0 * t)
 }
 
@@ -97,7 +97,7 @@ pub(crate) fn min(a: f32, b: f32) -> f32 {
     }
 }
 
-fn unit(x: f32) -> f32 {
+pub(crate) fn unit(x: f32) -> f32 {
     max(min(x, 1.0), 0.0)
 }
 
@@ -105,8 +105,8 @@ fn unit(x: f32) -> f32 {
 /// the many coverage tests of one pixel cost no divisions.
 #[derive(Clone, Copy)]
 pub(crate) struct BoxFilter {
-    width: f32,
-    inv: f32,
+    pub(crate) width: f32,
+    pub(crate) inv: f32,
 }
 
 impl BoxFilter {

@@ -52,17 +52,17 @@ pub(crate) struct Roads {
     pub segs: Vec<Seg>,
     pub lane_width: f32,
     pub sidewalk_width: f32,
-    grid: Grid,
+    pub(crate) grid: Grid,
 }
 
-struct Grid {
-    origin: Vec2,
-    cell: f32,
-    nx: usize,
-    ny: usize,
+pub(crate) struct Grid {
+    pub(crate) origin: Vec2,
+    pub(crate) cell: f32,
+    pub(crate) nx: usize,
+    pub(crate) ny: usize,
     /// `items[starts[c]..starts[c + 1]]` are the segments touching cell `c`.
-    starts: Vec<u32>,
-    items: Vec<u32>,
+    pub(crate) starts: Vec<u32>,
+    pub(crate) items: Vec<u32>,
 }
 
 impl Roads {

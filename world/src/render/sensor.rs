@@ -8,19 +8,19 @@ use super::condition::Condition;
 use super::noise::hash_bits;
 
 /// Mean and standard deviation of the sum of four independent uniform bytes.
-const BYTE_SUM_MEAN: f32 = 4.0 * 127.5;
+pub(crate) const BYTE_SUM_MEAN: f32 = 4.0 * 127.5;
 /// `sqrt(4 * (256^2 - 1) / 12)`.
-const BYTE_SUM_STD: f32 = 147.801_57;
+pub(crate) const BYTE_SUM_STD: f32 = 147.801_57;
 /// Salt that keeps the noise pattern apart from the other uses of the condition seed.
-const NOISE_SALT: u32 = 0x5E25_0125;
+pub(crate) const NOISE_SALT: u32 = 0x5E25_0125;
 
 /// Exposure and noise of one condition.
 pub(crate) struct Sensor {
     /// Grey levels per unit of brightness.
-    gain: f32,
+    pub(crate) gain: f32,
     /// Standard deviation of the noise, grey levels.
-    noise: f32,
-    seed: u32,
+    pub(crate) noise: f32,
+    pub(crate) seed: u32,
 }
 
 impl Sensor {

@@ -10,15 +10,15 @@ use super::scene::{Building, Tree};
 use crate::map::geometry::Vec2;
 
 /// Altitude of the cloud layer, metres: sets how cloud size shrinks toward the horizon.
-const CLOUD_ALTITUDE: f32 = 400.0;
+pub(crate) const CLOUD_ALTITUDE: f32 = 400.0;
 /// Sharpness of the glow around a low sun (power of the cosine of the angle to it).
-const GLOW_POWER: i32 = 8;
+pub(crate) const GLOW_POWER: i32 = 8;
 /// How quickly the glow fades with elevation above the horizon (per unit of its tangent).
-const GLOW_FALLOFF: f32 = 5.0;
+pub(crate) const GLOW_FALLOFF: f32 = 5.0;
 /// Brightness of a window lit from inside, whatever the daylight.
-const LIT_PANE: f32 = 0.95;
+pub(crate) const LIT_PANE: f32 = 0.95;
 /// Salt of the hash that picks which windows are lit (apart from the pane-variation hash).
-const LIT_SALT: u32 = 0x0B5E_55ED;
+pub(crate) const LIT_SALT: u32 = 0x0B5E_55ED;
 
 /// Sky seen at elevation `tan_elev` (tangent of the angle above the horizon), whose ray meets
 /// the cloud layer above `cloud_at(height)` on the ground plane; `toward_sun` is the cosine of
@@ -84,18 +84,18 @@ impl<'a> Wall<'a> {
 
 /// One column's view of a wall, see [`Wall::strip`].
 pub(crate) struct Strip<'a> {
-    building: &'a Building,
-    light: f32,
+    pub(crate) building: &'a Building,
+    pub(crate) light: f32,
     /// Fraction of windows lit from inside.
-    lit_windows: f32,
+    pub(crate) lit_windows: f32,
     /// Coverage of window columns and of the door across this strip.
-    columns: f32,
-    door: f32,
-    bay: i32,
-    floors: f32,
+    pub(crate) columns: f32,
+    pub(crate) door: f32,
+    pub(crate) bay: i32,
+    pub(crate) floors: f32,
     /// How much per-window variation survives the footprint.
-    variation: f32,
-    fv: BoxFilter,
+    pub(crate) variation: f32,
+    pub(crate) fv: BoxFilter,
 }
 
 impl Strip<'_> {

@@ -23,9 +23,9 @@ use super::RenderSettings;
 use crate::map::geometry::{CameraPose, RoadGeometry, Vec2};
 
 /// Walls closer than this along the view axis are ignored (the camera is inside them).
-const NEAR_CLIP_M: f32 = 0.1;
+pub(super) const NEAR_CLIP_M: f32 = 0.1;
 /// Ground beyond this is plain fog.
-const FAR_GROUND_M: f32 = 3000.0;
+pub(super) const FAR_GROUND_M: f32 = 3000.0;
 const TRUNK_RADIUS_M: f32 = 0.18;
 /// Horizon row as a fraction of the image height (slightly above the middle).
 const HORIZON: f32 = 0.47;
@@ -34,7 +34,7 @@ const HORIZON: f32 = 0.47;
 const SHADOW_RANGE_M: f32 = 150.0;
 /// Parked cars darken the ground around them by this much (the sky is hidden under and beside
 /// them), out to this far beyond their outline.
-const CONTACT_SHADOW: f32 = 0.45;
+pub(super) const CONTACT_SHADOW: f32 = 0.45;
 const CONTACT_MARGIN_M: f32 = 0.25;
 /// A parked car's shadow is thrown by a box this tall (the cabin is narrower than the body).
 const CAR_SHADOW_HEIGHT_M: f32 = 1.3;
@@ -42,11 +42,11 @@ const CAR_SHADOW_HEIGHT_M: f32 = 1.3;
 const NEAREST_SHADOW_M: f32 = 1e-3;
 /// Reflectance of a wet road seen straight down; it rises to 1 at grazing angles (Schlick).
 /// Above still water's 0.02: ripples and the film on rough asphalt send more light back.
-const WATER_REFLECTANCE: f32 = 0.08;
+pub(super) const WATER_REFLECTANCE: f32 = 0.08;
 /// Share of the light a wet road's mirror image keeps.
-const MIRROR_TINT: f32 = 0.85;
+pub(super) const MIRROR_TINT: f32 = 0.85;
 /// Rough asphalt smears its mirror image vertically over this many rows.
-const MIRROR_BLUR_ROWS: usize = 3;
+pub(super) const MIRROR_BLUR_ROWS: usize = 3;
 
 /// Renders the front view of each pose under the reference condition. Same inputs =>
 /// byte-identical images.
@@ -62,11 +62,11 @@ pub fn render_views(geom: &RoadGeometry, poses: &[CameraPose], s: &RenderSetting
 /// A map's town built once (roads, buildings, trees, the lens), for rendering many views of it
 /// under any [`Condition`]: the `per_visit` world renders one at every step.
 pub struct Renderer {
-    roads: Roads,
-    scene: Scene,
-    slots: Slots,
-    lens: Lens,
-    seed: u32,
+    pub(super) roads: Roads,
+    pub(super) scene: Scene,
+    pub(super) slots: Slots,
+    pub(super) lens: Lens,
+    pub(super) seed: u32,
 }
 
 impl Renderer {
@@ -87,25 +87,25 @@ impl Renderer {
 }
 
 /// What a view is rendered from, besides the lens and the light.
-struct Town<'a> {
-    roads: &'a Roads,
-    scene: &'a Scene,
-    slots: &'a Slots,
-    seed: u32,
+pub(super) struct Town<'a> {
+    pub(super) roads: &'a Roads,
+    pub(super) scene: &'a Scene,
+    pub(super) slots: &'a Slots,
+    pub(super) seed: u32,
 }
 
 /// Image geometry shared by all views of one call.
-struct Lens {
-    width: u32,
-    height: u32,
+pub(super) struct Lens {
+    pub(super) width: u32,
+    pub(super) height: u32,
     /// Focal length in pixels (square pixels, so it serves both axes).
-    focal: f32,
-    horizon: f32,
-    camera_height: f32,
+    pub(super) focal: f32,
+    pub(super) horizon: f32,
+    pub(super) camera_height: f32,
 }
 
 impl Lens {
-    fn new(s: &RenderSettings) -> Lens {
+    pub(super) fn new(s: &RenderSettings) -> Lens {
         let fov = if s.fov_deg.is_finite() { s.fov_deg.clamp(1.0, 179.0) } else { 120.0 };
         let camera_height = if s.camera_height_m.is_finite() { s.camera_height_m.max(0.1) } else { 1.6 };
         Lens {
@@ -118,13 +118,13 @@ impl Lens {
     }
 
     /// Image rows whose centres lie in `[from, to)`.
-    fn rows(&self, from: f32, to: f32) -> std::ops::Range<usize> {
+    pub(super) fn rows(&self, from: f32, to: f32) -> std::ops::Range<usize> {
         let clamp = |y: f32| (y - 0.5).ceil().clamp(0.0, self.height as f32) as usize;
         clamp(from)..clamp(to)
     }
 
     /// Image row of a point `z` metres high at forward depth `depth`.
-    fn row_of(&self, z: f32, depth: f32) -> f32 {
+    pub(super) fn row_of(&self, z: f32, depth: f32) -> f32 {
         self.horizon + (self.camera_height - z) * self.focal / depth
     }
 
@@ -135,37 +135,37 @@ impl Lens {
 }
 
 /// Where a column's ray enters a building.
-struct Hit<'a> {
+pub(super) struct Hit<'a> {
     /// Forward depth of the entry point (the ray is `pos + depth * d`, `d` has unit forward part).
-    depth: f32,
-    wall: Wall<'a>,
-    tangent: Vec2,
-    u: f32,
+    pub(super) depth: f32,
+    pub(super) wall: Wall<'a>,
+    pub(super) tangent: Vec2,
+    pub(super) u: f32,
 }
 
-struct View<'a> {
-    roads: &'a Roads,
-    lens: &'a Lens,
-    light: &'a Light,
-    pos: Vec2,
-    fwd: Vec2,
-    right: Vec2,
-    buildings: Vec<&'a Building>,
-    trees: Vec<&'a Tree>,
-    cars: Vec<Car>,
-    shadows: Shadows,
-    seed: u32,
+pub(super) struct View<'a> {
+    pub(super) roads: &'a Roads,
+    pub(super) lens: &'a Lens,
+    pub(super) light: &'a Light,
+    pub(super) pos: Vec2,
+    pub(super) fwd: Vec2,
+    pub(super) right: Vec2,
+    pub(super) buildings: Vec<&'a Building>,
+    pub(super) trees: Vec<&'a Tree>,
+    pub(super) cars: Vec<Car>,
+    pub(super) shadows: Shadows,
+    pub(super) seed: u32,
 }
 
 /// Everything that throws a shadow into one view.
 #[derive(Default)]
-struct Shadows {
+pub(super) struct Shadows {
     /// Sun shadows of boxes (buildings, cars) and of tree crowns, and their depth.
-    boxes: Vec<Caster>,
-    crowns: Vec<Blob>,
-    sun_depth: f32,
+    pub(super) boxes: Vec<Caster>,
+    pub(super) crowns: Vec<Blob>,
+    pub(super) sun_depth: f32,
     /// The dark ground around parked cars.
-    contact: Vec<Caster>,
+    pub(super) contact: Vec<Caster>,
 }
 
 /// Per-column working memory, kept between columns so no column allocates.
@@ -177,7 +177,7 @@ struct Scratch<'h> {
 }
 
 impl<'a> View<'a> {
-    fn new(town: Town<'a>, lens: &'a Lens, pose: &CameraPose, light: &'a Light, condition: &Condition) -> View<'a> {
+    pub(super) fn new(town: Town<'a>, lens: &'a Lens, pose: &CameraPose, light: &'a Light, condition: &Condition) -> View<'a> {
         let fwd = Vec2::from_heading(pose.heading);
         let right = Vec2::new(-fwd.y, fwd.x);
         let pos = pose.position;
@@ -297,7 +297,7 @@ impl<'a> View<'a> {
 
     /// Collects the image rows of this column's ground that lie in shadow, for ground seen up to
     /// forward depth `ground_to`; false when nothing is shadowed.
-    fn shadow_spans(&self, d: Vec2, ground_to: f32, sun: &mut RowSpans, contact: &mut RowSpans) -> bool {
+    pub(super) fn shadow_spans(&self, d: Vec2, ground_to: f32, sun: &mut RowSpans, contact: &mut RowSpans) -> bool {
         sun.clear();
         contact.clear();
         let s = &self.shadows;
@@ -340,7 +340,7 @@ impl<'a> View<'a> {
     /// above the horizon: the row a camera as far below the ground as this one is above would
     /// see, found from the mirrored row and the depth there; only rows above `mirror_below`
     /// (walls and sky) are read.
-    fn mirror(&self, v: f32, surface: &Surface, yc: f32, mirror_below: usize, value: &[f32], depth: &[f32]) -> f32 {
+    pub(super) fn mirror(&self, v: f32, surface: &Surface, yc: f32, mirror_below: usize, value: &[f32], depth: &[f32]) -> f32 {
         let lens = self.lens;
         let mirrored = 2.0 * lens.horizon - yc;
         let last = mirror_below.min(value.len()).saturating_sub(1);
@@ -363,7 +363,7 @@ impl<'a> View<'a> {
     }
 
     /// Draws a parked car's body and cabin into the rows where it is nearer than what is there.
-    fn car(&self, car: &Car, d: Vec2, k: f32, value: &mut [f32], depth: &mut [f32]) {
+    pub(super) fn car(&self, car: &Car, d: Vec2, k: f32, value: &mut [f32], depth: &mut [f32]) {
         let lens = self.lens;
         let rel = car.centre.sub(self.pos);
         let reach = car.half().length();
@@ -435,7 +435,7 @@ impl<'a> View<'a> {
         Some((ground::shade(self.roads, g, eu, ev, self.seed, self.light.wetness), t))
     }
 
-    fn tree(&self, tree: &Tree, d: Vec2, k: f32, sun_side: f32, value: &mut [f32], depth: &mut [f32]) {
+    pub(super) fn tree(&self, tree: &Tree, d: Vec2, k: f32, sun_side: f32, value: &mut [f32], depth: &mut [f32]) {
         let lens = self.lens;
         let rel = tree.pos.sub(self.pos);
         let along = rel.dot(d) / k;
@@ -479,7 +479,7 @@ pub(crate) fn slab(o: f32, d: f32, h: f32) -> Option<(f32, f32)> {
 }
 
 /// Slab test of the ray `p + t * d` against a building's footprint: where it enters, if ahead.
-fn enter<'a>(b: &'a Building, p: Vec2, d: Vec2) -> Option<Hit<'a>> {
+pub(super) fn enter<'a>(b: &'a Building, p: Vec2, d: Vec2) -> Option<Hit<'a>> {
     let (ax, ay) = (b.axis, b.normal());
     let o = p.sub(b.centre);
     let (ox, oy, dx, dy) = (o.dot(ax), o.dot(ay), d.dot(ax), d.dot(ay));

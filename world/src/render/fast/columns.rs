@@ -1,0 +1,214 @@
+//! The passes over a view: columns (rays, walls, where sky and ground begin, shadows), rows
+//! (sky and ground) and columns again (parked cars and trees).
+//!
+//! The reference draws a column completely before the next; the order here differs only
+//! between things that do not read each other: a ground pixel reads its column's walls and sky
+//! (the wet mirror), which are done before it, and cars and trees read the finished ground,
+//! walls and sky of their column, as in the reference.
+
+use super::super::shading::GLOW_POWER;
+use super::super::view::{enter, Hit, View, CONTACT_SHADOW, FAR_GROUND_M};
+use super::ground::{self, Buffers, Ground};
+use super::tables::Row;
+use super::{cull, sky, walls, Scratch};
+use crate::map::geometry::Vec2;
+
+/// First pass: each column's ray, its walls (into `value`/`depth`), the end of its sky, the
+/// start of its ground and the ground's shadow factors. Returns whether any column has shadows.
+pub(crate) fn walls_and_spans(view: &View, s: &mut Scratch) -> bool {
+    let lens = view.lens;
+    let light = view.light;
+    let w = lens.width as usize;
+    s.lists.build(
+        view.buildings.iter().map(|b| cull::columns(b, view.pos, view.fwd, view.right, lens.focal, lens.width)),
+        w,
+    );
+    let mut hits: Vec<Hit> = Vec::new();
+    let mut any_shaded = false;
+    for x in 0..w {
+        let d = view.fwd.add(view.right.scale((x as f32 + 0.5 - 0.5 * lens.width as f32) / lens.focal));
+        let k = d.length();
+        s.dx[x] = d.x;
+        s.dy[x] = d.y;
+        s.k[x] = k;
+        hits.clear();
+        hits.extend(s.lists.of(x).iter().filter_map(|&i| enter(view.buildings[i as usize], view.pos, d)));
+        hits.sort_unstable_by(|a, b| a.depth.total_cmp(&b.depth));
+
+        let mut open_above = f32::INFINITY;
+        let mut ground_from = lens.horizon;
+        for (i, hit) in hits.iter().enumerate() {
+            let top = lens.row_of(hit.wall.building.height, hit.depth);
+            let bottom = lens.row_of(0.0, hit.depth);
+            if i == 0 {
+                ground_from = bottom;
+                open_above = bottom;
+            }
+            if top < open_above {
+                wall(view, hit, d, k, lens.rows(top, open_above.min(bottom)), x, s);
+                open_above = top;
+            }
+            if open_above <= 0.0 {
+                break;
+            }
+        }
+        s.sky_end[x] = lens.rows(f32::NEG_INFINITY, open_above.min(lens.horizon)).end as u32;
+        let toward_sun = d.scale(1.0 / k).dot(light.sun);
+        let look = &light.sky;
+        s.glow[x] =
+            if look.glow > 0.0 && toward_sun > 0.0 { look.glow * toward_sun.powi(GLOW_POWER) } else { 0.0 };
+        let ground_to = hits.first().map_or(FAR_GROUND_M, |h| h.depth);
+        let shaded = view.shadow_spans(d, ground_to, &mut s.sun, &mut s.contact);
+        let ground_rows = lens.rows(ground_from.max(lens.horizon), f32::INFINITY);
+        s.ground_from[x] = ground_rows.start as u32;
+        s.shaded[x] = shaded;
+        if shaded {
+            any_shaded = true;
+            for y in ground_rows {
+                s.shadow[y * w + x] = (1.0 - view.shadows.sun_depth * s.sun.coverage(y as f32))
+                    * (1.0 - CONTACT_SHADOW * s.contact.coverage(y as f32));
+            }
+        }
+    }
+    any_shaded
+}
+
+/// `View::wall_rows`: one wall's rows of column `x`.
+fn wall(view: &View, hit: &Hit, d: Vec2, k: f32, rows: std::ops::Range<usize>, x: usize, s: &mut Scratch) {
+    let lens = view.lens;
+    let w = lens.width as usize;
+    let n = hit.wall.normal;
+    // How far the wall coordinate moves between neighbouring columns (from differentiating
+    // the ray/wall intersection), so window textures can be filtered over one pixel.
+    let du = (hit.depth
+        * (hit.tangent.dot(view.right) - hit.tangent.dot(d) * n.dot(view.right) / n.dot(d).min(-1e-6)))
+    .abs()
+        / lens.focal;
+    let strip = hit.wall.strip(hit.u, du, hit.depth / lens.focal, view.light);
+    let fog = view.light.fog(hit.depth * k);
+    let out = &mut s.col_value[..rows.len()];
+    walls::shade_rows(&strip, &fog, hit.depth, lens.camera_height, lens.horizon, lens.focal, rows.clone(), out);
+    for (y, &v) in rows.zip(out.iter()) {
+        s.value[y * w + x] = v;
+        s.depth[y * w + x] = hit.depth;
+    }
+}
+
+/// Second pass, row by row: the sky above each column's walls and the ground below them.
+pub(crate) fn sky_and_ground(view: &View, rows: &[Row], shadows: bool, s: &mut Scratch) {
+    let lens = view.lens;
+    let light = view.light;
+    let (w, h) = (lens.width as usize, lens.height as usize);
+    let g = Ground {
+        roads: view.roads,
+        pos: view.pos,
+        right: view.right,
+        seed: view.seed,
+        wetness: light.wetness,
+        level: light.level,
+        fog_colour: light.fog_colour,
+        fog_distance: light.fog_distance,
+        shadows,
+        width: w,
+        height: h,
+        mirror_scale: 2.0 * lens.camera_height * lens.focal,
+    };
+    let sky_rows = s.sky_end.iter().copied().max().unwrap_or(0) as usize;
+    let ground_rows = s.ground_from.iter().copied().min().unwrap_or(h as u32) as usize;
+    for (y, row) in rows.iter().enumerate().take(h) {
+        if y < sky_rows {
+            let mut x = 0;
+            while x < w {
+                if (y as u32) < s.sky_end[x] {
+                    let start = x;
+                    while x < w && (y as u32) < s.sky_end[x] {
+                        x += 1;
+                    }
+                    sky::run(
+                        &light.sky,
+                        view.pos,
+                        view.seed,
+                        row,
+                        y,
+                        start..x,
+                        w,
+                        &s.dx,
+                        &s.dy,
+                        &s.glow,
+                        &mut s.value,
+                        &mut s.depth,
+                    );
+                } else {
+                    x += 1;
+                }
+            }
+        }
+        if y >= ground_rows {
+            let mut x = 0;
+            while x < w {
+                if (y as u32) >= s.ground_from[x] {
+                    let start = x;
+                    while x < w && (y as u32) >= s.ground_from[x] {
+                        x += 1;
+                    }
+                    let mut b = Buffers {
+                        dx: &s.dx,
+                        dy: &s.dy,
+                        k: &s.k,
+                        ground_from: &s.ground_from,
+                        shaded: &s.shaded,
+                        shadow: &s.shadow,
+                        value: &mut s.value,
+                        depth: &mut s.depth,
+                    };
+                    ground::run(&g, row, y, start..x, &mut b);
+                } else {
+                    x += 1;
+                }
+            }
+        }
+    }
+}
+
+/// Last pass: parked cars and trees, by the reference's own code, on the columns where any of
+/// them can show (the same early-outs `View::car` and `View::tree` make first).
+pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
+    if view.cars.is_empty() && view.trees.is_empty() {
+        return;
+    }
+    let lens = view.lens;
+    let (w, h) = (lens.width as usize, lens.height as usize);
+    for x in 0..w {
+        let d = Vec2::new(s.dx[x], s.dy[x]);
+        let k = s.k[x];
+        let car_shows = view.cars.iter().any(|car| {
+            let rel = car.centre.sub(view.pos);
+            let reach = car.half().length();
+            !((d.cross(rel) / k).abs() > reach || rel.dot(d) / k < -reach)
+        });
+        let tree_shows = view.trees.iter().any(|tree| {
+            let rel = tree.pos.sub(view.pos);
+            let (along, e) = (rel.dot(d) / k, d.cross(rel) / k);
+            !(along < 0.3 || e.abs() >= tree.radius)
+        });
+        if !car_shows && !tree_shows {
+            continue;
+        }
+        for y in 0..h {
+            s.col_value[y] = s.value[y * w + x];
+            s.col_depth[y] = s.depth[y * w + x];
+        }
+        let (value, depth) = (&mut s.col_value[..h], &mut s.col_depth[..h]);
+        for car in &view.cars {
+            view.car(car, d, k, value, depth);
+        }
+        let sun_side = view.light.tree_sun_side * Vec2::new(-d.y, d.x).scale(1.0 / k).dot(view.light.sun);
+        for tree in &view.trees {
+            view.tree(tree, d, k, sun_side, value, depth);
+        }
+        for y in 0..h {
+            s.value[y * w + x] = s.col_value[y];
+            s.depth[y * w + x] = s.col_depth[y];
+        }
+    }
+}

@@ -1,0 +1,350 @@
+//! Ground pixels, [`L`] neighbouring columns of one row at a time.
+//!
+//! Along a row of a flat ground plane the forward depth, a column's ground step and the pixel
+//! footprint's reach are the same (see `tables.rs`), so only the ground point and the row step
+//! vary from lane to lane. The reference looks up the road segments near each pixel's ground
+//! point in a coarse grid and folds them in one by one; here the lanes of a group that fall in
+//! the same grid cell (nearly always all of them, except in the few rows next to the horizon)
+//! share that cell's segment list and fold each segment into all of them at once, lane-wise,
+//! with the reference's `continue`s turned into masks. Everything a lane computes goes through
+//! the same float operations, in the same order, as `ground::shade` does for that pixel.
+
+use super::super::ground::{
+    ASPHALT, CENTRE_PAINT, CURB, CURB_W, DASH_GAP, DASH_ON, DASH_PERIOD, EDGE_INSET, LINE_HW, MAX_NEAR, PAINT,
+    PUDDLE_DARK, PUDDLE_FREQ, PUDDLE_LEVELS, PUDDLE_SALT, SIDEWALK, SIDEWALK_TILE, STOP_GAP, STOP_HW, VERGE,
+    WET_ASPHALT, WET_CURB, WET_GRAIN, WET_PAINT, WET_SHEEN, WET_SIDEWALK, WET_VERGE,
+};
+use super::super::roads::{Roads, Seg};
+use super::super::view::{FAR_GROUND_M, MIRROR_BLUR_ROWS, MIRROR_TINT};
+use super::lanes::{detail, max, smoothstep, value_noise, Filter, F, L};
+use super::tables::Row;
+use crate::map::geometry::Vec2;
+
+/// A lane's grid cell when its ground point lies outside the grid (no segments).
+const NO_CELL: u32 = u32::MAX;
+
+/// What every ground pixel of one view shares.
+pub(crate) struct Ground<'a> {
+    pub roads: &'a Roads,
+    pub pos: Vec2,
+    pub right: Vec2,
+    pub seed: u32,
+    pub wetness: f32,
+    pub level: f32,
+    pub fog_colour: f32,
+    pub fog_distance: f32,
+    /// Whether any column has shadow factors to apply.
+    pub shadows: bool,
+    pub width: usize,
+    pub height: usize,
+    /// `2 * camera_height * focal`, for the mirror.
+    pub mirror_scale: f32,
+}
+
+/// The per-view buffers the ground reads and writes.
+pub(crate) struct Buffers<'b> {
+    pub dx: &'b [f32],
+    pub dy: &'b [f32],
+    pub k: &'b [f32],
+    pub ground_from: &'b [u32],
+    pub shaded: &'b [bool],
+    pub shadow: &'b [f32],
+    pub value: &'b mut [f32],
+    pub depth: &'b mut [f32],
+}
+
+/// The coverage of each kind of ground over the lanes, as `ground::shade` accumulates it.
+#[derive(Default)]
+struct Cover {
+    road: F,
+    walk: F,
+    curb: F,
+    paint: F,
+    seam: F,
+}
+
+/// Shades the ground pixels of row `y` in columns `xs`, with fog, shadows and mirror.
+pub(crate) fn run(g: &Ground, row: &Row, y: usize, xs: std::ops::Range<usize>, b: &mut Buffers) {
+    let w = g.width;
+    if !row.ground {
+        for x in xs {
+            b.value[y * w + x] = g.fog_colour;
+            b.depth[y * w + x] = FAR_GROUND_M;
+        }
+        return;
+    }
+    let t = row.t;
+    let eu = g.right.scale(row.t_focal);
+    let eu_len = eu.length();
+    let mut x0 = xs.start;
+    while x0 < xs.end {
+        let lanes = (xs.end - x0).min(L);
+        // Lanes past the run's end repeat its last column; their results are dropped.
+        let col = |i: usize| x0 + i.min(lanes - 1);
+        let (mut gx, mut gy, mut evx, mut evy, mut ev_len) = ([0.0f32; L], [0.0f32; L], [0.0f32; L], [0.0f32; L], [0.0f32; L]);
+        for i in 0..L {
+            let x = col(i);
+            let (dx, dy) = (b.dx[x], b.dy[x]);
+            gx[i] = g.pos.x + dx * t;
+            gy[i] = g.pos.y + dy * t;
+            evx[i] = dx * row.t_row;
+            evy[i] = dy * row.t_row;
+            ev_len[i] = (evx[i] * evx[i] + evy[i] * evy[i]).sqrt();
+        }
+        let cells = cells(g.roads, &gx, &gy);
+        let mut cover = Cover::default();
+        let mut done = 0u32;
+        for i in 0..lanes {
+            if done >> i & 1 != 0 {
+                continue;
+            }
+            let c = cells[i];
+            let mut members = [false; L];
+            for j in i..lanes {
+                if cells[j] == c {
+                    members[j] = true;
+                    done |= 1 << j;
+                }
+            }
+            if c != NO_CELL {
+                let grid = &g.roads.grid;
+                let ids = &grid.items[grid.starts[c as usize] as usize..grid.starts[c as usize + 1] as usize];
+                let ids = &ids[..ids.len().min(MAX_NEAR)];
+                segments(g.roads, ids, &members, &gx, &gy, eu, eu_len, &evx, &evy, &ev_len, &mut cover);
+            }
+        }
+        let (value, gloss) = surface(g, &gx, &gy, eu_len, &ev_len, &cover);
+        for i in 0..lanes {
+            let x = x0 + i;
+            let mut v = value[i] * g.level;
+            if g.shadows && b.shaded[x] {
+                v *= b.shadow[y * w + x];
+            }
+            if gloss[i] > 0.0 {
+                v = mirror(g, row, x, v, gloss[i], b);
+            }
+            let keep = (-(t * b.k[x]) / g.fog_distance).exp();
+            b.value[y * w + x] = g.fog_colour + (v - g.fog_colour) * keep;
+            b.depth[y * w + x] = t;
+        }
+        x0 += lanes;
+    }
+}
+
+/// Each lane's grid cell, as `Grid::at` finds it.
+#[inline(always)]
+fn cells(roads: &Roads, gx: &F, gy: &F) -> [u32; L] {
+    let grid = &roads.grid;
+    let (nx, ny) = (grid.nx as f32, grid.ny as f32);
+    let mut out = [NO_CELL; L];
+    for i in 0..L {
+        let fx = (gx[i] - grid.origin.x) / grid.cell;
+        let fy = (gy[i] - grid.origin.y) / grid.cell;
+        if fx >= 0.0 && fy >= 0.0 && fx < nx && fy < ny {
+            // Both ratios are below the cell counts here, so `as u32` truncates like `as usize`.
+            let cx = (fx as u32 as usize).min(grid.nx - 1);
+            let cy = (fy as u32 as usize).min(grid.ny - 1);
+            out[i] = (cy * grid.nx + cx) as u32;
+        }
+    }
+    out
+}
+
+/// Folds the segments `ids` of one grid cell into the coverage of the lanes in `members`, as
+/// the segment loop of `ground::shade` does.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn segments(
+    roads: &Roads,
+    ids: &[u32],
+    members: &[bool; L],
+    gx: &F,
+    gy: &F,
+    eu: Vec2,
+    eu_len: f32,
+    evx: &F,
+    evy: &F,
+    ev_len: &F,
+    cover: &mut Cover,
+) {
+    let lw = roads.lane_width;
+    let walk_hw = lw + roads.sidewalk_width;
+    let mut along = [[0.0f32; L]; MAX_NEAR];
+    let mut lat = [[0.0f32; L]; MAX_NEAR];
+    // Bit j of a lane: its point lies within segment j's lanes (`in_other_lanes`).
+    let mut in_lanes = [0u32; L];
+    let lanes_limit = lw - EDGE_INSET - 2.0 * LINE_HW;
+    for (j, &id) in ids.iter().enumerate() {
+        let s = &roads.segs[id as usize];
+        for i in 0..L {
+            // `Seg::local`.
+            let (rx, ry) = (gx[i] - s.a.x, gy[i] - s.a.y);
+            let (al, la) = (rx * s.dir.x + ry * s.dir.y, s.dir.x * ry - s.dir.y * rx);
+            along[j][i] = al;
+            lat[j][i] = la;
+            let inside = la.abs() < lanes_limit && (0.0..=s.len).contains(&al);
+            in_lanes[i] |= (inside as u32) << j;
+        }
+    }
+    for (j, &id) in ids.iter().enumerate() {
+        let s = &roads.segs[id as usize];
+        let normal = Vec2::new(-s.dir.y, s.dir.x);
+        let (eu_l, eu_t) = (eu.dot(s.dir).abs(), eu.dot(normal).abs());
+        let k = SegConsts::of(s, lw);
+        let mid = 0.5 * s.len;
+        for i in 0..L {
+            let (al, la) = (along[j][i], lat[j][i]);
+            // Farther than this, none of the segment's road or sidewalk can reach into the pixel.
+            let reach = walk_hw + eu_len + ev_len[i];
+            let near = !(la.abs() > reach || (al - mid).abs() > mid + reach);
+            let fl = Filter::new(eu_l + (evx[i] * s.dir.x + evy[i] * s.dir.y).abs());
+            let ft = Filter::new(eu_t + (evx[i] * normal.x + evy[i] * normal.y).abs());
+            let walk_i = ft.cover(la, walk_hw) * fl.cover(al - mid, mid + walk_hw);
+            let on_walk = members[i] && near && walk_i != 0.0;
+            let wider = on_walk && walk_i > cover.walk[i];
+            let seam = fl.periodic(al + 0.05, SIDEWALK_TILE, 1.0 / SIDEWALK_TILE, 0.1);
+            cover.seam[i] = if wider { seam } else { cover.seam[i] };
+            cover.walk[i] = if wider { walk_i } else { cover.walk[i] };
+            let curb = ft.cover(la.abs() - lw - 0.5 * CURB_W, 0.5 * CURB_W) * fl.cover(al - mid, mid + walk_hw);
+            cover.curb[i] = if on_walk { max(cover.curb[i], curb) } else { cover.curb[i] };
+            let road_i = ft.cover(la, lw) * fl.cover(al - mid, mid + lw);
+            let on_road = on_walk && road_i != 0.0;
+            cover.road[i] = if on_road { max(cover.road[i], road_i) } else { cover.road[i] };
+            let in_other_lanes = in_lanes[i] & !(1u32 << j) != 0;
+            let paint = markings(s, &k, al, la, lw, fl, ft, in_other_lanes);
+            cover.paint[i] = if on_road { max(cover.paint[i], paint) } else { cover.paint[i] };
+        }
+    }
+}
+
+/// A segment's marking constants (`ground::markings`).
+struct SegConsts {
+    cut_a: f32,
+    half_dashed: f32,
+}
+
+impl SegConsts {
+    #[inline(always)]
+    fn of(s: &Seg, lw: f32) -> SegConsts {
+        let cut_a = if s.shared_a { lw + DASH_GAP } else { 0.0 };
+        let cut_b = if s.shared_b { lw + DASH_GAP } else { 0.0 };
+        let dashed = (s.len - cut_a - cut_b).max(0.0);
+        SegConsts { cut_a, half_dashed: 0.5 * dashed }
+    }
+}
+
+/// `ground::markings` for one lane, with `in_other_lanes` already known.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn markings(s: &Seg, k: &SegConsts, along: f32, lat: f32, lw: f32, fl: Filter, ft: Filter, in_other_lanes: bool) -> f32 {
+    let mut paint = ft.cover(lat, LINE_HW)
+        * fl.periodic(along - k.cut_a, DASH_PERIOD, 1.0 / DASH_PERIOD, DASH_ON)
+        * fl.cover(along - k.cut_a - k.half_dashed, k.half_dashed)
+        * (CENTRE_PAINT / PAINT);
+    let mid = 0.5 * s.len;
+    let edge = ft.cover(lat.abs() - lw + EDGE_INSET, LINE_HW) * fl.cover(along - mid, mid + lw - EDGE_INSET);
+    paint = if edge > 0.0 && !in_other_lanes { max(paint, edge) } else { paint };
+    // Stop lines cross only the lane that arrives at a junction (traffic keeps right).
+    let lane = |side: f32| ft.cover(lat - side * 0.5 * lw, 0.5 * lw - EDGE_INSET);
+    if s.stop_b {
+        paint = max(paint, fl.cover(along - (s.len - lw - STOP_GAP), STOP_HW) * lane(1.0));
+    }
+    if s.stop_a {
+        paint = max(paint, fl.cover(along - (lw + STOP_GAP), STOP_HW) * lane(-1.0));
+    }
+    paint
+}
+
+/// The lanes' brightness and gloss from their coverage and the ground noise (the end of
+/// `ground::shade`, and `ground::wet` on a wet road).
+#[inline(always)]
+fn surface(g: &Ground, gx: &F, gy: &F, eu_len: f32, ev_len: &F, k: &Cover) -> (F, F) {
+    let seed = g.seed;
+    let scaled = |f: f32| {
+        let (mut x, mut y) = ([0.0f32; L], [0.0f32; L]);
+        for i in 0..L {
+            x[i] = gx[i] * f;
+            y[i] = gy[i] * f;
+        }
+        (x, y)
+    };
+    let (cx, cy) = scaled(0.15);
+    let coarse_n = value_noise(&cx, &cy, seed);
+    let mut fine_weight = [0.0f32; L];
+    let mut any_fine = false;
+    for i in 0..L {
+        let size = eu_len.max(ev_len[i]);
+        fine_weight[i] = detail(size, 0.5);
+        any_fine |= fine_weight[i] > 0.0;
+    }
+    let mut coarse = [0.0f32; L];
+    let mut fine = [0.0f32; L];
+    for i in 0..L {
+        coarse[i] = coarse_n[i] - 0.5;
+    }
+    if any_fine {
+        let (fx, fy) = scaled(2.0);
+        let n = value_noise(&fx, &fy, seed ^ 0x55);
+        for i in 0..L {
+            fine[i] = if fine_weight[i] > 0.0 { (n[i] - 0.5) * fine_weight[i] } else { 0.0 };
+        }
+    }
+    let mut value = [0.0f32; L];
+    let mut gloss = [0.0f32; L];
+    let wetness = g.wetness;
+    if wetness > 0.0 {
+        let soak = |colour: f32, loss: f32| colour * (1.0 - loss * wetness);
+        let (px, py) = scaled(PUDDLE_FREQ);
+        let n = value_noise(&px, &py, seed ^ PUDDLE_SALT);
+        for i in 0..L {
+            let (coarse, fine) = (coarse[i], fine[i]);
+            let puddle = smoothstep(PUDDLE_LEVELS.0, PUDDLE_LEVELS.1, n[i]);
+            let verge = soak(VERGE + 0.10 * coarse + 0.08 * fine, WET_VERGE);
+            let sidewalk = soak(SIDEWALK + 0.03 * coarse + 0.03 * fine - 0.12 * k.seam[i], WET_SIDEWALK);
+            let grain = (0.05 + WET_GRAIN.0 * wetness) * coarse + (0.05 + WET_GRAIN.1 * wetness) * fine;
+            let asphalt = soak(ASPHALT + grain, WET_ASPHALT) * (1.0 - PUDDLE_DARK * puddle);
+            let mut c = verge;
+            c += (sidewalk - c) * k.walk[i];
+            c += (soak(CURB, WET_CURB) - c) * k.curb[i] * (1.0 - k.road[i]);
+            c += (asphalt - c) * k.road[i];
+            c += (soak(PAINT, WET_PAINT) - c) * k.paint[i] * k.road[i] * (1.0 - puddle);
+            value[i] = c;
+            gloss[i] = k.road[i] * wetness * (WET_SHEEN + (1.0 - WET_SHEEN) * puddle);
+        }
+    } else {
+        for i in 0..L {
+            let (coarse, fine) = (coarse[i], fine[i]);
+            let verge = VERGE + 0.10 * coarse + 0.08 * fine;
+            let sidewalk = SIDEWALK + 0.03 * coarse + 0.03 * fine - 0.12 * k.seam[i];
+            let asphalt = ASPHALT + 0.05 * coarse + 0.05 * fine;
+            let mut c = verge;
+            c += (sidewalk - c) * k.walk[i];
+            c += (CURB - c) * k.curb[i] * (1.0 - k.road[i]);
+            c += (asphalt - c) * k.road[i];
+            value[i] = c + (PAINT - c) * k.paint[i] * k.road[i];
+        }
+    }
+    (value, gloss)
+}
+
+/// `View::mirror` for the pixel of row `row` in column `x`, reading the rows above the ground
+/// (walls and sky, all drawn by now) from the row-major buffers.
+fn mirror(g: &Ground, row: &Row, x: usize, v: f32, gloss: f32, b: &Buffers) -> f32 {
+    let w = g.width;
+    let mirror_below = b.ground_from[x] as usize;
+    let mirrored = row.mirrored;
+    let last = mirror_below.min(g.height).saturating_sub(1);
+    let at = |row: f32| (row.max(0.0) as usize).min(last);
+    let seen_depth = b.depth[at(mirrored) * w + x];
+    let row_seen = if seen_depth.is_finite() { mirrored + g.mirror_scale / seen_depth } else { mirrored };
+    let first = at(row_seen);
+    let rows = first..(first + MIRROR_BLUR_ROWS).min(last + 1);
+    let n = rows.len().max(1) as f32;
+    let mut seen = [0.0f32; MIRROR_BLUR_ROWS];
+    let m = rows.len();
+    for (s, r) in seen.iter_mut().zip(rows) {
+        *s = b.value[r * w + x];
+    }
+    let image = seen[..m].iter().sum::<f32>() / n * MIRROR_TINT;
+    v + (image - v) * gloss * row.reflectance
+}

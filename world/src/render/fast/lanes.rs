@@ -1,0 +1,205 @@
+//! Lane-wise building blocks: the scalar primitives of the reference renderer (floor, the hash,
+//! value noise, box-filter coverage) written so that a `for i in 0..L` loop over fixed arrays of
+//! [`L`] pixels compiles to straight-line SSE2 code.
+//!
+//! Every function here performs exactly the IEEE f32 operations, in the same order, as its
+//! counterpart in `noise.rs` (no reassociation, no reciprocal in place of a division, no fused
+//! multiply-add), which is what keeps the fast renderer's bytes equal to the reference's. They
+//! are copies rather than calls so that each is `#[inline(always)]` and branch-free: a `max`
+//! written as `if a > b { a } else { b }` becomes one compare and blend per lane.
+
+use super::super::noise::{LATTICE, TABLE};
+
+/// Pixels handled together: two SSE2 registers of f32.
+pub(crate) const L: usize = 8;
+
+/// A group of [`L`] lane values.
+pub(crate) type F = [f32; L];
+
+/// `noise::floor`.
+#[inline(always)]
+pub(crate) fn floor(x: f32) -> f32 {
+    let t = x as i32 as f32;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// `noise::max` (plain comparison, NaN goes to `b`).
+#[inline(always)]
+pub(crate) fn max(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `noise::min`.
+#[inline(always)]
+pub(crate) fn min(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `noise::unit`.
+#[inline(always)]
+pub(crate) fn unit(x: f32) -> f32 {
+    max(min(x, 1.0), 0.0)
+}
+
+#[inline(always)]
+pub(crate) fn smooth(t: f32) -> f32 {
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// `noise::smoothstep`.
+#[inline(always)]
+pub(crate) fn smoothstep(lo: f32, hi: f32, x: f32) -> f32 {
+    smooth(((x - lo) / (hi - lo)).clamp(0.0, 1.0))
+}
+
+#[inline(always)]
+pub(crate) fn lerp(a: f32, b: f32, t: f32) -> f32 {
+    a + (b - a) * t
+}
+
+/// `noise::detail`.
+#[inline(always)]
+pub(crate) fn detail(footprint: f32, feature: f32) -> f32 {
+    unit(1.0 - footprint / feature)
+}
+
+/// `noise::hash_bits`'s finaliser.
+#[inline(always)]
+pub(crate) fn mix(mut h: u32) -> u32 {
+    h ^= h >> 16;
+    h = h.wrapping_mul(0x7feb_352d);
+    h ^= h >> 15;
+    h = h.wrapping_mul(0x846c_a68b);
+    h ^ (h >> 16)
+}
+
+/// The part of `noise::hash_bits` that depends only on the seed.
+#[inline(always)]
+pub(crate) fn seed_term(seed: u32) -> u32 {
+    seed.wrapping_mul(0xcb1a_b31f).rotate_left(7)
+}
+
+/// `noise::hash_bits(x, y, seed)` with `seed_term(seed)` worked out once.
+#[inline(always)]
+pub(crate) fn hash_bits(x: i32, y: i32, seed_term: u32) -> u32 {
+    mix((x as u32).wrapping_mul(0x8da6_b343) ^ (y as u32).wrapping_mul(0xd816_3841) ^ seed_term)
+}
+
+/// `noise::hash`.
+#[inline(always)]
+pub(crate) fn hash(x: i32, y: i32, seed_term: u32) -> f32 {
+    (hash_bits(x, y, seed_term) >> 8) as f32 / (1u32 << 24) as f32
+}
+
+/// A pixel footprint's box filter (`noise::BoxFilter`): its width and reciprocal.
+#[derive(Clone, Copy)]
+pub(crate) struct Filter {
+    pub width: f32,
+    pub inv: f32,
+}
+
+impl Filter {
+    /// `BoxFilter::new`.
+    #[inline(always)]
+    pub fn new(width: f32) -> Filter {
+        let width = max(width, 1e-4);
+        Filter { width, inv: 1.0 / width }
+    }
+
+    /// `BoxFilter::cover`.
+    #[inline(always)]
+    pub fn cover(self, d: f32, hw: f32) -> f32 {
+        let lo = max(d - 0.5 * self.width, -hw);
+        let hi = min(d + 0.5 * self.width, hw);
+        unit((hi - lo) * self.inv)
+    }
+
+    /// `BoxFilter::periodic`, with `1.0 / period` passed in (worked out once per caller; a
+    /// division gives the same float wherever it is done).
+    #[inline(always)]
+    pub fn periodic(self, x: f32, period: f32, inv_period: f32, on: f32) -> f32 {
+        let integral = |x: f32| {
+            let k = floor(x * inv_period);
+            k * on + min(x - k * period, on)
+        };
+        unit((integral(x + 0.5 * self.width) - integral(x - 0.5 * self.width)) * self.inv)
+    }
+}
+
+/// `noise::value_noise` of [`L`] points at once. The lattice indices and weights are worked
+/// out lane-wise, the four table reads per lane are scalar loads (SSE2 has no gather), and the
+/// blend is lane-wise again.
+#[inline(always)]
+pub(crate) fn value_noise(x: &F, y: &F, seed: u32) -> F {
+    let mut idx = [[0u32; L]; 4];
+    let (mut tx, mut ty) = ([0.0f32; L], [0.0f32; L]);
+    for i in 0..L {
+        let (fx, fy) = (floor(x[i]), floor(y[i]));
+        let ix = (fx as i32 as u32).wrapping_add(seed);
+        let iy = (fy as i32 as u32).wrapping_add(seed >> 6);
+        let row0 = (iy % LATTICE) * LATTICE;
+        let row1 = (iy.wrapping_add(1) % LATTICE) * LATTICE;
+        let (c0, c1) = (ix % LATTICE, ix.wrapping_add(1) % LATTICE);
+        idx[0][i] = row0 + c0;
+        idx[1][i] = row0 + c1;
+        idx[2][i] = row1 + c0;
+        idx[3][i] = row1 + c1;
+        tx[i] = smooth(x[i] - fx);
+        ty[i] = smooth(y[i] - fy);
+    }
+    let mut v = [[0.0f32; L]; 4];
+    for c in 0..4 {
+        for i in 0..L {
+            // Always in range (`LATTICE * LATTICE` entries); the mask lets the compiler see it.
+            v[c][i] = TABLE[(idx[c][i] & (LATTICE * LATTICE - 1)) as usize];
+        }
+    }
+    let mut out = [0.0f32; L];
+    for i in 0..L {
+        out[i] = lerp(lerp(v[0][i], v[1][i], tx[i]), lerp(v[2][i], v[3][i], tx[i]), ty[i]);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::super::noise;
+    use super::*;
+
+    #[test]
+    fn lane_primitives_match_the_reference_bit_for_bit() {
+        let mut x = [0.0f32; L];
+        let mut y = [0.0f32; L];
+        for round in 0..2000 {
+            for i in 0..L {
+                let k = (round * L + i) as f32;
+                x[i] = k * 0.37 - 1700.0 + (k * 0.013).sin() * 5.0;
+                y[i] = k * -0.91 + 300.0;
+            }
+            let seed = round as u32 * 7919;
+            let v = value_noise(&x, &y, seed);
+            for i in 0..L {
+                assert_eq!(v[i].to_bits(), noise::value_noise(x[i], y[i], seed).to_bits());
+                assert_eq!(floor(x[i]).to_bits(), noise::floor(x[i]).to_bits());
+                let (a, b) = (x[i] as i32, y[i] as i32);
+                assert_eq!(hash(a, b, seed_term(seed)).to_bits(), noise::hash(a, b, seed).to_bits());
+                let (w, d) = ((x[i] * 0.01).abs(), y[i] * 0.001);
+                let (f, r) = (Filter::new(w), noise::BoxFilter::new(w));
+                assert_eq!(f.cover(d, 0.7).to_bits(), r.cover(d, 0.7).to_bits());
+                assert_eq!(f.periodic(d, 3.3, 1.0 / 3.3, 1.1).to_bits(), r.periodic(d, 3.3, 1.1).to_bits());
+            }
+        }
+    }
+}

@@ -1,0 +1,159 @@
+//! A faster renderer that draws exactly the reference renderer's bytes.
+//!
+//! [`Renderer`](super::Renderer) (`view.rs`) is the definition of the pictures: it walks the
+//! image column by column and shades every pixel on its own. [`FastRenderer`] draws the same
+//! pictures, byte for byte, by organising the same per-pixel arithmetic differently:
+//!
+//! - **Per-row tables** (`tables.rs`): for a flat ground plane everything about a row that does
+//!   not involve the column (the ground's forward depth, the footprint's row step, the sky's
+//!   elevation terms, the mirror's reflectance) is worked out once per renderer.
+//! - **Column pass** (`columns.rs`): rays, building hits (each column tests only the buildings
+//!   whose projection covers it, `cull.rs`), walls (`walls.rs`, shaded several rows at a time),
+//!   where sky and ground begin, and shadow factors per ground pixel.
+//! - **Row pass**: sky (`sky.rs`) and ground (`ground.rs`) several neighbouring pixels of a row
+//!   at a time, where they share one row's constants and, for the ground, one grid cell's road
+//!   segments.
+//! - **Objects**: parked cars and trees, drawn by the reference's own code on the few columns
+//!   they touch.
+//! - **Sensor** (`sensor.rs`): bytes a row at a time, noise hash included.
+//!
+//! Every pixel still goes through the same IEEE f32 operations in the same order, with the same
+//! library functions (`exp`, `powi`, `sqrt`), as in the reference; see `lanes.rs` for how the
+//! lane-wise code stays exact. Buffers live in a per-thread scratch, so a view allocates only the
+//! reference's few small per-view lists (buildings, trees and cars in view, shadow casters).
+
+mod columns;
+mod cull;
+mod ground;
+mod lanes;
+mod sensor;
+mod sky;
+mod tables;
+mod walls;
+
+#[cfg(test)]
+mod tests;
+
+use std::cell::RefCell;
+
+use image::GrayImage;
+
+use super::condition::Condition;
+use super::light::Light;
+use super::sensor::Sensor;
+use super::shadow::RowSpans;
+use super::view::{Renderer, Town, View};
+use super::RenderSettings;
+use crate::map::geometry::{CameraPose, RoadGeometry};
+
+/// A map's town built once, rendered fast under any [`Condition`]: the same bytes as
+/// [`Renderer::render`] for the same inputs.
+pub struct FastRenderer {
+    reference: Renderer,
+    rows: Vec<tables::Row>,
+}
+
+/// Working memory of one view, kept between views (per thread) so a view allocates no buffers.
+#[derive(Default)]
+pub(crate) struct Scratch {
+    /// Brightness and forward depth of every pixel, row-major.
+    value: Vec<f32>,
+    depth: Vec<f32>,
+    /// Shadow factor of ground pixels in shaded columns, row-major.
+    shadow: Vec<f32>,
+    /// Per column: ray direction, its length, the sky's glow factor, the first row that is not
+    /// sky, the first ground row, whether its ground has shadows.
+    dx: Vec<f32>,
+    dy: Vec<f32>,
+    k: Vec<f32>,
+    glow: Vec<f32>,
+    sky_end: Vec<u32>,
+    ground_from: Vec<u32>,
+    shaded: Vec<bool>,
+    /// One column's values, for walls and for cars and trees.
+    col_value: Vec<f32>,
+    col_depth: Vec<f32>,
+    lists: cull::ColumnLists,
+    sun: RowSpans,
+    contact: RowSpans,
+}
+
+impl Scratch {
+    fn fit(&mut self, w: usize, h: usize) {
+        let n = w * h;
+        self.value.resize(n, 0.0);
+        self.depth.resize(n, 0.0);
+        self.shadow.resize(n, 1.0);
+        for v in [&mut self.dx, &mut self.dy, &mut self.k, &mut self.glow] {
+            v.resize(w, 0.0);
+        }
+        self.sky_end.resize(w, 0);
+        self.ground_from.resize(w, 0);
+        self.shaded.resize(w, false);
+        self.col_value.resize(h, 0.0);
+        self.col_depth.resize(h, 0.0);
+    }
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+impl FastRenderer {
+    pub fn new(geom: &RoadGeometry, s: &RenderSettings) -> FastRenderer {
+        let reference = Renderer::new(geom, s);
+        let rows = tables::rows(&reference.lens);
+        FastRenderer { reference, rows }
+    }
+
+    /// The reference renderer of the same town (for comparisons and benchmarks).
+    pub fn reference(&self) -> &Renderer {
+        &self.reference
+    }
+
+    /// Image width and height in pixels.
+    pub fn size(&self) -> (u32, u32) {
+        (self.reference.lens.width, self.reference.lens.height)
+    }
+
+    /// The view from `pose` under `condition`, as [`Renderer::render`] draws it.
+    pub fn render(&self, pose: &CameraPose, condition: &Condition) -> GrayImage {
+        let (w, h) = self.size();
+        let mut img = GrayImage::new(w, h);
+        self.render_into(pose, condition, &mut img);
+        img
+    }
+
+    /// Renders into `out`, `width * height` bytes, row-major (the bytes of [`Self::render`]).
+    pub fn render_into(&self, pose: &CameraPose, condition: &Condition, out: &mut [u8]) {
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, out));
+    }
+
+    fn render_with(&self, s: &mut Scratch, pose: &CameraPose, condition: &Condition, out: &mut [u8]) {
+        let r = &self.reference;
+        let lens = &r.lens;
+        let (w, h) = (lens.width as usize, lens.height as usize);
+        assert_eq!(out.len(), w * h, "render_into needs width * height bytes");
+        if w == 0 || h == 0 {
+            return;
+        }
+        s.fit(w, h);
+        let camera = condition.camera(pose);
+        let light = Light::of(condition);
+        let town = Town { roads: &r.roads, scene: &r.scene, slots: &r.slots, seed: r.seed };
+        let view = View::new(town, lens, &camera, &light, condition);
+        let shadows = columns::walls_and_spans(&view, s);
+        columns::sky_and_ground(&view, &self.rows, shadows, s);
+        columns::cars_and_trees(&view, s);
+        let sensor = Sensor::of(condition);
+        for (y, (v, px)) in s.value.chunks_exact(w).zip(out.chunks_exact_mut(w)).enumerate() {
+            sensor::row(&sensor, y as u32, v, px);
+        }
+    }
+}
+
+impl std::fmt::Debug for FastRenderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FastRenderer").field("reference", &self.reference).finish()
+    }
+}
