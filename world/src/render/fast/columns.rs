@@ -15,6 +15,7 @@ use crate::map::geometry::Vec2;
 
 /// First pass: each column's ray, its walls (into `value`/`depth`), the end of its sky, the
 /// start of its ground and the ground's shadow factors. Returns whether any column has shadows.
+#[inline(always)]
 pub(crate) fn walls_and_spans(view: &View, s: &mut Scratch) -> bool {
     let lens = view.lens;
     let light = view.light;
@@ -74,6 +75,7 @@ pub(crate) fn walls_and_spans(view: &View, s: &mut Scratch) -> bool {
 }
 
 /// `View::wall_rows`: one wall's rows of column `x`.
+#[inline(always)]
 fn wall(view: &View, hit: &Hit, d: Vec2, k: f32, rows: std::ops::Range<usize>, x: usize, s: &mut Scratch) {
     let lens = view.lens;
     let w = lens.width as usize;
@@ -95,6 +97,7 @@ fn wall(view: &View, hit: &Hit, d: Vec2, k: f32, rows: std::ops::Range<usize>, x
 }
 
 /// Second pass, row by row: the sky above each column's walls and the ground below them.
+#[inline(always)]
 pub(crate) fn sky_and_ground(view: &View, rows: &[Row], shadows: bool, s: &mut Scratch) {
     let lens = view.lens;
     let light = view.light;
@@ -172,6 +175,7 @@ pub(crate) fn sky_and_ground(view: &View, rows: &[Row], shadows: bool, s: &mut S
 
 /// Last pass: parked cars and trees, by the reference's own code, on the columns where any of
 /// them can show (the same early-outs `View::car` and `View::tree` make first).
+#[inline(always)]
 pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
     if view.cars.is_empty() && view.trees.is_empty() {
         return;

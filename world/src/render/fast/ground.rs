@@ -16,7 +16,7 @@ use super::super::ground::{
 };
 use super::super::roads::{Roads, Seg};
 use super::super::view::{FAR_GROUND_M, MIRROR_BLUR_ROWS, MIRROR_TINT};
-use super::lanes::{detail, max, smoothstep, value_noise, Filter, F, L};
+use super::lanes::{detail, max, smoothstep, to_i32, value_noise, Filter, F, L};
 use super::tables::Row;
 use crate::map::geometry::Vec2;
 
@@ -64,6 +64,7 @@ struct Cover {
 }
 
 /// Shades the ground pixels of row `y` in columns `xs`, with fog, shadows and mirror.
+#[inline(always)]
 pub(crate) fn run(g: &Ground, row: &Row, y: usize, xs: std::ops::Range<usize>, b: &mut Buffers) {
     let w = g.width;
     if !row.ground {
@@ -141,9 +142,9 @@ fn cells(roads: &Roads, gx: &F, gy: &F) -> [u32; L] {
         let fx = (gx[i] - grid.origin.x) / grid.cell;
         let fy = (gy[i] - grid.origin.y) / grid.cell;
         if fx >= 0.0 && fy >= 0.0 && fx < nx && fy < ny {
-            // Both ratios are below the cell counts here, so `as u32` truncates like `as usize`.
-            let cx = (fx as u32 as usize).min(grid.nx - 1);
-            let cy = (fy as u32 as usize).min(grid.ny - 1);
+            // Both ratios lie in `[0, cells)` here, so the `i32` truncation is `as usize`'s.
+            let cx = (to_i32(fx) as usize).min(grid.nx - 1);
+            let cy = (to_i32(fy) as usize).min(grid.ny - 1);
             out[i] = (cy * grid.nx + cx) as u32;
         }
     }
@@ -189,30 +190,53 @@ fn segments(
     for (j, &id) in ids.iter().enumerate() {
         let s = &roads.segs[id as usize];
         let normal = Vec2::new(-s.dir.y, s.dir.x);
-        let (eu_l, eu_t) = (eu.dot(s.dir).abs(), eu.dot(normal).abs());
-        let k = SegConsts::of(s, lw);
         let mid = 0.5 * s.len;
+        let (al, la) = (&along[j], &lat[j]);
+        // The reference's three `continue`s, as masks; a stage runs only when some lane of the
+        // group is still in, which is what keeps segments far from every lane cheap.
+        let mut near = [false; L];
         for i in 0..L {
-            let (al, la) = (along[j][i], lat[j][i]);
             // Farther than this, none of the segment's road or sidewalk can reach into the pixel.
             let reach = walk_hw + eu_len + ev_len[i];
-            let near = !(la.abs() > reach || (al - mid).abs() > mid + reach);
-            let fl = Filter::new(eu_l + (evx[i] * s.dir.x + evy[i] * s.dir.y).abs());
-            let ft = Filter::new(eu_t + (evx[i] * normal.x + evy[i] * normal.y).abs());
-            let walk_i = ft.cover(la, walk_hw) * fl.cover(al - mid, mid + walk_hw);
-            let on_walk = members[i] && near && walk_i != 0.0;
-            let wider = on_walk && walk_i > cover.walk[i];
-            let seam = fl.periodic(al + 0.05, SIDEWALK_TILE, 1.0 / SIDEWALK_TILE, 0.1);
+            near[i] = members[i] && !(la[i].abs() > reach || (al[i] - mid).abs() > mid + reach);
+        }
+        if !near.iter().any(|&n| n) {
+            continue;
+        }
+        let (eu_l, eu_t) = (eu.dot(s.dir).abs(), eu.dot(normal).abs());
+        let mut fl = [Filter { width: 0.0, inv: 0.0 }; L];
+        let mut ft = fl;
+        let mut on_walk = [false; L];
+        for i in 0..L {
+            fl[i] = Filter::new(eu_l + (evx[i] * s.dir.x + evy[i] * s.dir.y).abs());
+            ft[i] = Filter::new(eu_t + (evx[i] * normal.x + evy[i] * normal.y).abs());
+            let walk_i = ft[i].cover(la[i], walk_hw) * fl[i].cover(al[i] - mid, mid + walk_hw);
+            on_walk[i] = near[i] && walk_i != 0.0;
+            let wider = on_walk[i] && walk_i > cover.walk[i];
+            let seam = fl[i].periodic(al[i] + 0.05, SIDEWALK_TILE, 1.0 / SIDEWALK_TILE, 0.1);
             cover.seam[i] = if wider { seam } else { cover.seam[i] };
             cover.walk[i] = if wider { walk_i } else { cover.walk[i] };
-            let curb = ft.cover(la.abs() - lw - 0.5 * CURB_W, 0.5 * CURB_W) * fl.cover(al - mid, mid + walk_hw);
-            cover.curb[i] = if on_walk { max(cover.curb[i], curb) } else { cover.curb[i] };
-            let road_i = ft.cover(la, lw) * fl.cover(al - mid, mid + lw);
-            let on_road = on_walk && road_i != 0.0;
-            cover.road[i] = if on_road { max(cover.road[i], road_i) } else { cover.road[i] };
+        }
+        if !on_walk.iter().any(|&n| n) {
+            continue;
+        }
+        let mut on_road = [false; L];
+        for i in 0..L {
+            let (fl, ft) = (fl[i], ft[i]);
+            let curb = ft.cover(la[i].abs() - lw - 0.5 * CURB_W, 0.5 * CURB_W) * fl.cover(al[i] - mid, mid + walk_hw);
+            cover.curb[i] = if on_walk[i] { max(cover.curb[i], curb) } else { cover.curb[i] };
+            let road_i = ft.cover(la[i], lw) * fl.cover(al[i] - mid, mid + lw);
+            on_road[i] = on_walk[i] && road_i != 0.0;
+            cover.road[i] = if on_road[i] { max(cover.road[i], road_i) } else { cover.road[i] };
+        }
+        if !on_road.iter().any(|&n| n) {
+            continue;
+        }
+        let k = SegConsts::of(s, lw);
+        for i in 0..L {
             let in_other_lanes = in_lanes[i] & !(1u32 << j) != 0;
-            let paint = markings(s, &k, al, la, lw, fl, ft, in_other_lanes);
-            cover.paint[i] = if on_road { max(cover.paint[i], paint) } else { cover.paint[i] };
+            let paint = markings(s, &k, al[i], la[i], lw, fl[i], ft[i], in_other_lanes);
+            cover.paint[i] = if on_road[i] { max(cover.paint[i], paint) } else { cover.paint[i] };
         }
     }
 }

@@ -16,10 +16,32 @@ pub(crate) const L: usize = 8;
 /// A group of [`L`] lane values.
 pub(crate) type F = [f32; L];
 
+/// `x as i32` (truncation, saturating at the `i32` range, NaN to 0) in a form the compiler
+/// turns into one packed conversion per register: Rust's saturating `as` is lowered lane by
+/// lane otherwise, and its scalar conversions were the largest single cost of the lane-wise
+/// code. Gives exactly what `as` gives, for every input.
+#[inline(always)]
+pub(crate) fn to_i32(x: f32) -> i32 {
+    const LIMIT: f32 = 2_147_483_648.0;
+    let inside = x.abs() < LIMIT;
+    let y = if inside { x } else { 0.0 };
+    // SAFETY: `y` is finite and its truncation lies in the `i32` range (`|y| < 2^31`).
+    let t = unsafe { y.to_int_unchecked::<i32>() };
+    if inside {
+        t
+    } else if x >= LIMIT {
+        i32::MAX
+    } else if x <= -LIMIT {
+        i32::MIN
+    } else {
+        0
+    }
+}
+
 /// `noise::floor`.
 #[inline(always)]
 pub(crate) fn floor(x: f32) -> f32 {
-    let t = x as i32 as f32;
+    let t = to_i32(x) as f32;
     if t > x {
         t - 1.0
     } else {
@@ -100,7 +122,8 @@ pub(crate) fn hash_bits(x: i32, y: i32, seed_term: u32) -> u32 {
 /// `noise::hash`.
 #[inline(always)]
 pub(crate) fn hash(x: i32, y: i32, seed_term: u32) -> f32 {
-    (hash_bits(x, y, seed_term) >> 8) as f32 / (1u32 << 24) as f32
+    // Below 2^24, so the signed conversion (which vectorises) gives the unsigned one's value.
+    ((hash_bits(x, y, seed_term) >> 8) as i32) as f32 / (1u32 << 24) as f32
 }
 
 /// A pixel footprint's box filter (`noise::BoxFilter`): its width and reciprocal.
@@ -147,8 +170,8 @@ pub(crate) fn value_noise(x: &F, y: &F, seed: u32) -> F {
     let (mut tx, mut ty) = ([0.0f32; L], [0.0f32; L]);
     for i in 0..L {
         let (fx, fy) = (floor(x[i]), floor(y[i]));
-        let ix = (fx as i32 as u32).wrapping_add(seed);
-        let iy = (fy as i32 as u32).wrapping_add(seed >> 6);
+        let ix = (to_i32(fx) as u32).wrapping_add(seed);
+        let iy = (to_i32(fy) as u32).wrapping_add(seed >> 6);
         let row0 = (iy % LATTICE) * LATTICE;
         let row1 = (iy.wrapping_add(1) % LATTICE) * LATTICE;
         let (c0, c1) = (ix % LATTICE, ix.wrapping_add(1) % LATTICE);
@@ -179,6 +202,17 @@ mod tests {
     use super::*;
 
     #[test]
+    fn conversions_saturate_like_as() {
+        let special = [0.0f32, -0.0, 0.5, -0.5, 1.0, -1.0, 2.5e9, -2.5e9, 2_147_483_648.0, -2_147_483_648.0,
+            2_147_483_520.0, -2_147_483_520.0, 8_388_607.5, -8_388_607.5, 1e30, -1e30, f32::INFINITY,
+            f32::NEG_INFINITY, f32::NAN, f32::MIN_POSITIVE, -f32::MIN_POSITIVE, 1e-40, -1e-40];
+        for x in special {
+            assert_eq!(to_i32(x), x as i32, "{x}");
+            assert_eq!(floor(x).to_bits(), noise::floor(x).to_bits(), "{x}");
+        }
+    }
+
+    #[test]
     fn lane_primitives_match_the_reference_bit_for_bit() {
         let mut x = [0.0f32; L];
         let mut y = [0.0f32; L];
@@ -193,6 +227,7 @@ mod tests {
             for i in 0..L {
                 assert_eq!(v[i].to_bits(), noise::value_noise(x[i], y[i], seed).to_bits());
                 assert_eq!(floor(x[i]).to_bits(), noise::floor(x[i]).to_bits());
+                assert_eq!(to_i32(x[i] * 1e7), (x[i] * 1e7) as i32);
                 let (a, b) = (x[i] as i32, y[i] as i32);
                 assert_eq!(hash(a, b, seed_term(seed)).to_bits(), noise::hash(a, b, seed).to_bits());
                 let (w, d) = ((x[i] * 0.01).abs(), y[i] * 0.001);

@@ -142,14 +142,51 @@ impl FastRenderer {
         let light = Light::of(condition);
         let town = Town { roads: &r.roads, scene: &r.scene, slots: &r.slots, seed: r.seed };
         let view = View::new(town, lens, &camera, &light, condition);
-        let shadows = columns::walls_and_spans(&view, s);
-        columns::sky_and_ground(&view, &self.rows, shadows, s);
-        columns::cars_and_trees(&view, s);
         let sensor = Sensor::of(condition);
-        for (y, (v, px)) in s.value.chunks_exact(w).zip(out.chunks_exact_mut(w)).enumerate() {
-            sensor::row(&sensor, y as u32, v, px);
+        #[cfg(target_arch = "x86_64")]
+        if wide_lanes() {
+            // SAFETY: the CPU has AVX2 (checked at run time just above).
+            unsafe { passes_avx2(&view, &self.rows, &sensor, s, out) };
+            return;
         }
+        passes(&view, &self.rows, &sensor, s, out);
     }
+}
+
+/// Whether the lane-wise passes run with AVX2 (eight f32 lanes in one register) rather than
+/// the baseline SSE2 (two registers of four); `NAVRL_RENDER_SSE2=1` forces the baseline (the
+/// tests use it to check both paths). The bytes are the same either way: the code is the same,
+/// and without fused multiply-adds (Rust never contracts) wider registers do the same IEEE
+/// operations per lane.
+#[cfg(target_arch = "x86_64")]
+fn wide_lanes() -> bool {
+    use std::sync::OnceLock;
+    static WIDE: OnceLock<bool> = OnceLock::new();
+    *WIDE.get_or_init(|| std::env::var_os("NAVRL_RENDER_SSE2").is_none() && is_x86_feature_detected!("avx2"))
+}
+
+/// Every pass of one view, from the rays to the bytes.
+#[inline(always)]
+fn passes_inline(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8]) {
+    let w = view.lens.width as usize;
+    let shadows = columns::walls_and_spans(view, s);
+    columns::sky_and_ground(view, rows, shadows, s);
+    columns::cars_and_trees(view, s);
+    for (y, (v, px)) in s.value.chunks_exact(w).zip(out.chunks_exact_mut(w)).enumerate() {
+        sensor::row(sensor, y as u32, v, px);
+    }
+}
+
+/// [`passes_inline`] for the baseline x86-64 (SSE2).
+fn passes(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8]) {
+    passes_inline(view, rows, sensor, s, out)
+}
+
+/// [`passes_inline`] compiled for AVX2, chosen at run time; the binary still runs on any x86-64.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn passes_avx2(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8]) {
+    passes_inline(view, rows, sensor, s, out)
 }
 
 impl std::fmt::Debug for FastRenderer {

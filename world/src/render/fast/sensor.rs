@@ -2,9 +2,10 @@
 //! per-pixel noise hash and the clipping are all lane-wise integer and float operations.
 
 use super::super::sensor::{Sensor, BYTE_SUM_MEAN, BYTE_SUM_STD};
-use super::lanes::{hash_bits, seed_term, L};
+use super::lanes::{hash_bits, seed_term, to_i32, L};
 
 /// Writes the bytes of row `y` (`value` is that row's brightness) into `out`.
+#[inline(always)]
 pub(crate) fn row(sensor: &Sensor, y: u32, value: &[f32], out: &mut [u8]) {
     let plain = sensor.is_plain();
     let seed = seed_term(sensor.seed);
@@ -28,7 +29,8 @@ pub(crate) fn row(sensor: &Sensor, y: u32, value: &[f32], out: &mut [u8]) {
             }
         }
         for i in 0..L {
-            px[i] = level[i].clamp(0.0, 255.0) as u8;
+            // In [0, 255] after the clamp (NaN stays NaN and becomes 0 either way).
+            px[i] = to_i32(level[i].clamp(0.0, 255.0)) as u8;
         }
         x0 += L as u32;
     }
@@ -43,5 +45,6 @@ pub(crate) fn row(sensor: &Sensor, y: u32, value: &[f32], out: &mut [u8]) {
 fn gaussian(x: u32, y: u32, seed_term: u32) -> f32 {
     let h = hash_bits(x as i32, y as i32, seed_term);
     let sum = (h & 0xff) + (h >> 8 & 0xff) + (h >> 16 & 0xff) + (h >> 24);
-    (sum as f32 - BYTE_SUM_MEAN) / BYTE_SUM_STD
+    // At most 1020, so the signed conversion (which vectorises) gives the same float.
+    (sum as i32 as f32 - BYTE_SUM_MEAN) / BYTE_SUM_STD
 }

@@ -14,6 +14,7 @@ use crate::map::geometry::Vec2;
 /// infinity. `dx`, `dy` are the columns' ray directions and `glow` their glow factor
 /// (`look.glow * toward_sun^8`, 0 where the reference adds no glow).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub(crate) fn run(
     look: &SkyLook,
     pos: Vec2,

@@ -8,7 +8,7 @@
 
 use super::super::light::Fog;
 use super::super::shading::{Strip, LIT_PANE, LIT_SALT};
-use super::lanes::{floor, hash, seed_term, Filter, F, L};
+use super::lanes::{floor, hash, seed_term, to_i32, Filter, F, L};
 
 /// The strip's constants, worked out once per column and wall.
 struct Consts {
@@ -35,6 +35,8 @@ struct Consts {
 
 /// Shades rows `rows` of a wall seen at forward depth `depth` into `out[0..rows.len()]`
 /// (brightness after fog), as `Strip::shade` and `Fog::apply` would, row by row.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub(crate) fn shade_rows(
     strip: &Strip,
     fog: &Fog,
@@ -114,7 +116,7 @@ fn shade<const WINDOWS: bool, const LIT: bool, const DOOR: bool>(k: &Consts, z: 
             let z = z[i];
             let upper = fv.periodic(z - k.upper_at, k.fh, k.inv_fh, k.win_h) * fv.cover(z - k.upper_mid, k.upper_hw);
             window[i] = k.columns * (upper + fv.cover(z - 1.7, 0.75));
-            storey[i] = floor(z / k.fh) as i32;
+            storey[i] = to_i32(floor(z / k.fh));
         }
         let mut pane = [0.0f32; L];
         for i in 0..L {
