@@ -126,10 +126,19 @@ impl FastRenderer {
 
     /// Renders into `out`, `width * height` bytes, row-major (the bytes of [`Self::render`]).
     pub fn render_into(&self, pose: &CameraPose, condition: &Condition, out: &mut [u8]) {
-        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, out));
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, out, wide_lanes()));
     }
 
-    fn render_with(&self, s: &mut Scratch, pose: &CameraPose, condition: &Condition, out: &mut [u8]) {
+    /// [`Self::render`] on the baseline SSE2 path even where AVX2 is there (for the tests).
+    #[cfg(test)]
+    pub(crate) fn render_baseline(&self, pose: &CameraPose, condition: &Condition) -> GrayImage {
+        let (w, h) = self.size();
+        let mut img = GrayImage::new(w, h);
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, &mut img, false));
+        img
+    }
+
+    fn render_with(&self, s: &mut Scratch, pose: &CameraPose, condition: &Condition, out: &mut [u8], wide: bool) {
         let r = &self.reference;
         let lens = &r.lens;
         let (w, h) = (lens.width as usize, lens.height as usize);
@@ -144,7 +153,7 @@ impl FastRenderer {
         let view = View::new(town, lens, &camera, &light, condition);
         let sensor = Sensor::of(condition);
         #[cfg(target_arch = "x86_64")]
-        if wide_lanes() {
+        if wide {
             // SAFETY: the CPU has AVX2 (checked at run time just above).
             unsafe { passes_avx2(&view, &self.rows, &sensor, s, out) };
             return;
@@ -155,14 +164,18 @@ impl FastRenderer {
 
 /// Whether the lane-wise passes run with AVX2 (eight f32 lanes in one register) rather than
 /// the baseline SSE2 (two registers of four); `NAVRL_RENDER_SSE2=1` forces the baseline (the
-/// tests use it to check both paths). The bytes are the same either way: the code is the same,
+/// tests check both paths directly). The bytes are the same either way: the code is the same,
 /// and without fused multiply-adds (Rust never contracts) wider registers do the same IEEE
 /// operations per lane.
-#[cfg(target_arch = "x86_64")]
 fn wide_lanes() -> bool {
-    use std::sync::OnceLock;
-    static WIDE: OnceLock<bool> = OnceLock::new();
-    *WIDE.get_or_init(|| std::env::var_os("NAVRL_RENDER_SSE2").is_none() && is_x86_feature_detected!("avx2"))
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::sync::OnceLock;
+        static WIDE: OnceLock<bool> = OnceLock::new();
+        *WIDE.get_or_init(|| std::env::var_os("NAVRL_RENDER_SSE2").is_none() && is_x86_feature_detected!("avx2"))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
 }
 
 /// Every pass of one view, from the rays to the bytes.

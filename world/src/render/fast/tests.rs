@@ -1,44 +1,116 @@
 //! The fast renderer draws the reference renderer's bytes: every node of Town 02, of a
 //! generated town and of a Town 01-sized generated town, under the reference condition and
-//! under drawn conditions of every family.
+//! under drawn conditions of every family, on both the AVX2 and the baseline SSE2 path.
+
+use image::GrayImage;
 
 use super::super::{Condition, Family, RenderSettings};
 use super::FastRenderer;
 use crate::map::{CameraPose, Map};
 
-fn load(spec: &str) -> (FastRenderer, Vec<CameraPose>) {
+fn load(spec: &str, settings: &RenderSettings) -> (FastRenderer, Vec<CameraPose>) {
     let map = Map::load(spec).expect("map loads");
     let poses = map.nodes.iter().filter_map(|n| n.pose).collect();
-    (FastRenderer::new(map.geometry.as_ref().expect("geometry"), &RenderSettings::default()), poses)
+    (FastRenderer::new(map.geometry.as_ref().expect("geometry"), settings), poses)
 }
 
-/// Compares both renderers on `poses` under `condition(i)` for pose `i`; panics on the first
-/// difference with where it is. Returns the number of views compared.
-fn compare(r: &FastRenderer, poses: &[CameraPose], what: &str, condition: impl Fn(usize) -> Condition) -> usize {
+/// Panics with where two pictures first differ, if they do.
+fn same(want: &GrayImage, got: &GrayImage, what: &str) {
+    if want == got {
+        return;
+    }
+    let w = want.width() as usize;
+    let diff: Vec<(usize, u8, u8)> =
+        want.as_raw().iter().zip(got.as_raw()).enumerate().filter(|(_, (a, b))| a != b).map(|(j, (a, b))| (j, *a, *b)).collect();
+    let (j, a, b) = diff[0];
+    panic!("{what}: {} pixels differ, first at ({}, {}): reference {a}, fast {b}", diff.len(), j % w, j / w);
+}
+
+/// Compares the reference and the fast renderer on every pose, under `conditions(pose index)`
+/// (each pose under each condition of its list); `baseline` also checks the SSE2 path. Returns
+/// the number of views compared.
+fn compare(r: &FastRenderer, poses: &[CameraPose], baseline: bool, conditions: impl Fn(usize) -> Vec<Condition>) -> usize {
+    let mut n = 0;
     for (i, p) in poses.iter().enumerate() {
-        let c = condition(i);
-        let (want, got) = (r.reference().render(p, &c), r.render(p, &c));
-        if want != got {
-            let (w, _) = r.size();
-            let (n, first) = want
-                .as_raw()
-                .iter()
-                .zip(got.as_raw())
-                .enumerate()
-                .filter(|(_, (a, b))| a != b)
-                .fold((0, None), |(n, f), (j, (a, b))| (n + 1, f.or(Some((j % w as usize, j / w as usize, *a, *b)))));
-            panic!("{what}: pose {i} condition {c:?}: {n} pixels differ, first (x, y, want, got) {first:?}");
+        for c in conditions(i) {
+            let what = format!("pose {i} ({p:?}) under {c:?}");
+            let want = r.reference().render(p, &c);
+            same(&want, &r.render(p, &c), &what);
+            if baseline {
+                same(&want, &r.render_baseline(p, &c), &format!("{what}, SSE2 path"));
+            }
+            n += 1;
         }
     }
-    poses.len()
+    n
+}
+
+/// `k` conditions of `family` for pose `i`, from seeds no other pose uses.
+fn drawn(family: Family, i: usize, k: usize) -> impl Iterator<Item = Condition> {
+    (0..k).map(move |j| Condition::draw(((i * 31 + j) as u64) << 3 | family as u64, &[family]))
 }
 
 #[test]
-fn town02_reference_and_every_family() {
-    let (r, poses) = load("builtin:town02");
-    let mut n = compare(&r, &poses, "town02 reference", |_| Condition::reference());
+fn town02_every_node_under_the_reference_and_every_family() {
+    let (r, poses) = load("builtin:town02", &RenderSettings::default());
+    assert_eq!(poses.len(), 32);
+    let reference = compare(&r, &poses, true, |_| vec![Condition::reference()]);
+    let mut per_family = Vec::new();
     for f in Family::ALL {
-        n += compare(&r, &poses, f.name(), |i| Condition::draw(1000 + i as u64, &[f]));
+        // Four conditions per node and family, the first on both paths.
+        let n = compare(&r, &poses, true, |i| drawn(f, i, 1).collect())
+            + compare(&r, &poses, false, |i| drawn(f, i, 4).skip(1).collect());
+        per_family.push((f.name(), n));
     }
-    println!("town02: {n} views identical");
+    println!("town02: {reference} reference views, drawn {per_family:?}, all identical");
+}
+
+#[test]
+fn town02_other_settings_and_the_unseen_seeds() {
+    // A lens whose width is not a multiple of the lane count, another town seed and camera.
+    let s = RenderSettings { width: 320, height: 120, fov_deg: 90.0, camera_height_m: 2.0, seed: 7 };
+    let (r, poses) = load("builtin:town02", &s);
+    let n = compare(&r, &poses, true, |i| {
+        let mut c = vec![Condition::reference()];
+        c.extend(Family::ALL.iter().map(|&f| Condition::draw((1 << 32) + i as u64 * 5 + f as u64, &[f])));
+        c
+    });
+    println!("town02 320x120: {n} views identical");
+}
+
+#[test]
+fn a_generated_town_every_node_under_the_reference_and_every_family() {
+    let (r, poses) = load("generate:4x4:seed=3", &RenderSettings::default());
+    let n = compare(&r, &poses, false, |i| {
+        let mut c = vec![Condition::reference()];
+        c.extend(Family::ALL.iter().flat_map(|&f| drawn(f, i, 1)));
+        c
+    });
+    println!("generate:4x4:seed=3: {} nodes, {n} views identical", poses.len());
+}
+
+#[test]
+fn a_town01_sized_generated_town_every_node() {
+    // 8 x 7 blocks of 48 m, about Town 01's extent, with 102 road segments.
+    let (r, poses) = load("generate:8x7:seed=1", &RenderSettings::default());
+    let n = compare(&r, &poses, false, |i| {
+        let f = Family::ALL[i % Family::ALL.len()];
+        std::iter::once(Condition::reference()).chain(drawn(f, i, 1)).collect()
+    });
+    println!("generate:8x7:seed=1: {} nodes, {n} views identical", poses.len());
+}
+
+#[test]
+fn render_into_fills_a_caller_buffer_and_repeats_itself() {
+    let (r, poses) = load("builtin:town02", &RenderSettings::default());
+    let (w, h) = r.size();
+    let mut buf = vec![7u8; (w * h) as usize];
+    let c = Condition::draw(5, &[Family::Rain]);
+    r.render_into(&poses[3], &c, &mut buf);
+    assert_eq!(buf, r.reference().render(&poses[3], &c).into_raw());
+    // A view in between leaves no trace in the next one.
+    let _ = r.render(&poses[9], &Condition::draw(6, &[Family::Dusk]));
+    let mut again = vec![0u8; buf.len()];
+    r.render_into(&poses[3], &c, &mut again);
+    assert_eq!(buf, again);
 }
