@@ -6,7 +6,7 @@ use anyhow::{bail, Result};
 use image::{GrayImage, Rgb, RgbImage};
 use navrl::env::World;
 use navrl::map::ViewSource;
-use navrl::render::{font, Condition, RenderSettings, Renderer};
+use navrl::render::{font, Condition, FastRenderer, RenderSettings};
 
 /// Tiles per row of a sheet.
 pub const COLUMNS: u32 = 3;
@@ -44,7 +44,7 @@ pub fn sheets(
     let Some(geometry) = map.geometry.as_ref() else {
         bail!("--conditions: {} has no road geometry to render conditions from", map.source);
     };
-    let renderer = Renderer::new(geometry, settings);
+    let renderer = FastRenderer::new(geometry, settings);
     let mut out = Vec::with_capacity(chosen.len());
     for i in chosen {
         let node = &map.nodes[i];

@@ -18,7 +18,7 @@ use rand::Rng;
 
 use crate::config::{AppearanceMode, GoalCondition, WorldConfig};
 use crate::map::{CameraPose, Map, ViewSource};
-use crate::render::{Condition, Family, Renderer};
+use crate::render::{Condition, Family, FastRenderer};
 
 /// Condition seeds of training (and of the seen-condition tests).
 pub const SEEN_SEEDS: Range<u64> = 0..1 << 32;
@@ -98,7 +98,7 @@ pub struct Appearance {
     /// Each node's pose when its view is rendered; `None` for an image file's node.
     poses: Vec<Option<CameraPose>>,
     /// The town, built once; only `per_visit` keeps it after start.
-    pub(crate) renderer: Option<Renderer>,
+    pub(crate) renderer: Option<FastRenderer>,
     width: u32,
     height: u32,
 }

@@ -5,7 +5,8 @@ use image::GrayImage;
 
 use crate::config::WorldConfig;
 use crate::map::{Map, MapError, ViewSource};
-use crate::render::{render_views, Condition, RenderSettings};
+use crate::render::fast::render_views;
+use crate::render::{Condition, RenderSettings};
 
 /// One `height x width` u8 image per node, row-major, node after node.
 #[derive(Clone, Debug, PartialEq)]

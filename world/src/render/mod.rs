@@ -8,7 +8,12 @@
 //! map graph top-down with labelled nodes and action-coloured edges, and [`font::draw_text`]
 //! labels pictures with a built-in 5x7 bitmap font. Everything is deterministic: equal inputs
 //! give equal bytes.
+//!
+//! [`Renderer`] is the reference implementation, the definition of the pictures; the world
+//! renders with [`FastRenderer`] (`fast/`), which draws the same bytes several times faster.
+//! [`bench`] times the two side by side.
 
+pub mod bench;
 mod cars;
 pub mod condition;
 pub mod fast;

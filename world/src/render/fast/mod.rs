@@ -46,6 +46,17 @@ use super::view::{Renderer, Town, View};
 use super::RenderSettings;
 use crate::map::geometry::{CameraPose, RoadGeometry};
 
+/// Renders the front view of each pose under the reference condition: exactly the images of
+/// [`super::render_views`] (the reference renderer's), drawn by a [`FastRenderer`].
+pub fn render_views(geom: &RoadGeometry, poses: &[CameraPose], s: &RenderSettings) -> Vec<GrayImage> {
+    if poses.is_empty() {
+        return Vec::new();
+    }
+    let r = FastRenderer::new(geom, s);
+    let reference = Condition::reference();
+    poses.iter().map(|p| r.render(p, &reference)).collect()
+}
+
 /// A map's town built once, rendered fast under any [`Condition`]: the same bytes as
 /// [`Renderer::render`] for the same inputs.
 pub struct FastRenderer {
@@ -176,6 +187,15 @@ fn wide_lanes() -> bool {
     }
     #[cfg(not(target_arch = "x86_64"))]
     false
+}
+
+/// Which lane-wise code [`FastRenderer`] runs on this machine: `avx2` or `sse2`.
+pub fn lanes_name() -> &'static str {
+    if wide_lanes() {
+        "avx2"
+    } else {
+        "sse2"
+    }
 }
 
 /// Every pass of one view, from the rays to the bytes.
