@@ -190,15 +190,28 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
             let reach = car.half().length();
             !((d.cross(rel) / k).abs() > reach || rel.dot(d) / k < -reach)
         });
-        let tree_shows = view.trees.iter().any(|tree| {
+        // The rows the trees of this column can touch: a tree at forward depth `t` draws
+        // (and reads the depth of) rows between its crown's top and its foot only.
+        let (mut from, mut to) = (h as f32, 0.0f32);
+        for tree in &view.trees {
             let rel = tree.pos.sub(view.pos);
             let (along, e) = (rel.dot(d) / k, d.cross(rel) / k);
-            !(along < 0.3 || e.abs() >= tree.radius)
-        });
-        if !car_shows && !tree_shows {
+            if !(along < 0.3 || e.abs() >= tree.radius) {
+                let t = along / k;
+                from = from.min(lens.row_of(tree.crown_z + tree.radius, t));
+                to = to.max(lens.row_of(0.0, t));
+            }
+        }
+        if !car_shows && !(from < to) {
             continue;
         }
-        for y in 0..h {
+        // Cars: the whole column. Trees: their rows, with a margin far above rounding.
+        let rows = if car_shows {
+            0..h
+        } else {
+            ((from - 2.0).floor().max(0.0) as usize).min(h)..((to + 2.0).ceil().max(0.0) as usize).min(h)
+        };
+        for y in rows.clone() {
             s.col_value[y] = s.value[y * w + x];
             s.col_depth[y] = s.depth[y * w + x];
         }
@@ -210,7 +223,7 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
         for tree in &view.trees {
             view.tree(tree, d, k, sun_side, value, depth);
         }
-        for y in 0..h {
+        for y in rows {
             s.value[y * w + x] = s.col_value[y];
             s.depth[y * w + x] = s.col_depth[y];
         }

@@ -115,18 +115,32 @@ pub(crate) fn run(g: &Ground, row: &Row, y: usize, xs: std::ops::Range<usize>, b
             }
         }
         let (value, gloss) = surface(g, &gx, &gy, eu_len, &ev_len, &cover);
+        let (mut v, mut keep) = ([0.0f32; L], [0.0f32; L]);
+        for i in 0..L {
+            v[i] = value[i] * g.level;
+            keep[i] = -(t * b.k[col(i)]) / g.fog_distance;
+        }
+        if g.shadows {
+            for i in 0..lanes {
+                if b.shaded[x0 + i] {
+                    v[i] *= b.shadow[y * w + x0 + i];
+                }
+            }
+        }
+        if g.wetness > 0.0 {
+            for i in 0..lanes {
+                if gloss[i] > 0.0 {
+                    v[i] = mirror(g, row, x0 + i, v[i], gloss[i], b);
+                }
+            }
+        }
+        for k in keep.iter_mut().take(lanes) {
+            *k = k.exp();
+        }
+        let fc = g.fog_colour;
         for i in 0..lanes {
-            let x = x0 + i;
-            let mut v = value[i] * g.level;
-            if g.shadows && b.shaded[x] {
-                v *= b.shadow[y * w + x];
-            }
-            if gloss[i] > 0.0 {
-                v = mirror(g, row, x, v, gloss[i], b);
-            }
-            let keep = (-(t * b.k[x]) / g.fog_distance).exp();
-            b.value[y * w + x] = g.fog_colour + (v - g.fog_colour) * keep;
-            b.depth[y * w + x] = t;
+            b.value[y * w + x0 + i] = fc + (v[i] - fc) * keep[i];
+            b.depth[y * w + x0 + i] = t;
         }
         x0 += lanes;
     }
