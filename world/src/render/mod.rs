@@ -8,9 +8,15 @@
 //! map graph top-down with labelled nodes and action-coloured edges, and [`font::draw_text`]
 //! labels pictures with a built-in 5x7 bitmap font. Everything is deterministic: equal inputs
 //! give equal bytes.
+//!
+//! [`Renderer`] is the reference implementation, the definition of the pictures; the world
+//! renders with [`FastRenderer`] (`fast/`), which draws the same bytes several times faster.
+//! [`bench`] times the two side by side.
 
+pub mod bench;
 mod cars;
 pub mod condition;
+pub mod fast;
 pub mod font;
 mod ground;
 mod light;
@@ -26,6 +32,7 @@ pub mod view;
 
 pub use overview::{edge_curve, node_pixels, render_overview, OverviewEdge, OverviewNode};
 pub use condition::{Condition, Family};
+pub use fast::FastRenderer;
 pub use view::{render_views, Renderer};
 
 /// Settings of the procedural camera renderer.

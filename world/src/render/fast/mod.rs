@@ -1,0 +1,229 @@
+//! A faster renderer that draws exactly the reference renderer's bytes.
+//!
+//! [`Renderer`](super::Renderer) (`view.rs`) is the definition of the pictures: it walks the
+//! image column by column and shades every pixel on its own. [`FastRenderer`] draws the same
+//! pictures, byte for byte, by organising the same per-pixel arithmetic differently:
+//!
+//! - **Per-row tables** (`tables.rs`): for a flat ground plane everything about a row that does
+//!   not involve the column (the ground's forward depth, the footprint's row step, the sky's
+//!   elevation terms, the mirror's reflectance) is worked out once per renderer.
+//! - **Column pass** (`columns.rs`): rays, building hits (each column tests only the buildings
+//!   whose projection covers it, `cull.rs`), walls (`walls.rs`, shaded several rows at a time),
+//!   where sky and ground begin, and shadow factors per ground pixel.
+//! - **Row pass**: sky (`sky.rs`) and ground (`ground.rs`) several neighbouring pixels of a row
+//!   at a time, where they share one row's constants and, for the ground, one grid cell's road
+//!   segments.
+//! - **Objects**: parked cars and trees, drawn by the reference's own code on the few columns
+//!   they touch.
+//! - **Sensor** (`sensor.rs`): bytes a row at a time, noise hash included.
+//!
+//! Every pixel still goes through the same IEEE f32 operations in the same order, with the same
+//! library functions (`exp`, `powi`, `sqrt`), as in the reference; see `lanes.rs` for how the
+//! lane-wise code stays exact. Buffers live in a per-thread scratch, so a view allocates only the
+//! reference's few small per-view lists (buildings, trees and cars in view, shadow casters).
+
+mod columns;
+mod cull;
+mod ground;
+mod lanes;
+mod sensor;
+mod sky;
+mod tables;
+mod walls;
+
+#[cfg(test)]
+mod tests;
+
+use std::cell::RefCell;
+
+use image::GrayImage;
+
+use super::condition::Condition;
+use super::light::Light;
+use super::sensor::Sensor;
+use super::shadow::RowSpans;
+use super::view::{Renderer, Town, View};
+use super::RenderSettings;
+use crate::map::geometry::{CameraPose, RoadGeometry};
+
+/// Renders the front view of each pose under the reference condition: exactly the images of
+/// [`super::render_views`] (the reference renderer's), drawn by a [`FastRenderer`].
+pub fn render_views(geom: &RoadGeometry, poses: &[CameraPose], s: &RenderSettings) -> Vec<GrayImage> {
+    if poses.is_empty() {
+        return Vec::new();
+    }
+    let r = FastRenderer::new(geom, s);
+    let reference = Condition::reference();
+    poses.iter().map(|p| r.render(p, &reference)).collect()
+}
+
+/// A map's town built once, rendered fast under any [`Condition`]: the same bytes as
+/// [`Renderer::render`] for the same inputs.
+pub struct FastRenderer {
+    reference: Renderer,
+    rows: Vec<tables::Row>,
+}
+
+/// Working memory of one view, kept between views (per thread) so a view allocates no buffers.
+#[derive(Default)]
+pub(crate) struct Scratch {
+    /// Brightness and forward depth of every pixel, row-major.
+    value: Vec<f32>,
+    depth: Vec<f32>,
+    /// Shadow factor of ground pixels in shaded columns, row-major.
+    shadow: Vec<f32>,
+    /// Per column: ray direction, its length, the sky's glow factor, the first row that is not
+    /// sky, the first ground row, whether its ground has shadows.
+    dx: Vec<f32>,
+    dy: Vec<f32>,
+    k: Vec<f32>,
+    glow: Vec<f32>,
+    sky_end: Vec<u32>,
+    ground_from: Vec<u32>,
+    shaded: Vec<bool>,
+    /// One column's values, for walls and for cars and trees.
+    col_value: Vec<f32>,
+    col_depth: Vec<f32>,
+    lists: cull::ColumnLists,
+    sun: RowSpans,
+    contact: RowSpans,
+}
+
+impl Scratch {
+    fn fit(&mut self, w: usize, h: usize) {
+        let n = w * h;
+        self.value.resize(n, 0.0);
+        self.depth.resize(n, 0.0);
+        self.shadow.resize(n, 1.0);
+        for v in [&mut self.dx, &mut self.dy, &mut self.k, &mut self.glow] {
+            v.resize(w, 0.0);
+        }
+        self.sky_end.resize(w, 0);
+        self.ground_from.resize(w, 0);
+        self.shaded.resize(w, false);
+        self.col_value.resize(h, 0.0);
+        self.col_depth.resize(h, 0.0);
+    }
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+impl FastRenderer {
+    pub fn new(geom: &RoadGeometry, s: &RenderSettings) -> FastRenderer {
+        let reference = Renderer::new(geom, s);
+        let rows = tables::rows(&reference.lens);
+        FastRenderer { reference, rows }
+    }
+
+    /// The reference renderer of the same town (for comparisons and benchmarks).
+    pub fn reference(&self) -> &Renderer {
+        &self.reference
+    }
+
+    /// Image width and height in pixels.
+    pub fn size(&self) -> (u32, u32) {
+        (self.reference.lens.width, self.reference.lens.height)
+    }
+
+    /// The view from `pose` under `condition`, as [`Renderer::render`] draws it.
+    pub fn render(&self, pose: &CameraPose, condition: &Condition) -> GrayImage {
+        let (w, h) = self.size();
+        let mut img = GrayImage::new(w, h);
+        self.render_into(pose, condition, &mut img);
+        img
+    }
+
+    /// Renders into `out`, `width * height` bytes, row-major (the bytes of [`Self::render`]).
+    pub fn render_into(&self, pose: &CameraPose, condition: &Condition, out: &mut [u8]) {
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, out, wide_lanes()));
+    }
+
+    /// [`Self::render`] on the baseline SSE2 path even where AVX2 is there (for the tests).
+    #[cfg(test)]
+    pub(crate) fn render_baseline(&self, pose: &CameraPose, condition: &Condition) -> GrayImage {
+        let (w, h) = self.size();
+        let mut img = GrayImage::new(w, h);
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, &mut img, false));
+        img
+    }
+
+    fn render_with(&self, s: &mut Scratch, pose: &CameraPose, condition: &Condition, out: &mut [u8], wide: bool) {
+        let r = &self.reference;
+        let lens = &r.lens;
+        let (w, h) = (lens.width as usize, lens.height as usize);
+        assert_eq!(out.len(), w * h, "render_into needs width * height bytes");
+        if w == 0 || h == 0 {
+            return;
+        }
+        s.fit(w, h);
+        let camera = condition.camera(pose);
+        let light = Light::of(condition);
+        let town = Town { roads: &r.roads, scene: &r.scene, slots: &r.slots, seed: r.seed };
+        let view = View::new(town, lens, &camera, &light, condition);
+        let sensor = Sensor::of(condition);
+        #[cfg(target_arch = "x86_64")]
+        if wide {
+            // SAFETY: the CPU has AVX2 (checked at run time just above).
+            unsafe { passes_avx2(&view, &self.rows, &sensor, s, out) };
+            return;
+        }
+        passes(&view, &self.rows, &sensor, s, out);
+    }
+}
+
+/// Whether the lane-wise passes run with AVX2 (eight f32 lanes in one register) rather than
+/// the baseline SSE2 (two registers of four); `NAVRL_RENDER_SSE2=1` forces the baseline (the
+/// tests check both paths directly). The bytes are the same either way: the code is the same,
+/// and without fused multiply-adds (Rust never contracts) wider registers do the same IEEE
+/// operations per lane.
+fn wide_lanes() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::sync::OnceLock;
+        static WIDE: OnceLock<bool> = OnceLock::new();
+        *WIDE.get_or_init(|| std::env::var_os("NAVRL_RENDER_SSE2").is_none() && is_x86_feature_detected!("avx2"))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// Which lane-wise code [`FastRenderer`] runs on this machine: `avx2` or `sse2`.
+pub fn lanes_name() -> &'static str {
+    if wide_lanes() {
+        "avx2"
+    } else {
+        "sse2"
+    }
+}
+
+/// Every pass of one view, from the rays to the bytes.
+#[inline(always)]
+fn passes_inline(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8]) {
+    let w = view.lens.width as usize;
+    let shadows = columns::walls_and_spans(view, s);
+    columns::sky_and_ground(view, rows, shadows, s);
+    columns::cars_and_trees(view, s);
+    for (y, (v, px)) in s.value.chunks_exact(w).zip(out.chunks_exact_mut(w)).enumerate() {
+        sensor::row(sensor, y as u32, v, px);
+    }
+}
+
+/// [`passes_inline`] for the baseline x86-64 (SSE2).
+fn passes(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8]) {
+    passes_inline(view, rows, sensor, s, out)
+}
+
+/// [`passes_inline`] compiled for AVX2, chosen at run time; the binary still runs on any x86-64.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn passes_avx2(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8]) {
+    passes_inline(view, rows, sensor, s, out)
+}
+
+impl std::fmt::Debug for FastRenderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FastRenderer").field("reference", &self.reference).finish()
+    }
+}
