@@ -34,6 +34,18 @@ class Channels(gym.ObservationWrapper):
         return {k: v[None] for k, v in obs.items()}
 
 
+class Scaled(gym.ObservationWrapper):
+    """(H, W) uint8 views as float32 in [0, 1]: SB3 scales only image spaces itself, and an MLP
+    on raw 0..255 inputs barely learns."""
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.observation_space = gym.spaces.Dict({k: gym.spaces.Box(0.0, 1.0, s.shape, np.float32) for k, s in env.observation_space.spaces.items()})
+
+    def observation(self, obs):
+        return {k: v.astype(np.float32) / 255.0 for k, v in obs.items()}
+
+
 class Progress(BaseCallback):
     """Prints the training's rate and its recent episodes' return and length every `every` steps."""
 
@@ -74,8 +86,8 @@ def main() -> None:
     torch.set_num_threads(a.threads)
     env_kwargs = {"downsample": a.downsample}
     # cnn: (1, H, W) images, one Nature CNN per view; mlp: SB3's CombinedExtractor flattens the
-    # (H, W) boxes, which it does not take for images.
-    wrapper = Channels if a.policy == "cnn" else None
+    # (H, W) boxes, scaled to [0, 1].
+    wrapper = Channels if a.policy == "cnn" else Scaled
     venv = make_vec_env(a.env, n_envs=a.envs, seed=a.seed, env_kwargs=env_kwargs, wrapper_class=wrapper)
     model = PPO("MultiInputPolicy", venv, n_steps=128, batch_size=256, n_epochs=4, learning_rate=3e-4, ent_coef=0.01, gamma=0.99, seed=a.seed, verbose=0)
     start = time.time()
@@ -83,7 +95,7 @@ def main() -> None:
     trained = time.time() - start
 
     def policy(obs):
-        o = {k: (v[None] if a.policy == "cnn" else v) for k, v in obs.items()}
+        o = {k: (v[None] if a.policy == "cnn" else v.astype(np.float32) / 255.0) for k, v in obs.items()}
         action, _ = model.predict(o, deterministic=True)
         return int(action)
 
