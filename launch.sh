@@ -7,7 +7,7 @@
 #   ./launch.sh sweep [--grid FILE] [--seeds N] [--parallel P] [--out DIR] [--config FILE]... [--set k=v]...
 #   ./launch.sh report DIR
 #   ./launch.sh eval --checkpoint PATH [--map FILE] [--episodes N] [--out DIR]
-#   ./launch.sh bench [transport|compute|scaling|system|remote|protocol|all]... [--out DIR]
+#   ./launch.sh bench [transport|compute|scaling|system|remote|render|protocol|all]... [--out DIR]
 #   ./launch.sh predict --calibrate RUN_DIR [--check RUN_DIR]... [--episodes N]
 # Actors on other machines, over Zenoh (docs/multi-host.md, docs/security.md):
 #   ./launch.sh certs --out DIR [--learner-host NAME_OR_IP]... [--actor-host TAG]... [--force]

@@ -256,7 +256,9 @@ fn a_killed_learner_takes_its_actors_down_and_the_next_start_cleans_up() {
     let killing = STARTS.write().unwrap_or_else(|e| e.into_inner());
     signal(learner.id(), libc::SIGKILL);
     let _ = learner.wait();
-    wait_for("the actors to stop", Duration::from_secs(10), || actors.iter().all(|&p| !alive(p)));
+    // The actors may still be starting (loading libtorch, building the world), which on a
+    // loaded 2-core machine takes seconds of its own before they can act on the SIGTERM.
+    wait_for("the actors to stop", Duration::from_secs(30), || actors.iter().all(|&p| !alive(p)));
     assert!(!residue(&id).is_empty(), "a killed run leaves residue (else this test shows nothing)");
     drop(killing);
     let dir2 = tmp.path().join("next");

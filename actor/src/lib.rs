@@ -49,6 +49,11 @@ pub fn run(args: &Args) -> Result<()> {
     }
     tch::manual_seed(cfg.run.seed as i64 + 1000 + args.actor_id as i64);
     let world = Arc::new(World::from_config(&cfg.world())?);
+    // A learner that died during the start-up (SIGTERM through PR_SET_PDEATHSIG) is noticed
+    // between its phases, not only once acting begins.
+    if stop.load(Ordering::Relaxed) {
+        return Ok(());
+    }
     let world_map = world.map.clone();
     let device = tch::Device::Cpu;
     let model = Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, device);

@@ -251,9 +251,10 @@ pub struct BenchArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
     /// What to measure: transport, compute, scaling, system, remote (actors across a Zenoh
-    /// link, via navrl-bridge bench), protocol, or all (everything but protocol, the full
+    /// link, via navrl-bridge bench), render (the fast renderer beside the reference one, on
+    /// the run's map and lens), protocol, or all (everything but protocol, the full
     /// 5000-episode run, which is asked for by name).
-    #[arg(value_name = "WHAT", value_parser = ["transport", "compute", "scaling", "system", "remote", "protocol", "all"], default_value = "all")]
+    #[arg(value_name = "WHAT", value_parser = ["transport", "compute", "scaling", "system", "remote", "render", "protocol", "all"], default_value = "all")]
     pub what: Vec<String>,
     /// Folder for bench.json, the benchmark's runs and traces (default: <run.out_root>/bench).
     #[arg(long, value_name = "DIR")]

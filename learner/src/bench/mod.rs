@@ -132,6 +132,25 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         )?;
     }
 
+    if want("render") {
+        // Views per row: one per trial and at least one round of the map's nodes.
+        let world = cfg.world();
+        let opts = navrl::render::bench::BenchOptions { map: world.env.map.clone(), views: trials.max(32), settings: navrl::env::views::render_settings(&world) };
+        let r = navrl::render::bench::run(&opts).with_context(|| format!("bench render on {}", opts.map))?;
+        let mut rows = Vec::new();
+        for row in &r.rows {
+            let spread = |s: &navrl::render::bench::Spread| format!("{:.2} ms [{:.2}–{:.2}]", s.median_ms, s.p10_ms, s.p90_ms);
+            rep.row(format!("render {}x{}, {} ({} views): reference renderer", r.width, r.height, row.conditions, row.views), spread(&row.reference), "", None);
+            rep.row(format!("  fast renderer ({} lanes), views differing: {}", r.lanes, row.differing_views), spread(&row.fast), "0 differing", Some(row.differing_views == 0));
+            // The target is for drawn conditions; the reference condition's row is shown beside them.
+            let (target, met) = if row.conditions == "reference" { ("", None) } else { (">= 7x", Some(row.speedup >= 7.0)) };
+            rep.row("  speed-up of the fast renderer", format!("{:.2}x", row.speedup), target, met);
+            rows.push(json!({"conditions": row.conditions, "views": row.views, "reference_ms": {"median": row.reference.median_ms, "p10": row.reference.p10_ms, "p90": row.reference.p90_ms},
+                             "fast_ms": {"median": row.fast.median_ms, "p10": row.fast.p10_ms, "p90": row.fast.p90_ms}, "speedup": row.speedup, "differing_views": row.differing_views}));
+        }
+        rep.section("render", json!({"map": r.map, "width": r.width, "height": r.height, "lanes": r.lanes, "rows": rows}))?;
+    }
+
     if want("compute") {
         let cores = std::thread::available_parallelism().map(|n| n.get() as i32).unwrap_or(1);
         let threads: Vec<i32> = if cores >= 2 { vec![1, 2] } else { vec![1] };
