@@ -411,3 +411,75 @@ fn bench_protocol_pairs_time_both_modes_each_in_its_own_folder() {
     let wall = |i: usize| runs[i]["wall_seconds"].as_f64().unwrap();
     assert!((ratios[0] - wall(0) / wall(1)).abs() < 1e-9 && (ratios[1] - wall(3) / wall(2)).abs() < 1e-9, "{ratios:?}");
 }
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
+}
+
+/// The first column of every metrics row: the points the rows stand for.
+fn row_points(dir: &Path) -> Vec<u64> {
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    csv.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
+}
+
+/// Evaluations the actors of a finished run ran for the learner (their profiles).
+fn actor_evaluations(dir: &Path) -> u64 {
+    ["0", "1"].iter().map(|a| json(&dir.join(format!("profile-actor-{a}.json")))["measures"]["evaluations"].as_u64().unwrap()).sum()
+}
+
+#[test]
+fn evaluations_on_the_actors_give_the_learners_own_results_in_order() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let id = run_id("evl");
+    let out = {
+        let _start = starting();
+        learner_cmd(&dir, &id, 200)
+            .args(["--set", "protocol.eval_episodes=20", "--set", "protocol.test_episodes=30", "--set", "env.held_out_goals=0.2"])
+            .output()
+            .unwrap()
+    };
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = json(&dir.join("summary.json"));
+    // Evaluation episodes are neither counted nor trained on: they never travel as trajectories.
+    assert_eq!(s["train_episodes"].as_u64(), Some(200), "{s}");
+    assert_eq!(row_points(&dir), [100, 200], "one row per evaluation point, in order");
+    assert!(s["test_unseen_goals"].is_object(), "the world holds a goal out: two final test splits: {s}");
+    // Two periodic evaluations and two final test splits, all on the actors.
+    assert_eq!(actor_evaluations(&dir), 4);
+    // The single-process evaluation of the final checkpoint (the weights the final tests ran
+    // with), on the same seeds: the same bits.
+    for (split, key) in [("seen", None), ("unseen_goals", Some("test_unseen_goals"))] {
+        let eval_dir = tmp.path().join(format!("eval-{split}"));
+        let status = Command::new(env!("CARGO_BIN_EXE_learner"))
+            .args(["eval", "--checkpoint", dir.to_str().unwrap(), "--split", split, "--out", eval_dir.to_str().unwrap()])
+            .env("RUST_LOG", "warn")
+            .stdout(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let e = json(&eval_dir.join("eval.json"));
+        let (success, ret, len) = match key {
+            None => (&s["test_success_rate"], &s["test_mean_return"], &s["test_mean_length"]),
+            Some(k) => (&s[k]["success_rate"], &s[k]["mean_return"], &s[k]["mean_length"]),
+        };
+        assert_eq!(e["episodes"].as_u64(), Some(30));
+        assert_eq!((&e["success_rate"], &e["mean_return"], &e["mean_length"]), (success, ret, len), "{split}: actors {s} vs learner {e}");
+    }
+    assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
+}
+
+#[test]
+fn evaluations_in_the_learner_stay_available() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let id = run_id("evn");
+    let out = {
+        let _start = starting();
+        learner_cmd(&dir, &id, 100).args(["--set", "distributed.eval_on_actors=false", "--set", "protocol.test_episodes=20"]).output().unwrap()
+    };
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(json(&dir.join("summary.json"))["train_episodes"].as_u64(), Some(100));
+    assert_eq!(row_points(&dir), [100]);
+    assert_eq!(actor_evaluations(&dir), 0, "the learner evaluated itself");
+}

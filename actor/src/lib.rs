@@ -1,5 +1,7 @@
 //! The actor process: environment copies with the latest weights the learner broadcast,
 //! acting with the configured exploration, writing each trajectory in place into shared memory.
+//! Between steps it runs the evaluations the learner addresses to it (`eval-requests`), each
+//! whole, with the request's weights in a network of its own, and reports the episodes.
 
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -14,7 +16,7 @@ use navrl::config::ConfigLoader;
 use navrl::env::{EnvSettings, World};
 use navrl::model::{weights, Model};
 use navrl::policy::ExplorationPolicy;
-use navrl::protocol::{self, channels, IpcSink, LoanedTrajectory, TrajectoryPublisher, WeightsSubscriber};
+use navrl::protocol::{self, channels, EvalReportPublisher, EvalRequestSubscriber, IpcSink, LoanedTrajectory, TrajectoryPublisher, WeightsSubscriber};
 
 #[derive(Debug, Parser)]
 #[command(name = "actor", version, about = "Actor process of the distributed mode (started by the learner)")]
@@ -69,6 +71,20 @@ pub fn run(args: &Args) -> Result<()> {
         // A restarted actor continues with fresh streams: mix in the start time.
         seed: cfg.run.seed ^ ((args.actor_id as u64 + 1) << 40) ^ std::process::id() as u64,
     };
+    // Evaluations come from the learner of this host only: an actor host's actors (their own
+    // domain) get none.
+    let mut evals = if cfg.distributed.eval_on_actors && args.domain.is_none() {
+        let ch = channels::eval_channel(&cfg, &scope, weights_len);
+        Some(EvalServer {
+            requests: EvalRequestSubscriber::new(&node, &ch, args.actor_id)?,
+            reports: EvalReportPublisher::new(&node, &ch, args.actor_id)?,
+            model: None,
+            world: world.clone(),
+            served: 0,
+        })
+    } else {
+        None
+    };
     let mut actor: Actor<LoanedTrajectory> =
         Actor::new(world, EnvSettings::from_config(&cfg.world()), settings, ExplorationPolicy::new(cfg.exploration.clone()), model, device);
 
@@ -99,6 +115,10 @@ pub fn run(args: &Args) -> Result<()> {
     let mut shares_announced = 0;
     let mut pickup = Pickups::default();
     while !stop.load(Ordering::Relaxed) {
+        // Evaluations run between steps, to completion; the training weights stay as they are.
+        if let Some(e) = evals.as_mut() {
+            e.serve(&cfg)?;
+        }
         // New weights are taken between steps, never mid-step.
         if let Some(w) = checked_latest(&mut weights_sub, &mut refused_weights)? {
             if w.version() != actor.version() {
@@ -135,6 +155,7 @@ pub fn run(args: &Args) -> Result<()> {
             "views_sent_full": full,
             "views_sent_as_hash": hashed,
             "weights_refused": refused_weights,
+            "evaluations": evals.as_ref().map_or(0, |e| e.served),
             "draws": actor.draws().to_json(&world_map),
         });
         if let Err(e) = navrl::profile::write_with(&path, started.elapsed().as_secs_f64(), measures) {
@@ -142,6 +163,51 @@ pub fn run(args: &Args) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Runs the evaluations addressed to this actor.
+struct EvalServer {
+    requests: EvalRequestSubscriber,
+    reports: EvalReportPublisher,
+    /// The network evaluations load their weights into, made at the first request.
+    model: Option<Model>,
+    world: Arc<World>,
+    served: u64,
+}
+
+impl EvalServer {
+    /// Runs every waiting request for this actor: the very evaluation the learner would run
+    /// itself (`navrl::eval::evaluate`, same settings), then the report.
+    fn serve(&mut self, cfg: &navrl::config::Config) -> Result<()> {
+        loop {
+            let req = match self.requests.next() {
+                Ok(Some(r)) => r,
+                Ok(None) => return Ok(()),
+                Err(e @ (protocol::ReceiveError::Layout { .. } | protocol::ReceiveError::NonFiniteWeights { .. })) => {
+                    tracing::warn!("{e}; evaluation request refused");
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            let s = req.spec;
+            let device = tch::Device::Cpu;
+            let model = self.model.get_or_insert_with(|| Model::new(&cfg.model, cfg.env.image_height, cfg.env.image_width, device));
+            weights::load_flat(&model.vs, req.weights())?;
+            drop(req);
+            let settings = navrl::eval::EvalSettings {
+                episodes: s.episodes,
+                greedy: s.greedy,
+                seed: navrl::env::episodes::eval_seed(cfg.run.seed, s.salt),
+                split: s.split,
+                threads: cfg.protocol.eval_threads(),
+            };
+            let t = Instant::now();
+            let r = navrl::stage!("evaluation", navrl::eval::evaluate(&model.net, &self.world, EnvSettings::from_config(&cfg.world()), settings, device));
+            self.reports.publish(s.request_id, &r)?;
+            self.served += 1;
+            tracing::debug!(request = s.request_id, at = s.at_episodes, version = s.weights_version, seconds = t.elapsed().as_secs_f64(), "evaluation reported");
+        }
+    }
 }
 
 /// The newest weights, or `None` when none arrived or the newest were refused (another layout,

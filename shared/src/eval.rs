@@ -39,6 +39,73 @@ pub struct EvalResult {
     pub mean_entropy: f64,
     /// What the episodes drew (conditions, goals).
     pub draws: DrawLog,
+    /// Policy entropy summed over every step taken, nats, and the steps: `mean_entropy`'s parts.
+    pub entropy_sum: f64,
+    pub steps: u64,
+}
+
+/// One evaluated episode without its route: what a metrics row and `summary.json` need, and
+/// what an actor reports of an evaluation it ran for the learner.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeScore {
+    pub start: usize,
+    pub goal: usize,
+    /// Actions taken: the nodes visited, plus one for a final step off the road.
+    pub length: u32,
+    pub outcome: Outcome,
+    pub episode_return: f32,
+    pub success: bool,
+}
+
+/// An evaluation's figures, computed the one way both modes use ([`summarize`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalSummary {
+    pub episodes: usize,
+    pub success_rate: f64,
+    pub mean_return: f64,
+    pub mean_length: f64,
+    /// Mean policy entropy over every step taken, nats.
+    pub mean_entropy: f64,
+    pub draws: DrawLog,
+}
+
+/// The figures of an evaluation from its episodes in episode order (the sums run in that
+/// order, so the same episodes give the same bits wherever they ran).
+pub fn summarize(scores: &[EpisodeScore], entropy_sum: f64, steps: u64, draws: DrawLog) -> EvalSummary {
+    let n = scores.len().max(1) as f64;
+    EvalSummary {
+        episodes: scores.len(),
+        success_rate: scores.iter().filter(|r| r.success).count() as f64 / n,
+        mean_return: scores.iter().map(|r| r.episode_return as f64).sum::<f64>() / n,
+        mean_length: scores.iter().map(|r| r.length as f64).sum::<f64>() / n,
+        mean_entropy: entropy_sum / steps.max(1) as f64,
+        draws,
+    }
+}
+
+impl EpisodeRecord {
+    pub fn score(&self) -> EpisodeScore {
+        let length = self.path.len() as u32 + (self.outcome == Outcome::Offroad) as u32;
+        EpisodeScore { start: self.start, goal: self.goal, length, outcome: self.outcome, episode_return: self.episode_return, success: self.success }
+    }
+}
+
+impl EvalResult {
+    /// The episodes' scores, in episode order.
+    pub fn scores(&self) -> Vec<EpisodeScore> {
+        self.episodes.iter().map(EpisodeRecord::score).collect()
+    }
+
+    pub fn summary(&self) -> EvalSummary {
+        EvalSummary {
+            episodes: self.episodes.len(),
+            success_rate: self.success_rate,
+            mean_return: self.mean_return,
+            mean_length: self.mean_length,
+            mean_entropy: self.mean_entropy,
+            draws: self.draws.clone(),
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -152,16 +219,20 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
         }
         active = still;
     }
-    let n = records.len().max(1) as f64;
+    let draws = envs.iter().fold(DrawLog::default(), |mut d, e| {
+        d.merge(e.log());
+        d
+    });
+    let scores: Vec<EpisodeScore> = records.iter().map(EpisodeRecord::score).collect();
+    let s = summarize(&scores, entropy_sum, steps as u64, draws);
     EvalResult {
-        success_rate: records.iter().filter(|r| r.success).count() as f64 / n,
-        mean_return: records.iter().map(|r| r.episode_return as f64).sum::<f64>() / n,
-        mean_length: records.iter().map(|r| r.path.len() as f64 + (r.outcome == Outcome::Offroad) as u8 as f64).sum::<f64>() / n,
-        mean_entropy: entropy_sum / steps.max(1) as f64,
-        draws: envs.iter().fold(DrawLog::default(), |mut d, e| {
-            d.merge(e.log());
-            d
-        }),
+        success_rate: s.success_rate,
+        mean_return: s.mean_return,
+        mean_length: s.mean_length,
+        mean_entropy: s.mean_entropy,
+        draws: s.draws,
+        entropy_sum,
+        steps: steps as u64,
         episodes: records,
     }
 }

@@ -4,6 +4,7 @@
 //! [`Trainer`] as the single-process mode, and broadcasts the weights.
 
 pub mod bridge;
+pub mod evals;
 pub mod round;
 
 use std::path::Path;
@@ -14,14 +15,18 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 
 use navrl::config::Config;
-use navrl::env::World;
+use navrl::env::{Split, World};
 use navrl::model::weights;
 use navrl::trajectory::TrajectoryView;
 use navrl::protocol::secret;
 use navrl::protocol::validate::{ActorIds, ContentLimits};
-use navrl::protocol::{self, channels, ContentChecks, HeldViewsPublisher, ReceiveError, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
+use navrl::protocol::{
+    self, channels, ContentChecks, EvalReportSubscriber, EvalRequestPublisher, HeldViewsPublisher, ReceiveError, TrajectorySubscriber, WaitOutcome,
+    WeightsPublisher,
+};
 
-use crate::train::{Summary, Trainer};
+use crate::train::{FinalTests, Summary, Trainer};
+use evals::{Evals, Job, RowQueue, Work};
 use round::Round;
 use navrl::children::{sibling_program, Children};
 
@@ -89,6 +94,19 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let weights_len = weights::flat_len(&trainer.acer.model.vs);
     let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, &scope, weights_len))?;
     publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes)?;
+    // Evaluations on the local actors (remote hosts' actors never get one).
+    let mut on_actors = if cfg.distributed.eval_on_actors {
+        let ch = channels::eval_channel(cfg, &scope, weights_len);
+        Some(OnActors {
+            requests: EvalRequestPublisher::new(&node, &ch)?,
+            reports: EvalReportSubscriber::new(&node, &ch)?,
+            evals: Evals::new(0..a.actors, cfg.env.max_episode_steps, ch.queue),
+            rows: RowQueue::default(),
+            tests: std::collections::BTreeMap::new(),
+        })
+    } else {
+        None
+    };
 
     let args = vec!["--config".into(), a.run_dir.join("config.toml").display().to_string(), "--run-id".into(), a.run_id.to_string()];
     let mut supervisor = Children::actors(actor_program()?, args, (0..a.actors).collect(), secret::child_env(&secret))?;
@@ -149,11 +167,27 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
                 updates_since_publish = 0;
             }
         }
-        trainer.periodic()?;
+        match on_actors.as_mut() {
+            Some(o) => {
+                for row in trainer.periodic_deferred()? {
+                    let work = o.work(&trainer, row.at, cfg.protocol.eval_episodes, Split::TRAIN);
+                    o.evals.add(Job::Row(row.at), work);
+                    o.rows.push(row);
+                }
+                o.step(&mut trainer, &mut round, quota, a.actors)?;
+            }
+            None => trainer.periodic()?,
+        }
         // A terminal's Ctrl-C reaches the actors too: they exit, and must not be restarted.
-        if !stop.load(Ordering::Relaxed) && !supervisor.restart_dead()?.is_empty() {
-            trainer.transport.actor_restarts = supervisor.restarts;
-            write_pids(a.run_dir, &supervisor)?;
+        if !stop.load(Ordering::Relaxed) {
+            let restarted = supervisor.restart_dead()?;
+            if !restarted.is_empty() {
+                trainer.transport.actor_restarts = supervisor.restarts;
+                write_pids(a.run_dir, &supervisor)?;
+                if let Some(o) = on_actors.as_mut() {
+                    restarted.iter().for_each(|&k| o.evals.restarted(k as u32));
+                }
+            }
         }
         if let Some(b) = bridge.as_mut().filter(|_| !stop.load(Ordering::Relaxed)) {
             b.restart_dead()?;
@@ -164,6 +198,9 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             if let Some(h) = &held {
                 h.update_connections()?;
             }
+            if let Some(o) = &on_actors {
+                o.requests.update_connections()?;
+            }
             last_connections = Instant::now();
         }
         bar.set_position(trainer.progress.episodes.min(total));
@@ -171,12 +208,39 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             bar.set_message(format!("eval success {:.0}%  return {:.2}  updates {}  actors {}", e.success * 100.0, e.mean_return, trainer.progress.updates, a.actors));
         }
     }
+    // The final tests on the actors, and every evaluation still out, before the actors stop.
+    let mut tests = None;
+    if let Some(o) = on_actors.as_mut().filter(|_| !stop.load(Ordering::Relaxed)) {
+        for split in trainer.final_test_splits() {
+            let work = o.work(&trainer, navrl::env::episodes::test_salt(), cfg.protocol.test_episodes, split);
+            o.evals.add(Job::Test(protocol::split_code(split)), work);
+        }
+        while !o.evals.is_empty() && !stop.load(Ordering::Relaxed) {
+            o.step(&mut trainer, &mut round, quota, a.actors)?;
+            let restarted = supervisor.restart_dead()?;
+            if !restarted.is_empty() {
+                restarted.iter().for_each(|&k| o.evals.restarted(k as u32));
+                trainer.transport.actor_restarts = supervisor.restarts;
+                write_pids(a.run_dir, &supervisor)?;
+            }
+            if last_connections.elapsed() > Duration::from_millis(500) {
+                o.requests.update_connections()?;
+                last_connections = Instant::now();
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let mut take = |split: Split| o.tests.remove(&protocol::split_code(split));
+        if !stop.load(Ordering::Relaxed) {
+            let seen = take(Split::TRAIN).context("the final test on training's split has no result")?;
+            tests = Some(FinalTests { seen, unseen_conditions: take(Split::UNSEEN_CONDITIONS), unseen_goals: take(Split::UNSEEN_GOALS) });
+        }
+    }
     bar.finish_and_clear();
     if let Some(mut b) = bridge.take() {
         b.stop(Duration::from_secs(5));
     }
     supervisor.stop(Duration::from_secs(5));
-    drop((subscriber, publisher, held, node));
+    drop((subscriber, publisher, held, on_actors, node));
     protocol::cleanup_stale(&iox)?;
     channels::remove_domain(a.run_id)?;
     if trainer.refused.total > 0 {
@@ -187,7 +251,83 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         tracing::info!(checkpoint = %dir.display(), "interrupted; final checkpoint written");
         return Ok(Ended::Interrupted);
     }
-    Ok(Ended::Finished(Box::new(trainer.finish()?)))
+    let summary = match tests {
+        Some(t) => trainer.finish_with(t)?,
+        None => trainer.finish()?,
+    };
+    Ok(Ended::Finished(Box::new(summary)))
+}
+
+/// The learner's side of evaluations on the actors: the ports, what is out, the rows waiting
+/// for their evaluation, and the final tests' results by split code.
+struct OnActors {
+    requests: EvalRequestPublisher,
+    reports: EvalReportSubscriber,
+    evals: Evals,
+    rows: RowQueue,
+    tests: std::collections::BTreeMap<u8, navrl::eval::EvalSummary>,
+}
+
+impl OnActors {
+    /// An evaluation of the trainer's weights as they are now, with the settings the learner
+    /// itself would use.
+    fn work(&self, trainer: &Trainer, salt: u64, episodes: u32, split: Split) -> Work {
+        Work {
+            salt,
+            episodes,
+            split,
+            greedy: trainer.cfg.protocol.eval_greedy,
+            weights_version: trainer.acer.version,
+            at_episodes: trainer.progress.episodes,
+            weights: Arc::new(weights::to_flat(&trainer.acer.model.vs)),
+        }
+    }
+
+    /// Takes in reports, issues what waits, re-issues what is overdue, runs what no actor
+    /// answered, writes the rows that are complete in order, and tells the round which actors
+    /// are evaluating (the on-policy batch shrinks to the shares of those it waits for).
+    fn step(&mut self, trainer: &mut Trainer, round: &mut Round, quota: usize, actors: u32) -> Result<()> {
+        loop {
+            match self.reports.receive() {
+                Ok(Some(r)) => {
+                    let Some(job) = self.evals.reported(r.header.request_id) else { continue };
+                    let summary = r.summary().context("an evaluation report with an unknown outcome")?;
+                    tracing::debug!(?job, actor = r.header.actor_id, "evaluation reported");
+                    self.done(job, summary);
+                }
+                Ok(None) => break,
+                Err(e) => tracing::warn!("{e}"),
+            }
+        }
+        self.evals.expire(Instant::now());
+        for (job, w) in self.evals.given_up() {
+            tracing::warn!(?job, "no actor answered the evaluation; the learner runs it");
+            let r = trainer.evaluate_weights(&w.weights, trainer.eval_settings(w.episodes, w.salt, w.split))?;
+            self.done(job, r.summary());
+        }
+        self.evals.issue(&mut self.requests)?;
+        for (row, r) in self.rows.ready() {
+            trainer.write_row(row, &r)?;
+        }
+        trainer.eval_pending_from = self.rows.oldest();
+        for k in 0..actors {
+            round.excuse(k, self.evals.busy(k));
+        }
+        if quota > 0 {
+            let waited = round.waited_for().max(1);
+            trainer.set_onpolicy_batch((trainer.cfg.learner.batch_trajectories as usize).min(quota * waited));
+        }
+        Ok(())
+    }
+
+    fn done(&mut self, job: Job, r: navrl::eval::EvalSummary) {
+        match job {
+            Job::Row(at) => self.rows.done(at, r),
+            Job::Test(code) => {
+                self.tests.insert(code, r);
+            }
+        }
+    }
 }
 
 /// `actors.json`: the process id of each actor, for operators and tests.

@@ -17,8 +17,12 @@
 //! trajectory of its own actors, whatever version it acted with, and each publication uses up
 //! one share per actor; the arrivals beyond it (the share acted during the training) count
 //! towards the next round.
+//!
+//! An actor running an evaluation for the learner (`distributed.eval_on_actors`) sends no
+//! trajectories meanwhile: it is excused, and the round does not wait for its share until it
+//! has reported.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// Trajectories per local actor acted with the newest published version.
 #[derive(Debug)]
@@ -29,13 +33,15 @@ pub struct Round {
     version: u64,
     actors: Vec<u32>,
     sent: BTreeMap<u32, u64>,
+    /// Actors the round does not wait for (they are evaluating).
+    excused: BTreeSet<u32>,
 }
 
 impl Round {
     /// A round over the learner's own actors; `quota` 0 means actors never wait, and neither
     /// does the learner.
     pub fn new(actors: impl IntoIterator<Item = u32>, quota: u32, ahead: u32) -> Round {
-        Round { quota: quota as u64, ahead: ahead as u64, version: 0, actors: actors.into_iter().collect(), sent: BTreeMap::new() }
+        Round { quota: quota as u64, ahead: ahead as u64, version: 0, actors: actors.into_iter().collect(), sent: BTreeMap::new(), excused: BTreeSet::new() }
     }
 
     /// The learner published `version`: a new round begins.
@@ -57,9 +63,23 @@ impl Round {
         }
     }
 
-    /// Every own actor has sent its share for the newest version.
+    /// Every own actor that is not excused has sent its share for the newest version.
     pub fn complete(&self) -> bool {
-        self.quota == 0 || self.actors.iter().all(|a| self.sent.get(a).copied().unwrap_or(0) >= self.quota)
+        self.quota == 0 || self.actors.iter().filter(|a| !self.excused.contains(a)).all(|a| self.sent.get(a).copied().unwrap_or(0) >= self.quota)
+    }
+
+    /// Whether the round waits for `actor`'s share: not while it evaluates.
+    pub fn excuse(&mut self, actor: u32, excused: bool) {
+        if excused {
+            self.excused.insert(actor);
+        } else {
+            self.excused.remove(&actor);
+        }
+    }
+
+    /// Own actors the round waits for.
+    pub fn waited_for(&self) -> usize {
+        self.actors.iter().filter(|a| !self.excused.contains(a)).count()
     }
 }
 
@@ -94,6 +114,32 @@ mod tests {
         assert!(!r.complete());
         r.arrived(1, 5);
         assert!(r.complete());
+    }
+
+    #[test]
+    fn an_evaluating_actor_is_excused_until_it_reports() {
+        let mut r = Round::new([0, 1, 2], 2, 0);
+        r.published(1);
+        r.excuse(1, true);
+        assert_eq!(r.waited_for(), 2);
+        r.arrived(0, 1);
+        r.arrived(0, 1);
+        r.arrived(2, 1);
+        assert!(!r.complete(), "actor 2 still owes its share");
+        r.arrived(2, 1);
+        assert!(r.complete(), "the evaluating actor 1 is not waited for");
+        // Back from its evaluation, its share counts again.
+        r.excuse(1, false);
+        assert!(!r.complete());
+        r.arrived(1, 1);
+        r.arrived(1, 1);
+        assert!(r.complete());
+        // Every actor evaluating: nothing to wait for.
+        for a in 0..3 {
+            r.excuse(a, true);
+        }
+        r.published(2);
+        assert!(r.complete() && r.waited_for() == 0);
     }
 
     #[test]

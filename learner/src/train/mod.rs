@@ -19,7 +19,7 @@ use tch::Device;
 
 use navrl::config::{AppearanceMode, Config};
 use navrl::env::{EnvSettings, Split, World};
-use navrl::eval::{evaluate, EvalResult, EvalSettings};
+use navrl::eval::{evaluate, EvalResult, EvalSettings, EvalSummary};
 use navrl::trajectory::TrajectoryView;
 
 use crate::acer::{Acer, UpdateStats};
@@ -136,6 +136,30 @@ pub struct Summary {
     pub draws: std::collections::BTreeMap<String, serde_json::Value>,
 }
 
+/// A metrics row's columns that do not come from its evaluation, taken at the evaluation
+/// point (the distributed mode writes the row once the evaluation's report is in).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RowStats {
+    /// The training-episode count the row stands for.
+    pub at: u64,
+    /// Every column after the evaluation's four, in metrics order.
+    tail: Vec<f64>,
+}
+
+impl RowStats {
+    /// A row with made-up columns, for tests of what orders rows.
+    pub fn for_test(at: u64) -> RowStats {
+        RowStats { at, tail: Vec::new() }
+    }
+}
+
+/// The final tests' results: training's split, and the held-out splits the world has.
+pub struct FinalTests {
+    pub seen: EvalSummary,
+    pub unseen_conditions: Option<EvalSummary>,
+    pub unseen_goals: Option<EvalSummary>,
+}
+
 /// The result of one test split.
 #[derive(Clone, Debug, Serialize)]
 pub struct SplitResult {
@@ -211,6 +235,9 @@ pub struct Trainer {
     pub train_draws: Option<navrl::env::DrawLog>,
     /// Trajectories that arrived after the protocol's episodes were done.
     after_end: u64,
+    /// The oldest evaluation point whose row is not written yet (evaluations on actors): a
+    /// checkpoint records it as the next evaluation, so a resume evaluates it again.
+    pub eval_pending_from: Option<u64>,
 }
 
 impl Trainer {
@@ -255,6 +282,7 @@ impl Trainer {
             device,
             train_draws: None,
             after_end: 0,
+            eval_pending_from: None,
             cfg,
         })
     }
@@ -370,7 +398,8 @@ impl Trainer {
         self.progress.version = self.acer.version;
     }
 
-    fn eval_settings(&self, episodes: u32, salt: u64, split: Split) -> EvalSettings {
+    /// The settings of an evaluation: the seed is `eval_seed(run.seed, salt)`.
+    pub fn eval_settings(&self, episodes: u32, salt: u64, split: Split) -> EvalSettings {
         EvalSettings {
             episodes,
             greedy: self.cfg.protocol.eval_greedy,
@@ -392,13 +421,39 @@ impl Trainer {
 
     /// Runs the evaluations and checkpoints that are due.
     pub fn periodic(&mut self) -> Result<()> {
-        while self.progress.episodes >= self.progress.next_eval {
-            let at = self.progress.next_eval;
-            let r = self.evaluate(self.cfg.protocol.eval_episodes, at);
+        while let Some(at) = self.eval_due() {
+            let r = self.evaluate(self.cfg.protocol.eval_episodes, at).summary();
             release_free_heap();
-            self.write_row(at, &r)?;
-            self.progress.next_eval += self.cfg.protocol.eval_every;
+            let row = self.take_row(at);
+            self.write_row(row, &r)?;
         }
+        self.checkpoint_due()
+    }
+
+    /// [`periodic`](Self::periodic) without running the evaluations: the rows of the points
+    /// reached, with every column but the evaluation's taken now, for the caller to evaluate
+    /// elsewhere (an evaluation point's salt is its row's `at`) and write with
+    /// [`write_row`](Self::write_row) in order.
+    pub fn periodic_deferred(&mut self) -> Result<Vec<RowStats>> {
+        let mut rows = Vec::new();
+        while let Some(at) = self.eval_due() {
+            release_free_heap();
+            rows.push(self.take_row(at));
+        }
+        self.checkpoint_due()?;
+        Ok(rows)
+    }
+
+    /// The next evaluation point, once training reached it.
+    fn eval_due(&mut self) -> Option<u64> {
+        (self.progress.episodes >= self.progress.next_eval).then(|| {
+            let at = self.progress.next_eval;
+            self.progress.next_eval += self.cfg.protocol.eval_every;
+            at
+        })
+    }
+
+    fn checkpoint_due(&mut self) -> Result<()> {
         if self.progress.episodes >= self.progress.next_checkpoint {
             // Episodes end in batches of environment copies, so the batch that crosses a
             // checkpoint point may end past it (301 for 300), and where depends on float
@@ -414,7 +469,18 @@ impl Trainer {
         Ok(())
     }
 
-    fn write_row(&mut self, at: u64, r: &EvalResult) -> Result<()> {
+    /// Evaluates flat weights (a snapshot of [`navrl::model::weights::to_flat`]) instead of the
+    /// current ones, in a network of their own.
+    pub fn evaluate_weights(&self, flat: &[f32], settings: EvalSettings) -> Result<EvalResult> {
+        let c = &self.cfg;
+        let model = navrl::model::Model::new(&c.model, c.env.image_height, c.env.image_width, self.device);
+        navrl::model::weights::load_flat(&model.vs, flat)?;
+        let env = EnvSettings::from_config(&c.world());
+        Ok(navrl::stage!("evaluation", evaluate(&model.net, &self.world, env, settings, self.device)))
+    }
+
+    /// The row's columns beyond its evaluation, as they are now; starts the next row's sums.
+    pub fn take_row(&mut self, at: u64) -> RowStats {
         let a = std::mem::take(&mut self.accum);
         let n_train = self.train_returns.len().max(1) as f64;
         let train_return = self.train_returns.iter().map(|&x| x as f64).sum::<f64>() / n_train;
@@ -426,12 +492,7 @@ impl Trainer {
         let wall = self.wall_seconds();
         let updates_per_second = (self.progress.updates - self.last_row.0) as f64 / (wall - self.last_row.1).max(1e-9);
         self.last_row = (self.progress.updates, wall);
-        let row = [
-            at as f64,
-            r.mean_return,
-            r.success_rate,
-            r.mean_length,
-            r.mean_entropy,
+        let tail = vec![
             train_return,
             train_success,
             a.mean(a.policy),
@@ -456,7 +517,15 @@ impl Trainer {
             wall,
         ];
         (self.lag_sum, self.lag_n, self.lag_max, self.lag_min) = (0.0, 0.0, 0, u64::MAX);
-        self.metrics.append(&row)?;
+        RowStats { at, tail }
+    }
+
+    /// Writes a row: its evaluation's figures and the columns taken at its point.
+    pub fn write_row(&mut self, row: RowStats, r: &EvalSummary) -> Result<()> {
+        let at = row.at;
+        let mut values = vec![at as f64, r.mean_return, r.success_rate, r.mean_length, r.mean_entropy];
+        values.extend(row.tail);
+        self.metrics.append(&values)?;
         self.best_eval_success = self.best_eval_success.max(r.success_rate);
         self.last_eval = Some(EvalSnapshot { success: r.success_rate, mean_return: r.mean_return });
         tracing::info!(
@@ -479,20 +548,52 @@ impl Trainer {
     /// A checkpoint named for the protocol point `point` (`epNNNNNNN`).
     fn checkpoint_at(&mut self, point: u64) -> Result<PathBuf> {
         self.progress.wall_seconds = self.wall_seconds();
-        navrl::stage!("checkpoint", checkpoint::save(&self.run_dir, &self.acer, &self.progress, point))
+        let mut progress = self.progress;
+        if let Some(p) = self.eval_pending_from {
+            progress.next_eval = progress.next_eval.min(p);
+        }
+        navrl::stage!("checkpoint", checkpoint::save(&self.run_dir, &self.acer, &progress, point))
+    }
+
+    /// The final tests' splits: training's, then unseen conditions (a world whose pictures
+    /// vary) and unseen goals (when goals are held out), each with its salt.
+    pub fn final_test_splits(&self) -> Vec<Split> {
+        let mut v = vec![Split::TRAIN];
+        if self.world.appearance.mode != AppearanceMode::Fixed {
+            v.push(Split::UNSEEN_CONDITIONS);
+        }
+        if self.world.holds_out_goals() {
+            v.push(Split::UNSEEN_GOALS);
+        }
+        v
     }
 
     /// The final test episodes, the last checkpoint and `summary.json`.
     pub fn finish(&mut self) -> Result<Summary> {
         let tests = self.cfg.protocol.test_episodes;
-        let r = self.evaluate(tests, navrl::env::episodes::test_salt());
-        let split = |t: &Trainer, split: Split| {
-            let r = t.evaluate_split(tests, navrl::env::episodes::test_salt(), split);
-            let result = SplitResult { success_rate: r.success_rate, mean_return: r.mean_return, mean_length: r.mean_length, episodes: r.episodes.len() };
+        let mut seen = None;
+        let (mut unseen_conditions, mut unseen_goals) = (None, None);
+        for split in self.final_test_splits() {
+            let r = self.evaluate_split(tests, navrl::env::episodes::test_salt(), split).summary();
+            match split {
+                s if s == Split::UNSEEN_CONDITIONS => unseen_conditions = Some(r),
+                s if s == Split::UNSEEN_GOALS => unseen_goals = Some(r),
+                _ => seen = Some(r),
+            }
+        }
+        let seen = seen.expect("training's split is always tested");
+        self.finish_with(FinalTests { seen, unseen_conditions, unseen_goals })
+    }
+
+    /// The last checkpoint and `summary.json`, with the final tests run elsewhere.
+    pub fn finish_with(&mut self, tests: FinalTests) -> Result<Summary> {
+        let r = tests.seen;
+        let split = |r: EvalSummary| {
+            let result = SplitResult { success_rate: r.success_rate, mean_return: r.mean_return, mean_length: r.mean_length, episodes: r.episodes };
             (result, r.draws)
         };
-        let unseen_conditions = (self.world.appearance.mode != AppearanceMode::Fixed).then(|| split(self, Split::UNSEEN_CONDITIONS));
-        let unseen_goals = self.world.holds_out_goals().then(|| split(self, Split::UNSEEN_GOALS));
+        let unseen_conditions = tests.unseen_conditions.map(split);
+        let unseen_goals = tests.unseen_goals.map(split);
         let world = self.world.clone();
         let map = &world.map;
         let mut draws = std::collections::BTreeMap::new();
@@ -512,7 +613,7 @@ impl Trainer {
             test_success_rate: r.success_rate,
             test_mean_return: r.mean_return,
             test_mean_length: r.mean_length,
-            test_episodes: r.episodes.len(),
+            test_episodes: r.episodes,
             train_episodes: self.progress.episodes,
             env_steps: self.progress.env_steps,
             learner_updates: self.progress.updates,

@@ -192,6 +192,10 @@ pub struct DistributedConfig {
     pub held_views: u32,
     /// Largest |reward| of one step a received trajectory may carry; larger ones are refused.
     pub max_abs_reward: f32,
+    /// Periodic evaluations and the final tests run on the local actor processes, each whole on
+    /// one actor with the weights of its evaluation point, while the learner trains on; false
+    /// runs them inside the learner, which stops training meanwhile (docs/distributed.md).
+    pub eval_on_actors: bool,
 }
 
 /// Actors on other hosts, joined to the learner's host over Zenoh by `navrl-bridge`.

@@ -21,13 +21,13 @@ use iceoryx2::prelude::{ipc, BackpressureStrategy, PortFactory};
 use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
 
-use super::error::{OpenError, ReceiveError, SendError};
+use super::error::{LayoutError, OpenError, ReceiveError, SendError};
 use super::messages::{
-    check_held_views_layout, check_weights_layout, monotonic_ns, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot,
+    check_eval_request_layout, EvalEpisode, EvalReportHeader, EvalRequestHeader, EvalSpec, check_held_views_layout, check_weights_layout, monotonic_ns, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot,
     WeightsHeader, VIEW_HASHED, VIEW_PIXELS,
 };
 use super::services::{
-    held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel,
+    eval_report_service, eval_request_service, EvalChannel, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel,
     TrajectoryService, WeightsChannel,
 };
 use crate::trajectory::{StepRecord, TrajectoryMeta};
@@ -405,5 +405,94 @@ impl WeightsSample {
     }
     pub fn as_slice(&self) -> &[f32] {
         self.sample.payload()
+    }
+}
+
+/// An actor's end of the evaluation requests: it takes those addressed to it.
+pub struct EvalRequestSubscriber {
+    subscriber: Subscriber<ipc::Service, [f32], EvalRequestHeader>,
+    name: String,
+    actor_id: u32,
+}
+
+impl EvalRequestSubscriber {
+    pub fn new(node: &IpcNode, channel: &EvalChannel, actor_id: u32) -> Result<Self, OpenError> {
+        let service = eval_request_service(node, channel)?;
+        let name = service.name().to_string();
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(channel.queue)
+            .create()
+            .map_err(|source| OpenError::Subscriber { service: name.clone(), source })?;
+        Ok(EvalRequestSubscriber { subscriber, name, actor_id })
+    }
+
+    /// The oldest waiting request addressed to this actor (requests for other actors are
+    /// skipped), or `None`. A request of a foreign layout, or with weights that are not
+    /// finite, is consumed and refused (`ReceiveError::Layout`, `ReceiveError::NonFiniteWeights`).
+    pub fn next(&mut self) -> Result<Option<EvalRequest>, ReceiveError> {
+        loop {
+            let sample = self.subscriber.receive().map_err(|source| ReceiveError::Receive { service: self.name.clone(), source })?;
+            let Some(sample) = sample else { return Ok(None) };
+            let h = *sample.user_header();
+            if h.actor_id != self.actor_id {
+                continue;
+            }
+            let layout = |source| ReceiveError::Layout { service: self.name.clone(), source };
+            check_eval_request_layout(&h, sample.payload().len()).map_err(layout)?;
+            let spec = h.spec().ok_or(LayoutError::Value { field: "split", value: h.split as u32 }).map_err(layout)?;
+            if let Some(index) = super::validate::first_non_finite(sample.payload()) {
+                return Err(ReceiveError::NonFiniteWeights { service: self.name.clone(), version: h.weights_version, index });
+            }
+            return Ok(Some(EvalRequest { sample, spec }));
+        }
+    }
+}
+
+/// An evaluation request in shared memory: its spec and its weights, read in place.
+pub struct EvalRequest {
+    sample: Sample<ipc::Service, [f32], EvalRequestHeader>,
+    pub spec: EvalSpec,
+}
+
+impl EvalRequest {
+    pub fn weights(&self) -> &[f32] {
+        self.sample.payload()
+    }
+}
+
+/// An actor's end of the evaluation reports.
+pub struct EvalReportPublisher {
+    publisher: Publisher<ipc::Service, [EvalEpisode], EvalReportHeader>,
+    name: String,
+    actor_id: u32,
+    max: usize,
+}
+
+impl EvalReportPublisher {
+    pub fn new(node: &IpcNode, channel: &EvalChannel, actor_id: u32) -> Result<Self, OpenError> {
+        let service = eval_report_service(node, channel)?;
+        let name = service.name().to_string();
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(channel.max_episodes)
+            .max_loaned_samples(1)
+            .backpressure_strategy(BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|source| OpenError::Publisher { service: name.clone(), source })?;
+        Ok(EvalReportPublisher { publisher, name, actor_id, max: channel.max_episodes })
+    }
+
+    /// Reports the result of request `request_id`: one record per episode, in episode order.
+    /// Returns how many learners received it.
+    pub fn publish(&mut self, request_id: u64, r: &crate::eval::EvalResult) -> Result<usize, SendError> {
+        if r.episodes.len() > self.max {
+            return Err(SendError::Length { service: self.name.clone(), what: "evaluation report", found: r.episodes.len(), expected: self.max });
+        }
+        let records: Vec<EvalEpisode> = r.episodes.iter().map(|e| EvalEpisode::from_score(&e.score())).collect();
+        let mut sample = self.publisher.loan_slice_uninit(records.len()).map_err(|source| SendError::Loan { service: self.name.clone(), source })?;
+        *sample.user_header_mut() = EvalReportHeader::new(request_id, self.actor_id, records.len(), r.entropy_sum, r.steps, &r.draws);
+        let sample = sample.write_from_slice(&records);
+        sample.send().map_err(|source| SendError::Send { service: self.name.clone(), source })
     }
 }

@@ -1,7 +1,7 @@
 //! The channel settings of a run, derived from its configuration in one place so that the
 //! learner and every actor open the services with identical values.
 
-use super::{TrajectoryChannel, TrajectoryShape, WeightsChannel};
+use super::{EvalChannel, TrajectoryChannel, TrajectoryShape, WeightsChannel};
 use crate::config::Config;
 
 /// Loans an actor may hold at once beyond its environment copies' rollouts.
@@ -27,6 +27,21 @@ pub fn trajectory_shape(cfg: &Config) -> TrajectoryShape {
 
 pub fn weights_channel(cfg: &Config, run_id: &str, weights_len: usize) -> WeightsChannel {
     WeightsChannel { run_id: run_id.to_string(), max_actors: cfg.distributed.max_actors as usize, len: weights_len }
+}
+
+/// Evaluation requests outstanding at once (and buffered by each actor).
+pub const EVAL_QUEUE: usize = 8;
+
+/// The evaluation channels: requests carry `weights_len` parameters, reports up to the
+/// protocol's longest evaluation.
+pub fn eval_channel(cfg: &Config, run_id: &str, weights_len: usize) -> EvalChannel {
+    EvalChannel {
+        run_id: run_id.to_string(),
+        max_actors: cfg.distributed.max_actors as usize,
+        weights_len,
+        max_episodes: cfg.protocol.eval_episodes.max(cfg.protocol.test_episodes).max(1) as usize,
+        queue: EVAL_QUEUE,
+    }
 }
 
 /// Prefix of every shared-memory file of a run's iceoryx2 domain.

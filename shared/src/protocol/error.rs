@@ -140,6 +140,9 @@ pub enum LayoutError {
     /// The payload is not aligned for its view slots and step records.
     #[error("payload address is not aligned to {align} bytes")]
     Misaligned { align: usize },
+    /// A field holds a value no message of this layout has (an evaluation's split or outcome).
+    #[error("{field} is {value}, which this layout does not know")]
+    Value { field: &'static str, value: u32 },
     /// A view slot says neither the view's bytes nor its hash were sent for that view.
     #[error("view slot {slot} carries neither bytes nor a hash (flags {flags:#x})")]
     EmptyView { slot: usize, flags: u32 },

@@ -14,11 +14,11 @@ use iceoryx2::sample::Sample;
 
 use super::error::{LayoutError, OpenError, ReceiveError, SendError};
 use super::messages::{
-    check_layout, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot, WeightsHeader, PAYLOAD_ALIGN, VIEW_HASHED, VIEW_PIXELS,
+    check_eval_report_layout, check_layout, EvalEpisode, EvalReportHeader, EvalRequestHeader, EvalSpec, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot, WeightsHeader, PAYLOAD_ALIGN, VIEW_HASHED, VIEW_PIXELS,
 };
 use super::validate::{check_content, ActorIds, ContentLimits, Refusal, Refused, SequenceCheck};
 use super::services::{
-    broadcast_publisher, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel,
+    eval_report_service, eval_request_service, EvalChannel, broadcast_publisher, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service, IpcNode, TrajectoryChannel,
     WeightsChannel,
 };
 use crate::trajectory::{StepRecord, TrajectoryMeta, TrajectoryView, ViewRef};
@@ -327,5 +327,93 @@ impl WeightsPublisher {
     /// (the history). Call it while idle, e.g. on every wait timeout.
     pub fn update_connections(&self) -> Result<(), SendError> {
         self.publisher.update_connections().map_err(|source| SendError::Connections { service: self.name.clone(), source })
+    }
+}
+
+/// The learner's end of the evaluation requests (see `services::eval_request_service`).
+pub struct EvalRequestPublisher {
+    publisher: Publisher<ipc::Service, [f32], EvalRequestHeader>,
+    name: String,
+    len: usize,
+}
+
+impl EvalRequestPublisher {
+    pub fn new(node: &IpcNode, channel: &EvalChannel) -> Result<Self, OpenError> {
+        let service = eval_request_service(node, channel)?;
+        let name = service.name().to_string();
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(channel.weights_len)
+            .max_loaned_samples(1)
+            .backpressure_strategy(iceoryx2::prelude::BackpressureStrategy::DiscardData)
+            .create()
+            .map_err(|source| OpenError::Publisher { service: name.clone(), source })?;
+        Ok(EvalRequestPublisher { publisher, name, len: channel.weights_len })
+    }
+
+    /// Sends `spec` with the flat weights `flat` (laid out as [`crate::model::weights::to_flat`]
+    /// does). Returns how many actors were connected to receive it.
+    pub fn publish(&mut self, spec: &EvalSpec, flat: &[f32]) -> Result<usize, SendError> {
+        if flat.len() != self.len {
+            return Err(SendError::Length { service: self.name.clone(), what: "evaluation weights", found: flat.len(), expected: self.len });
+        }
+        let mut sample = self.publisher.loan_slice_uninit(self.len).map_err(|source| SendError::Loan { service: self.name.clone(), source })?;
+        *sample.user_header_mut() = EvalRequestHeader::new(spec, self.len);
+        let sample = sample.write_from_slice(flat);
+        sample.send().map_err(|source| SendError::Send { service: self.name.clone(), source })
+    }
+
+    /// Connects actors that joined since the last request (restarted ones).
+    pub fn update_connections(&self) -> Result<(), SendError> {
+        self.publisher.update_connections().map_err(|source| SendError::Connections { service: self.name.clone(), source })
+    }
+}
+
+/// An evaluation's result as an actor reported it, copied out of shared memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalReport {
+    pub header: EvalReportHeader,
+    pub episodes: Vec<EvalEpisode>,
+}
+
+impl EvalReport {
+    /// The evaluation's figures, computed as the learner computes its own
+    /// ([`crate::eval::summarize`]); `None` when a record's outcome is unknown.
+    pub fn summary(&self) -> Option<crate::eval::EvalSummary> {
+        let scores: Option<Vec<_>> = self.episodes.iter().map(EvalEpisode::score).collect();
+        Some(crate::eval::summarize(&scores?, self.header.entropy_sum, self.header.steps, self.header.draws(&self.episodes)))
+    }
+}
+
+/// The learner's end of the evaluation reports.
+pub struct EvalReportSubscriber {
+    subscriber: Subscriber<ipc::Service, [EvalEpisode], EvalReportHeader>,
+    name: String,
+}
+
+impl EvalReportSubscriber {
+    pub fn new(node: &IpcNode, channel: &EvalChannel) -> Result<Self, OpenError> {
+        let service = eval_report_service(node, channel)?;
+        let name = service.name().to_string();
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(channel.queue)
+            .create()
+            .map_err(|source| OpenError::Subscriber { service: name.clone(), source })?;
+        Ok(EvalReportSubscriber { subscriber, name })
+    }
+
+    /// The oldest waiting report, if any; one of a foreign layout is dropped and returned as
+    /// `ReceiveError::Layout` (the next call goes on with the following one).
+    pub fn receive(&mut self) -> Result<Option<EvalReport>, ReceiveError> {
+        let sample = self.subscriber.receive().map_err(|source| ReceiveError::Receive { service: self.name.clone(), source })?;
+        let Some(sample) = sample else { return Ok(None) };
+        let header = *sample.user_header();
+        check_eval_report_layout(&header, sample.payload().len()).map_err(|source| ReceiveError::Layout { service: self.name.clone(), source })?;
+        if let Some(bad) = sample.payload().iter().find(|e| e.score().is_none()) {
+            let source = LayoutError::Value { field: "outcome", value: bad.outcome as u32 };
+            return Err(ReceiveError::Layout { service: self.name.clone(), source });
+        }
+        Ok(Some(EvalReport { header, episodes: sample.payload().to_vec() }))
     }
 }

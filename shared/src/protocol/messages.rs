@@ -21,6 +21,12 @@
 //! distinct views costs a few bytes per step instead of a whole image.
 //!
 //! A weights sample is an `[f32]` payload (the flat parameters) with a [`WeightsHeader`].
+//!
+//! An evaluation request is an `[f32]` payload (the flat weights to evaluate, laid out as the
+//! weights sample's) with an [`EvalRequestHeader`] naming the actor that is to run it; its
+//! report is an `[EvalEpisode]` payload (one record per episode, in episode order) with an
+//! [`EvalReportHeader`]. Evaluation episodes travel only as these records, never as
+//! trajectories, so they cannot reach the replay.
 
 use core::mem::{align_of, size_of};
 
@@ -37,6 +43,10 @@ pub const LAYOUT_VERSION: u32 = 3;
 pub const TRAJECTORY_MAGIC: u32 = u32::from_le_bytes(*b"NVTR");
 /// "NVWT": first field of every weights header.
 pub const WEIGHTS_MAGIC: u32 = u32::from_le_bytes(*b"NVWT");
+/// "NVEQ": first field of every evaluation request header.
+pub const EVAL_REQUEST_MAGIC: u32 = u32::from_le_bytes(*b"NVEQ");
+/// "NVER": first field of every evaluation report header.
+pub const EVAL_REPORT_MAGIC: u32 = u32::from_le_bytes(*b"NVER");
 /// "NVHV": first field of every views-held header.
 pub const HELD_VIEWS_MAGIC: u32 = u32::from_le_bytes(*b"NVHV");
 
@@ -119,6 +129,246 @@ pub struct HeldViewsHeader {
     pub magic: u32,
     pub layout_version: u32,
     pub len: u64,
+}
+
+/// User header of an evaluation request: the learner asks actor `actor_id` to run one whole
+/// evaluation of the weights in the payload (`len` f32 values).
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("navrl::EvalRequestHeader/v3")]
+pub struct EvalRequestHeader {
+    pub magic: u32,
+    pub layout_version: u32,
+    pub header_size: u32,
+    /// The actor that is to run it; every other actor ignores the request.
+    pub actor_id: u32,
+    /// The learner's id of the request, echoed by the report.
+    pub request_id: u64,
+    /// Salt of the evaluation's seed: `eval_seed(run.seed, salt)`.
+    pub salt: u64,
+    /// Version of the weights (the learner's update count when it took them).
+    pub weights_version: u64,
+    /// The training-episode count the evaluation stands for (its metrics row).
+    pub at_episodes: u64,
+    /// Number of f32 parameters in the payload.
+    pub len: u64,
+    pub episodes: u32,
+    /// [`split_code`] of the conditions and goals the episodes draw from.
+    pub split: u8,
+    /// 1: act greedily (argmax π); 0: sample.
+    pub greedy: u8,
+    pub _pad: [u8; 2],
+}
+
+/// User header of an evaluation report; the payload holds `episodes` [`EvalEpisode`] records.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("navrl::EvalReportHeader/v3")]
+pub struct EvalReportHeader {
+    pub magic: u32,
+    pub layout_version: u32,
+    pub header_size: u32,
+    pub actor_id: u32,
+    pub request_id: u64,
+    /// Policy entropy summed over every step of every episode, nats.
+    pub entropy_sum: f64,
+    /// Steps taken by all episodes together.
+    pub steps: u64,
+    /// What the episodes drew: pictures per condition family, in `Family::ALL` order, then
+    /// pictures of the reference condition.
+    pub families: [u64; 6],
+    /// Smallest and largest condition seed drawn, when `has_seeds` is 1.
+    pub seed_lo: u64,
+    pub seed_hi: u64,
+    pub episodes: u32,
+    pub has_seeds: u8,
+    pub _pad: [u8; 3],
+}
+
+/// One evaluated episode of a report.
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("navrl::EvalEpisode/v3")]
+pub struct EvalEpisode {
+    pub episode_return: f32,
+    /// Actions taken (the nodes visited, plus one for a final step off the road).
+    pub length: u32,
+    /// Node indices of the start and the goal.
+    pub start: u32,
+    pub goal: u32,
+    pub success: u8,
+    /// 0: out of actions, 1: off the road, 2: at the goal.
+    pub outcome: u8,
+    pub _pad: [u8; 2],
+}
+
+const _: () = assert!(size_of::<EvalRequestHeader>() == 64 && size_of::<EvalReportHeader>() == 112 && size_of::<EvalEpisode>() == 20);
+
+/// The byte an evaluation request carries for a split: bit 0 unseen conditions, bit 1 unseen goals.
+pub fn split_code(split: crate::env::Split) -> u8 {
+    use crate::env::appearance::{Conditions, Goals};
+    (split.conditions == Conditions::Unseen) as u8 | ((split.goals == Goals::Unseen) as u8) << 1
+}
+
+/// The split of [`split_code`]'s byte; `None` for a byte no split has.
+pub fn split_of(code: u8) -> Option<crate::env::Split> {
+    use crate::env::appearance::{Conditions, Goals};
+    (code < 4).then(|| crate::env::Split {
+        conditions: if code & 1 != 0 { Conditions::Unseen } else { Conditions::Seen },
+        goals: if code & 2 != 0 { Goals::Unseen } else { Goals::Seen },
+    })
+}
+
+impl EvalRequestHeader {
+    pub(crate) fn new(spec: &EvalSpec, len: usize) -> Self {
+        EvalRequestHeader {
+            magic: EVAL_REQUEST_MAGIC,
+            layout_version: LAYOUT_VERSION,
+            header_size: size_of::<Self>() as u32,
+            actor_id: spec.actor_id,
+            request_id: spec.request_id,
+            salt: spec.salt,
+            weights_version: spec.weights_version,
+            at_episodes: spec.at_episodes,
+            len: len as u64,
+            episodes: spec.episodes,
+            split: split_code(spec.split),
+            greedy: spec.greedy as u8,
+            _pad: [0; 2],
+        }
+    }
+
+    /// The request as its parts; `None` when the split byte names no split.
+    pub fn spec(&self) -> Option<EvalSpec> {
+        Some(EvalSpec {
+            request_id: self.request_id,
+            actor_id: self.actor_id,
+            salt: self.salt,
+            episodes: self.episodes,
+            split: split_of(self.split)?,
+            greedy: self.greedy != 0,
+            weights_version: self.weights_version,
+            at_episodes: self.at_episodes,
+        })
+    }
+}
+
+/// What an evaluation request asks, besides its weights.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalSpec {
+    pub request_id: u64,
+    /// The actor that is to run it.
+    pub actor_id: u32,
+    pub salt: u64,
+    pub episodes: u32,
+    pub split: crate::env::Split,
+    pub greedy: bool,
+    pub weights_version: u64,
+    pub at_episodes: u64,
+}
+
+fn outcome_code(o: crate::env::Outcome) -> u8 {
+    use crate::env::Outcome;
+    match o {
+        Outcome::Moved => 0,
+        Outcome::Offroad => 1,
+        Outcome::Goal => 2,
+    }
+}
+
+fn outcome_of(code: u8) -> Option<crate::env::Outcome> {
+    use crate::env::Outcome;
+    [Outcome::Moved, Outcome::Offroad, Outcome::Goal].get(code as usize).copied()
+}
+
+impl EvalEpisode {
+    pub fn from_score(s: &crate::eval::EpisodeScore) -> Self {
+        EvalEpisode {
+            episode_return: s.episode_return,
+            length: s.length,
+            start: s.start as u32,
+            goal: s.goal as u32,
+            success: s.success as u8,
+            outcome: outcome_code(s.outcome),
+            _pad: [0; 2],
+        }
+    }
+
+    /// The score; `None` for an outcome byte no outcome has.
+    pub fn score(&self) -> Option<crate::eval::EpisodeScore> {
+        Some(crate::eval::EpisodeScore {
+            start: self.start as usize,
+            goal: self.goal as usize,
+            length: self.length,
+            outcome: outcome_of(self.outcome)?,
+            episode_return: self.episode_return,
+            success: self.success != 0,
+        })
+    }
+}
+
+impl EvalReportHeader {
+    /// The header of a report on `request_id` by `actor_id`; the draws' goals travel in the
+    /// episodes' records.
+    pub fn new(request_id: u64, actor_id: u32, episodes: usize, entropy_sum: f64, steps: u64, draws: &crate::env::DrawLog) -> Self {
+        let mut families = [0u64; 6];
+        for (name, n) in &draws.families {
+            let k = crate::render::Family::from_name(name).and_then(|f| crate::render::Family::ALL.iter().position(|&g| g == f)).unwrap_or(5);
+            families[k] += n;
+        }
+        let (seed_lo, seed_hi) = draws.seeds.unwrap_or((0, 0));
+        EvalReportHeader {
+            magic: EVAL_REPORT_MAGIC,
+            layout_version: LAYOUT_VERSION,
+            header_size: size_of::<Self>() as u32,
+            actor_id,
+            request_id,
+            entropy_sum,
+            steps,
+            families,
+            seed_lo,
+            seed_hi,
+            episodes: episodes as u32,
+            has_seeds: draws.seeds.is_some() as u8,
+            _pad: [0; 3],
+        }
+    }
+
+    /// The draws of the report's episodes (goals from their records).
+    pub fn draws(&self, episodes: &[EvalEpisode]) -> crate::env::DrawLog {
+        let mut d = crate::env::DrawLog::default();
+        let names = crate::render::Family::ALL.iter().map(|f| f.name()).chain(["reference"]);
+        for (name, &n) in names.zip(&self.families) {
+            if n > 0 {
+                d.families.insert(name.to_string(), n);
+            }
+        }
+        d.seeds = (self.has_seeds != 0).then_some((self.seed_lo, self.seed_hi));
+        d.goals = episodes.iter().map(|e| e.goal as usize).collect();
+        d
+    }
+}
+
+/// Checks an evaluation request's header: magic, version, header size, payload length.
+pub fn check_eval_request_layout(h: &EvalRequestHeader, payload_len: usize) -> Result<(), LayoutError> {
+    expect(h.magic, EVAL_REQUEST_MAGIC, |found, expected| LayoutError::Magic { found, expected })?;
+    expect(h.layout_version, LAYOUT_VERSION, |found, expected| LayoutError::Version { found, expected })?;
+    expect(h.header_size, size_of::<EvalRequestHeader>() as u32, |found, expected| LayoutError::HeaderSize { found, expected })?;
+    if h.len != payload_len as u64 {
+        return Err(LayoutError::PayloadLen { found: payload_len, expected: usize::try_from(h.len).unwrap_or(usize::MAX) });
+    }
+    Ok(())
+}
+
+/// Checks an evaluation report's header: magic, version, header size, one record per episode.
+pub fn check_eval_report_layout(h: &EvalReportHeader, payload_len: usize) -> Result<(), LayoutError> {
+    expect(h.magic, EVAL_REPORT_MAGIC, |found, expected| LayoutError::Magic { found, expected })?;
+    expect(h.layout_version, LAYOUT_VERSION, |found, expected| LayoutError::Version { found, expected })?;
+    expect(h.header_size, size_of::<EvalReportHeader>() as u32, |found, expected| LayoutError::HeaderSize { found, expected })?;
+    if h.episodes as usize != payload_len {
+        return Err(LayoutError::PayloadLen { found: payload_len, expected: h.episodes as usize });
+    }
+    Ok(())
 }
 
 const _: () = assert!(size_of::<TrajectoryHeader>() == 72 && size_of::<WeightsHeader>() == 48 && size_of::<HeldViewsHeader>() == 16);

@@ -16,6 +16,10 @@
 //! sequence numbers ([`TrajectorySubscriber::dropped`]). A dead or stalled learner therefore
 //! never stalls an actor, and an actor that falls behind on weights only sees the newest.
 //!
+//! Evaluations: at each evaluation point the learner may hand one whole evaluation (its
+//! weights, seed salt, split, episodes) to one local actor over `eval-requests`; the actor runs
+//! it with [`crate::eval::evaluate`] and answers on `eval-reports` with one record per episode.
+//!
 //! Layout mismatches are caught twice: when opening (header type names carry the layout
 //! version, the shape is a service attribute) and on every received header ([`check_layout`]).
 
@@ -27,15 +31,16 @@ mod services;
 pub mod secret;
 pub mod validate;
 
-pub use actor_side::{LoanedTrajectory, TrajectoryPublisher, ViewCounts, WeightsSample, WeightsSubscriber};
+pub use actor_side::{EvalReportPublisher, EvalRequest, EvalRequestSubscriber, LoanedTrajectory, TrajectoryPublisher, ViewCounts, WeightsSample, WeightsSubscriber};
 pub use error::{LayoutError, OpenError, ReceiveError, SendError};
-pub use learner_side::{ContentChecks, HeldViewsPublisher, ReceivedTrajectory, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
+pub use learner_side::{ContentChecks, EvalReport, EvalReportSubscriber, EvalRequestPublisher, HeldViewsPublisher, ReceivedTrajectory, TrajectorySubscriber, WaitOutcome, WeightsPublisher};
 pub use messages::{
-    check_held_views_layout, check_layout, check_weights_layout, monotonic_ns, trajectory_payload_len, HeldViewsHeader, TrajectoryHeader,
+    check_eval_report_layout, check_eval_request_layout, check_held_views_layout, check_layout, split_code, split_of, EvalEpisode, EvalReportHeader,
+    EvalRequestHeader, EvalSpec, EVAL_REPORT_MAGIC, EVAL_REQUEST_MAGIC, check_weights_layout, monotonic_ns, trajectory_payload_len, HeldViewsHeader, TrajectoryHeader,
     TrajectoryShape, ViewSlot, WeightsHeader, HELD_VIEWS_MAGIC, LAYOUT_VERSION, TRAJECTORY_MAGIC, VIEW_HASHED, VIEW_PIXELS, WEIGHTS_MAGIC,
 };
 pub use services::{
-    broadcast_publisher, cleanup_stale, create_node, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service,
+    eval_report_service, eval_request_service, EvalChannel, EvalReportService, EvalRequestService, broadcast_publisher, cleanup_stale, create_node, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service,
     HeldViewsService, IpcNode, ReadyService, TrajectoryChannel, TrajectoryService, WeightsChannel, WeightsService,
 };
 

@@ -6,7 +6,9 @@
 //! Names carry the run id: `navrl/{run_id}/trajectories`, `navrl/{run_id}/trajectories-ready`
 //! (event, wakes the learner), `navrl/{run_id}/weights` and `navrl/{run_id}/weights-ready`
 //! (event, wakes actors waiting for newer weights), and `navrl/{run_id}/views-held` (the content
-//! hashes of the views the learner keeps, which actors then send as a hash only).
+//! hashes of the views the learner keeps, which actors then send as a hash only), and
+//! `navrl/{run_id}/eval-requests` and `navrl/{run_id}/eval-reports` (evaluations the learner
+//! hands to its local actors, and their results).
 
 use iceoryx2::config::Config;
 use iceoryx2::node::{Node, NodeBuilder, NodeState, NodeView};
@@ -20,7 +22,7 @@ use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, P
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use super::error::OpenError;
-use super::messages::{HeldViewsHeader, TrajectoryHeader, TrajectoryShape, WeightsHeader, LAYOUT_VERSION};
+use super::messages::{EvalEpisode, EvalReportHeader, EvalRequestHeader, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, WeightsHeader, LAYOUT_VERSION};
 
 /// The node type all ports of this module live on (inter-process, single-threaded ports).
 pub type IpcNode = Node<ipc::Service>;
@@ -32,6 +34,26 @@ pub type ReadyService = event::PortFactory<ipc::Service>;
 pub type HeldViewsService = publish_subscribe::PortFactory<ipc::Service, [u64], HeldViewsHeader>;
 /// Weights: the learner publishes, every actor subscribes.
 pub type WeightsService = publish_subscribe::PortFactory<ipc::Service, [f32], WeightsHeader>;
+
+/// Evaluation requests: the learner publishes, every local actor subscribes (and runs those
+/// addressed to it).
+pub type EvalRequestService = publish_subscribe::PortFactory<ipc::Service, [f32], EvalRequestHeader>;
+/// Evaluation reports: actors publish, the learner subscribes.
+pub type EvalReportService = publish_subscribe::PortFactory<ipc::Service, [EvalEpisode], EvalReportHeader>;
+
+/// Settings of the evaluation channels; actor and learner must pass equal values.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EvalChannel {
+    pub run_id: String,
+    pub max_actors: usize,
+    /// Number of f32 parameters of a request's weights.
+    pub weights_len: usize,
+    /// Most episodes one evaluation runs (a report's records).
+    pub max_episodes: usize,
+    /// Requests a subscriber buffers: the learner never has more than this many outstanding
+    /// (every actor receives every request and skips those addressed to others).
+    pub queue: usize,
+}
 
 /// Settings of the trajectory channel; actor and learner must pass equal values.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -254,4 +276,48 @@ pub fn weights_service(node: &IpcNode, ch: &WeightsChannel) -> Result<WeightsSer
     }
     let ours = format!("v{LAYOUT_VERSION} hdr={} len={}", size_of::<WeightsHeader>(), ch.len);
     broadcast_service(node, &name, &ours, ch.max_actors, 2)
+}
+
+/// Creates or opens `navrl/{run_id}/eval-requests`: one publisher (the learner), a buffer of
+/// `queue` requests per actor, no history (a restarted actor must not run a request meant for
+/// its predecessor: the learner issues it anew).
+pub fn eval_request_service(node: &IpcNode, ch: &EvalChannel) -> Result<EvalRequestService, OpenError> {
+    let name = service_name(&ch.run_id, "eval-requests")?;
+    if ch.weights_len == 0 || ch.queue == 0 {
+        return Err(OpenError::InvalidSetting { name: name.to_string(), reason: "no weights (len 0) or no queue".into() });
+    }
+    let ours = format!("v{LAYOUT_VERSION} hdr={} len={} queue={}", size_of::<EvalRequestHeader>(), ch.weights_len, ch.queue);
+    node.service_builder(&name)
+        .publish_subscribe::<[f32]>()
+        .user_header::<EvalRequestHeader>()
+        .max_publishers(1)
+        .max_subscribers(ch.max_actors + 2)
+        .max_nodes(ch.max_actors + 2)
+        .subscriber_max_buffer_size(ch.queue)
+        .subscriber_max_borrowed_samples(1)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create_with_attributes(&layout_attribute(name.as_str(), &ours)?)
+        .map_err(|e| map_pubsub(&name, &ours, e))
+}
+
+/// Creates or opens `navrl/{run_id}/eval-reports`: every actor publishes, the learner reads.
+pub fn eval_report_service(node: &IpcNode, ch: &EvalChannel) -> Result<EvalReportService, OpenError> {
+    let name = service_name(&ch.run_id, "eval-reports")?;
+    if ch.max_episodes == 0 {
+        return Err(OpenError::InvalidSetting { name: name.to_string(), reason: "no episodes (max_episodes 0)".into() });
+    }
+    let ours = format!("v{LAYOUT_VERSION} hdr={} rec={} max={}", size_of::<EvalReportHeader>(), size_of::<EvalEpisode>(), ch.max_episodes);
+    node.service_builder(&name)
+        .publish_subscribe::<[EvalEpisode]>()
+        .user_header::<EvalReportHeader>()
+        .max_publishers(ch.max_actors)
+        .max_subscribers(1)
+        .max_nodes(ch.max_actors + 2)
+        .subscriber_max_buffer_size(ch.queue)
+        .subscriber_max_borrowed_samples(1)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create_with_attributes(&layout_attribute(name.as_str(), &ours)?)
+        .map_err(|e| map_pubsub(&name, &ours, e))
 }
