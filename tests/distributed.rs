@@ -221,6 +221,59 @@ fn a_killed_actor_is_replaced_and_training_goes_on() {
     assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
 }
 
+fn last_value(dir: &Path, column: &str) -> f64 {
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == column).unwrap_or_else(|| panic!("no column {column}"));
+    csv.lines().last().unwrap().split(',').nth(col).unwrap().parse().unwrap()
+}
+
+fn stopped(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| s.contains(") T "))
+}
+
+#[test]
+fn a_hung_actor_is_a_straggler_then_replaced_and_training_goes_on_meanwhile() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let id = run_id("hung");
+    let start = starting();
+    let mut learner = learner_cmd(&dir, &id, 1_000_000)
+        .args(["--set", "distributed.straggler_timeout_s=1", "--set", "distributed.hung_actor_timeout_s=20"])
+        .args(["--set", "protocol.eval_every=20", "--set", "protocol.eval_episodes=10"])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for("actors to start", Duration::from_secs(60), || actor_pids(&dir).len() == 2);
+    drop(start);
+    wait_for("the first rows", Duration::from_secs(120), || metric_rows(&dir) >= 2);
+    let victim = actor_pids(&dir)[0];
+    signal(victim, libc::SIGSTOP);
+    let rows = metric_rows(&dir);
+    // Rows (training and evaluations) go on while the victim is stopped and not yet replaced:
+    // an evaluation it held is issued again once it is overdue (10 s at least).
+    wait_for("rows while an actor is stopped", Duration::from_secs(60), || {
+        assert!(actor_pids(&dir).contains(&victim) || metric_rows(&dir) >= rows + 2, "replaced before the other actor's rows came");
+        metric_rows(&dir) >= rows + 2
+    });
+    if actor_pids(&dir).contains(&victim) {
+        assert!(stopped(victim), "the victim is still stopped while the rows come");
+    }
+    wait_for("the hung actor's replacement", Duration::from_secs(90), || {
+        let p = actor_pids(&dir);
+        p.len() == 2 && !p.contains(&victim)
+    });
+    assert!(!alive(victim), "the hung actor was killed");
+    let rows = metric_rows(&dir);
+    wait_for("training to go on", Duration::from_secs(120), || metric_rows(&dir) >= rows + 2);
+    assert!(learner.try_wait().unwrap().is_none(), "the learner keeps running");
+    signal(learner.id(), libc::SIGINT);
+    assert_eq!(wait_exit(&mut learner, Duration::from_secs(15)).code(), Some(130));
+    assert!(last_value(&dir, "perf/stragglers") >= 1.0, "the straggler is counted");
+    assert!(last_value(&dir, "perf/actor_restarts") >= 1.0, "the replacement is counted");
+    assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
+}
+
 #[test]
 fn an_actor_with_another_layout_is_refused_clearly() {
     let tmp = tempfile::tempdir().unwrap();

@@ -123,6 +123,19 @@ impl Children {
         Ok(restarted)
     }
 
+    /// SIGKILLs child `k` (a stopped process too) and starts a new one in its place; counted
+    /// in [`Children::restarts`] like a child that exited.
+    pub fn replace(&mut self, k: usize) -> Result<(), ChildError> {
+        if let Some(mut c) = self.children[k].take() {
+            tracing::warn!(child = self.label, id = self.id(k), pid = c.id(), "not answering; killing it and starting another");
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        self.children[k] = Some(self.spawn(k)?);
+        self.restarts += 1;
+        Ok(())
+    }
+
     /// SIGTERM to every child, then SIGKILL to any still running after `grace`.
     pub fn stop(&mut self, grace: Duration) {
         for c in self.children.iter().flatten() {
@@ -186,5 +199,23 @@ mod tests {
         t.stop(Duration::from_secs(5));
         assert!(started.elapsed() < Duration::from_secs(4), "SIGTERM ends sleep at once");
         assert_eq!(t.pids(), vec![None]);
+    }
+
+    #[test]
+    fn a_stopped_child_is_replaced_by_a_new_one() {
+        let mut s = Children::one("sleeper", "sleep".into(), vec!["30".into()], vec![]).unwrap();
+        let old = s.pids()[0].unwrap();
+        // SAFETY: a signal to our own child's pid.
+        unsafe {
+            libc::kill(old as libc::pid_t, libc::SIGSTOP);
+        }
+        s.replace(0).unwrap();
+        let new = s.pids()[0].unwrap();
+        assert_ne!(old, new);
+        assert_eq!(s.restarts, 1);
+        // The old process is gone (reaped), the new one runs.
+        assert!(!std::path::Path::new(&format!("/proc/{old}")).exists() || std::fs::read_to_string(format!("/proc/{old}/cmdline")).unwrap_or_default().is_empty());
+        assert!(s.restart_dead().unwrap().is_empty());
+        s.stop(Duration::from_secs(5));
     }
 }

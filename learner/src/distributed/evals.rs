@@ -7,9 +7,13 @@
 //!   from a row of a larger batch in libtorch).
 //! - Requests go round-robin over the local actors; an actor with a request outstanding is
 //!   excused from the round (round.rs) until it reports.
-//! - A request whose actor died (the supervisor restarted it) or that is not answered within
-//!   [`timeout`] is issued again to the next actor (the result is the same: same weights, same
-//!   seed); after [`MAX_ATTEMPTS`] tries the learner evaluates the kept weights itself.
+//! - A request whose actor died (the supervisor restarted it) or that is not answered in time
+//!   is issued again to the next actor (the result is the same: same weights, same seed); after
+//!   [`MAX_ATTEMPTS`] tries the learner evaluates the kept weights itself. In time means within
+//!   [`timeout`] until an evaluation of as many episodes has been answered, then within
+//!   [`ANSWERED_FACTOR`] times the longest such answer (at least [`ANSWERED_FLOOR`]): a hung
+//!   actor holds the metrics rows behind its evaluation for seconds, not minutes.
+//! - No request goes to a straggler (stragglers.rs) while another actor can take it.
 //! - Rows are written in order of their points ([`RowQueue`]), whichever report comes first.
 
 use std::collections::{BTreeMap, HashMap};
@@ -31,6 +35,14 @@ pub const MAX_ATTEMPTS: u32 = 3;
 pub fn timeout(episodes: u32, max_episode_steps: u32) -> Duration {
     Duration::from_secs(60) + Duration::from_millis(50) * episodes.saturating_mul(max_episode_steps.max(1))
 }
+
+/// Once an evaluation of as many episodes has been answered, a try may take this many times
+/// the longest answer: evaluations get shorter as the policy learns, and this machine's speed
+/// drifts by 2-4x within hours.
+pub const ANSWERED_FACTOR: u32 = 4;
+
+/// The least time a try is given once the answered rule applies.
+pub const ANSWERED_FLOOR: Duration = Duration::from_secs(10);
 
 /// What an evaluation stands for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -72,6 +84,10 @@ pub struct Evals {
     requests: HashMap<u64, Job>,
     max_episode_steps: u32,
     queue: usize,
+    /// The longest answered try so far, by its number of episodes.
+    answered: BTreeMap<u32, Duration>,
+    /// Actors no request is given to while another can take it (stragglers).
+    avoid: std::collections::BTreeSet<u32>,
 }
 
 impl Evals {
@@ -84,6 +100,8 @@ impl Evals {
             requests: HashMap::new(),
             max_episode_steps,
             queue: queue.max(1),
+            answered: BTreeMap::new(),
+            avoid: Default::default(),
         }
     }
 
@@ -112,9 +130,8 @@ impl Evals {
             if self.outstanding() >= self.queue || self.actors.is_empty() {
                 break;
             }
-            let tried = &self.jobs[&job].tried;
             let n = self.actors.len();
-            let pick = (0..n).map(|k| (self.next_actor + k) % n).find(|&i| !tried.contains(&self.actors[i])).unwrap_or(self.next_actor % n);
+            let pick = self.pick(&self.jobs[&job].tried);
             self.next_actor = (pick + 1) % n;
             let actor = self.actors[pick];
             let request_id = self.next_request;
@@ -140,12 +157,49 @@ impl Evals {
         Ok(())
     }
 
+    /// The position of the actor a job goes to next, counting on from the last one given a
+    /// job: one it has not tried and not avoided, else one not avoided, else one not tried.
+    fn pick(&self, tried: &[u32]) -> usize {
+        let n = self.actors.len();
+        let order = || (0..n).map(|k| (self.next_actor + k) % n);
+        let fresh = |i: &usize| !tried.contains(&self.actors[*i]);
+        let free = |i: &usize| !self.avoid.contains(&self.actors[*i]);
+        order().find(|i| fresh(i) && free(i)).or_else(|| order().find(free)).or_else(|| order().find(fresh)).unwrap_or(self.next_actor % n)
+    }
+
     /// Takes in a report: the job it answers, if that job is still open (a second answer of a
     /// job issued twice is the same result, and dropped).
     pub fn reported(&mut self, request_id: u64) -> Option<Job> {
+        self.reported_at(request_id, Instant::now())
+    }
+
+    fn reported_at(&mut self, request_id: u64, now: Instant) -> Option<Job> {
         let job = *self.requests.get(&request_id)?;
-        self.jobs.remove(&job)?;
+        let p = self.jobs.remove(&job)?;
+        if let Some((_, at)) = p.issued {
+            let took = now.saturating_duration_since(at);
+            let longest = self.answered.entry(p.work.episodes).or_default();
+            *longest = (*longest).max(took);
+        }
         Some(job)
+    }
+
+    /// Whether requests avoid `actor` while another actor can take them.
+    pub fn avoid(&mut self, actor: u32, avoid: bool) {
+        if avoid {
+            self.avoid.insert(actor);
+        } else {
+            self.avoid.remove(&actor);
+        }
+    }
+
+    /// How long a try of `episodes` episodes may take.
+    pub fn limit(&self, episodes: u32) -> Duration {
+        let first = timeout(episodes, self.max_episode_steps);
+        match self.answered.get(&episodes) {
+            Some(&longest) => (longest * ANSWERED_FACTOR).max(ANSWERED_FLOOR).min(first),
+            None => first,
+        }
     }
 
     /// `actor` was restarted: what it was running is issued again (to another actor first).
@@ -158,11 +212,12 @@ impl Evals {
         }
     }
 
-    /// Jobs outstanding past their [`timeout`] are issued again.
+    /// Jobs outstanding past their [`Evals::limit`] are issued again.
     pub fn expire(&mut self, now: Instant) {
+        let limits: BTreeMap<u32, Duration> = self.jobs.values().map(|p| (p.work.episodes, self.limit(p.work.episodes))).collect();
         for (job, p) in self.jobs.iter_mut() {
             if let Some((actor, at)) = p.issued {
-                if now.duration_since(at) > timeout(p.work.episodes, self.max_episode_steps) {
+                if now.saturating_duration_since(at) > limits[&p.work.episodes] {
                     tracing::warn!(?job, actor, "no evaluation report in time; issuing the evaluation again");
                     p.issued = None;
                 }
@@ -253,5 +308,65 @@ mod tests {
     fn a_timeout_grows_with_the_episodes() {
         assert!(timeout(100, 12) > timeout(50, 12));
         assert!(timeout(1, 1) >= Duration::from_secs(60));
+    }
+
+    fn work(episodes: u32) -> Work {
+        Work { salt: 1, episodes, split: Split::TRAIN, greedy: false, weights_version: 0, at_episodes: 0, weights: Arc::new(Vec::new()) }
+    }
+
+    /// Issues `job` by hand (no publisher): as `issue` would, to `actor` at `at`.
+    fn issue_by_hand(e: &mut Evals, job: Job, actor: u32, at: Instant) -> u64 {
+        let id = e.next_request;
+        e.next_request += 1;
+        let p = e.jobs.get_mut(&job).unwrap();
+        p.issued = Some((actor, at));
+        p.tried.push(actor);
+        e.requests.insert(id, job);
+        id
+    }
+
+    #[test]
+    fn once_an_evaluation_is_answered_a_try_of_its_size_gets_a_multiple_of_the_longest_answer() {
+        let t0 = Instant::now();
+        let mut e = Evals::new([0, 1], 12, 2);
+        assert_eq!(e.limit(50), timeout(50, 12));
+        e.add(Job::Row(100), work(50));
+        let id = issue_by_hand(&mut e, Job::Row(100), 0, t0);
+        assert_eq!(e.reported_at(id, t0 + Duration::from_secs(5)), Some(Job::Row(100)));
+        assert_eq!(e.limit(50), Duration::from_secs(20), "4 x the 5 s answer");
+        assert_eq!(e.limit(100), timeout(100, 12), "another size keeps the first rule");
+        // A shorter answer does not lower it; a quick one is held at the floor.
+        e.add(Job::Row(200), work(50));
+        let id = issue_by_hand(&mut e, Job::Row(200), 1, t0);
+        e.reported_at(id, t0 + Duration::from_secs(1));
+        assert_eq!(e.limit(50), Duration::from_secs(20));
+        let mut q = Evals::new([0], 12, 2);
+        q.add(Job::Row(100), work(50));
+        let id = issue_by_hand(&mut q, Job::Row(100), 0, t0);
+        q.reported_at(id, t0 + Duration::from_millis(100));
+        assert_eq!(q.limit(50), ANSWERED_FLOOR);
+        // A try past its limit is issued again.
+        q.add(Job::Row(300), work(50));
+        issue_by_hand(&mut q, Job::Row(300), 0, t0);
+        q.expire(t0 + ANSWERED_FLOOR - Duration::from_millis(1));
+        assert!(q.busy(0));
+        q.expire(t0 + ANSWERED_FLOOR + Duration::from_millis(1));
+        assert!(!q.busy(0));
+    }
+
+    #[test]
+    fn requests_go_round_robin_to_untried_actors_and_avoid_stragglers() {
+        let mut e = Evals::new([0, 1, 2], 12, 2);
+        assert_eq!(e.pick(&[]), 0);
+        assert_eq!(e.pick(&[0]), 1);
+        e.avoid(1, true);
+        assert_eq!(e.pick(&[0]), 2, "1 is a straggler");
+        assert_eq!(e.pick(&[0, 2]), 0, "tried, but not a straggler");
+        e.avoid(0, true);
+        e.avoid(2, true);
+        assert_eq!(e.pick(&[0]), 1, "every actor avoided: one not tried");
+        e.avoid(1, false);
+        e.next_actor = 2;
+        assert_eq!(e.pick(&[]), 1);
     }
 }

@@ -6,6 +6,7 @@
 pub mod bridge;
 pub mod evals;
 pub mod round;
+pub mod stragglers;
 
 use std::path::Path;
 use std::sync::atomic::Ordering;
@@ -28,6 +29,7 @@ use navrl::protocol::{
 use crate::train::{FinalTests, Summary, Trainer};
 use evals::{Evals, Job, RowQueue, Work};
 use round::Round;
+use stragglers::Watch;
 use navrl::children::{sibling_program, Children};
 
 /// How a distributed run ended.
@@ -124,6 +126,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     tracing::info!(learner_threads = split.learner_threads, shares_ahead = split.shares_ahead, "split of the cores (distributed.auto_split)");
     let mut round = Round::new(0..a.actors, cfg.distributed.trajectories_per_version, split.shares_ahead);
     round.published(trainer.acer.version);
+    let mut watch = Watch::new(cfg.distributed.straggler_timeout_s, cfg.distributed.hung_actor_timeout_s);
     while !trainer.done() && !stop.load(Ordering::Relaxed) {
         if subscriber.wait(Duration::from_millis(200))? == WaitOutcome::Ready {
             last_arrival = Instant::now();
@@ -132,6 +135,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
                     Ok(Some(t)) => {
                         let m = t.meta();
                         round.arrived(m.actor_id, m.policy_version);
+                        watch.heard(m.actor_id, &mut round);
                         trainer.ingest(&t);
                     }
                     Ok(None) => break,
@@ -174,20 +178,37 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
                     o.evals.add(Job::Row(row.at), work);
                     o.rows.push(row);
                 }
-                o.step(&mut trainer, &mut round, quota, a.actors)?;
+                for k in o.step(&mut trainer, &mut round, a.actors)? {
+                    watch.heard(k, &mut round);
+                }
             }
             None => trainer.periodic()?,
         }
         // A terminal's Ctrl-C reaches the actors too: they exit, and must not be restarted.
         if !stop.load(Ordering::Relaxed) {
-            let restarted = supervisor.restart_dead()?;
+            let mut restarted: Vec<u32> = supervisor.restart_dead()?.into_iter().map(|k| k as u32).collect();
+            for k in watch.check(Instant::now(), &mut round) {
+                supervisor.replace(k as usize)?;
+                watch.replaced(k, &mut round);
+                restarted.push(k);
+            }
+            restarted.iter().for_each(|&k| watch.restarted(k, &mut round));
             if !restarted.is_empty() {
                 trainer.transport.actor_restarts = supervisor.restarts;
                 write_pids(a.run_dir, &supervisor)?;
                 if let Some(o) = on_actors.as_mut() {
-                    restarted.iter().for_each(|&k| o.evals.restarted(k as u32));
+                    restarted.iter().for_each(|&k| o.evals.restarted(k));
                 }
             }
+            trainer.transport.stragglers = watch.stragglers;
+            if let Some(o) = on_actors.as_mut() {
+                (0..a.actors).for_each(|k| o.evals.avoid(k, watch.is_straggling(k)));
+            }
+        }
+        if quota > 0 {
+            // The on-policy batch is the shares of the actors the round waits for.
+            let waited = round.waited_for().max(1);
+            trainer.set_onpolicy_batch((cfg.learner.batch_trajectories as usize).min(quota * waited));
         }
         if let Some(b) = bridge.as_mut().filter(|_| !stop.load(Ordering::Relaxed)) {
             b.restart_dead()?;
@@ -216,7 +237,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             o.evals.add(Job::Test(protocol::split_code(split)), work);
         }
         while !o.evals.is_empty() && !stop.load(Ordering::Relaxed) {
-            o.step(&mut trainer, &mut round, quota, a.actors)?;
+            o.step(&mut trainer, &mut round, a.actors)?;
             let restarted = supervisor.restart_dead()?;
             if !restarted.is_empty() {
                 restarted.iter().for_each(|&k| o.evals.restarted(k as u32));
@@ -285,11 +306,13 @@ impl OnActors {
 
     /// Takes in reports, issues what waits, re-issues what is overdue, runs what no actor
     /// answered, writes the rows that are complete in order, and tells the round which actors
-    /// are evaluating (the on-policy batch shrinks to the shares of those it waits for).
-    fn step(&mut self, trainer: &mut Trainer, round: &mut Round, quota: usize, actors: u32) -> Result<()> {
+    /// are evaluating. Returns the actors that reported.
+    fn step(&mut self, trainer: &mut Trainer, round: &mut Round, actors: u32) -> Result<Vec<u32>> {
+        let mut reported = Vec::new();
         loop {
             match self.reports.receive() {
                 Ok(Some(r)) => {
+                    reported.push(r.header.actor_id);
                     let Some(job) = self.evals.reported(r.header.request_id) else { continue };
                     let summary = r.summary().context("an evaluation report with an unknown outcome")?;
                     tracing::debug!(?job, actor = r.header.actor_id, "evaluation reported");
@@ -313,11 +336,7 @@ impl OnActors {
         for k in 0..actors {
             round.excuse(k, self.evals.busy(k));
         }
-        if quota > 0 {
-            let waited = round.waited_for().max(1);
-            trainer.set_onpolicy_batch((trainer.cfg.learner.batch_trajectories as usize).min(quota * waited));
-        }
-        Ok(())
+        Ok(reported)
     }
 
     fn done(&mut self, job: Job, r: navrl::eval::EvalSummary) {

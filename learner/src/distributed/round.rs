@@ -20,7 +20,8 @@
 //!
 //! An actor running an evaluation for the learner (`distributed.eval_on_actors`) sends no
 //! trajectories meanwhile: it is excused, and the round does not wait for its share until it
-//! has reported.
+//! has reported. An actor that owes its share for longer than `distributed.straggler_timeout_s`
+//! is a straggler (stragglers.rs): the round goes on without it until it is heard from again.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -35,13 +36,15 @@ pub struct Round {
     sent: BTreeMap<u32, u64>,
     /// Actors the round does not wait for (they are evaluating).
     excused: BTreeSet<u32>,
+    /// Actors the round does not wait for (silent past the straggler timeout).
+    stragglers: BTreeSet<u32>,
 }
 
 impl Round {
     /// A round over the learner's own actors; `quota` 0 means actors never wait, and neither
     /// does the learner.
     pub fn new(actors: impl IntoIterator<Item = u32>, quota: u32, ahead: u32) -> Round {
-        Round { quota: quota as u64, ahead: ahead as u64, version: 0, actors: actors.into_iter().collect(), sent: BTreeMap::new(), excused: BTreeSet::new() }
+        Round { quota: quota as u64, ahead: ahead as u64, version: 0, actors: actors.into_iter().collect(), sent: BTreeMap::new(), excused: BTreeSet::new(), stragglers: BTreeSet::new() }
     }
 
     /// The learner published `version`: a new round begins.
@@ -63,9 +66,34 @@ impl Round {
         }
     }
 
-    /// Every own actor that is not excused has sent its share for the newest version.
+    /// Every own actor that is neither excused nor a straggler has sent its share for the
+    /// newest version.
     pub fn complete(&self) -> bool {
-        self.quota == 0 || self.actors.iter().filter(|a| !self.excused.contains(a)).all(|a| self.sent.get(a).copied().unwrap_or(0) >= self.quota)
+        self.quota == 0 || self.actors.iter().filter(|a| self.waits_for(**a)).all(|a| !self.owes(*a))
+    }
+
+    /// Whether `actor` has yet to send its share for the newest version (whether or not the
+    /// round waits for it).
+    pub fn owes(&self, actor: u32) -> bool {
+        self.quota > 0 && !self.excused.contains(&actor) && self.sent.get(&actor).copied().unwrap_or(0) < self.quota
+    }
+
+    fn waits_for(&self, actor: u32) -> bool {
+        !self.excused.contains(&actor) && !self.stragglers.contains(&actor)
+    }
+
+    /// Whether the round goes on without `actor`'s share (a straggler) or waits for it again.
+    pub fn straggling(&mut self, actor: u32, straggling: bool) {
+        if straggling {
+            self.stragglers.insert(actor);
+        } else {
+            self.stragglers.remove(&actor);
+        }
+    }
+
+    /// The learner's own actors.
+    pub fn actors(&self) -> &[u32] {
+        &self.actors
     }
 
     /// Whether the round waits for `actor`'s share: not while it evaluates.
@@ -77,9 +105,14 @@ impl Round {
         }
     }
 
+    /// Whether `actor` is excused (evaluating).
+    pub fn is_excused(&self, actor: u32) -> bool {
+        self.excused.contains(&actor)
+    }
+
     /// Own actors the round waits for.
     pub fn waited_for(&self) -> usize {
-        self.actors.iter().filter(|a| !self.excused.contains(a)).count()
+        self.actors.iter().filter(|a| self.waits_for(**a)).count()
     }
 }
 
@@ -140,6 +173,24 @@ mod tests {
         }
         r.published(2);
         assert!(r.complete() && r.waited_for() == 0);
+    }
+
+    #[test]
+    fn a_straggler_is_not_waited_for_but_still_owes_its_share() {
+        let mut r = Round::new([0, 1], 2, 0);
+        r.published(1);
+        r.arrived(1, 1);
+        r.arrived(1, 1);
+        assert!(!r.complete() && r.owes(0) && !r.owes(1));
+        r.straggling(0, true);
+        assert!(r.complete(), "the round goes on without the straggler");
+        assert_eq!(r.waited_for(), 1);
+        assert!(r.owes(0), "its share is still missing");
+        r.straggling(0, false);
+        assert!(!r.complete());
+        // An evaluating actor owes nothing.
+        r.excuse(0, true);
+        assert!(!r.owes(0) && r.complete());
     }
 
     #[test]

@@ -34,6 +34,7 @@ pub const COLUMNS: &[&str] = &[
     "perf/policy_lag_max",
     "perf/dropped_trajectories",
     "perf/actor_restarts",
+    "perf/stragglers",
     "perf/replay_trajectories",
     "perf/replay_mb",
     "perf/rss_mb",

@@ -76,6 +76,8 @@ pub struct TransportStats {
     /// Trajectories lost to a full learner inbox.
     pub dropped: u64,
     pub actor_restarts: u64,
+    /// Times an actor became a straggler (distributed.straggler_timeout_s).
+    pub stragglers: u64,
     /// Trajectories refused because they named a view by hash that the learner does not keep.
     pub unknown_views: u64,
 }
@@ -511,6 +513,7 @@ impl Trainer {
             self.lag_max as f64,
             self.transport.dropped as f64,
             self.transport.actor_restarts as f64,
+            self.transport.stragglers as f64,
             self.replay.len() as f64,
             self.replay.memory_bytes() as f64 / 1e6,
             rss_mb(),

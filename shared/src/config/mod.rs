@@ -187,6 +187,12 @@ pub struct DistributedConfig {
     pub idle_priority_actors: bool,
     /// Seconds an actor waits for the first weights.
     pub connect_timeout_s: u32,
+    /// Seconds the round waits for one actor's share before it goes on without it (a
+    /// straggler, until it is heard from again); 0: waits for every share.
+    pub straggler_timeout_s: f32,
+    /// Seconds an actor the round waits for may stay silent before it is killed and replaced;
+    /// 0: never replaced.
+    pub hung_actor_timeout_s: f32,
     /// Most distinct views the learner keeps for the whole run and announces to the actors,
     /// which then send those views as a hash only (0: every view in full).
     pub held_views: u32,

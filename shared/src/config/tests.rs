@@ -51,6 +51,17 @@ fn mistakes_name_the_file_and_key() {
 }
 
 #[test]
+fn straggler_and_hung_actor_timeouts_are_checked() {
+    let e = err_of("[distributed]\nstraggler_timeout_s = -1");
+    assert!(e.starts_with("my.toml: `distributed.straggler_timeout_s`: must be a number of seconds >= 0"), "{e}");
+    let e = err_of("[distributed]\nstraggler_timeout_s = 10\nhung_actor_timeout_s = 5");
+    assert!(e.starts_with("my.toml: `distributed.hung_actor_timeout_s`: must be 0 or at least distributed.straggler_timeout_s (10)"), "{e}");
+    let mut l = ConfigLoader::new();
+    l.text("[distributed]\nstraggler_timeout_s = 10\nhung_actor_timeout_s = 0", "ok.toml").unwrap();
+    assert_eq!(l.finish().unwrap().distributed.hung_actor_timeout_s, 0.0);
+}
+
+#[test]
 fn bad_set_arguments_are_refused() {
     let mut l = ConfigLoader::new();
     assert!(matches!(l.set("learner.lr"), Err(ConfigError::BadSet { .. })));

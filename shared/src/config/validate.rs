@@ -92,6 +92,14 @@ pub(super) fn validate(c: &Config) -> Check {
         format!("must be 1 while distributed.trajectories_per_version is {} (actors wait for each new version); got {}", d.trajectories_per_version, d.publish_every),
     )?;
     ensure(d.connect_timeout_s >= 1, "distributed.connect_timeout_s", "must be at least 1")?;
+    let seconds = |x: f32| x.is_finite() && x >= 0.0;
+    ensure(seconds(d.straggler_timeout_s), "distributed.straggler_timeout_s", format!("must be a number of seconds >= 0 (0: wait for every share), got {}", d.straggler_timeout_s))?;
+    ensure(seconds(d.hung_actor_timeout_s), "distributed.hung_actor_timeout_s", format!("must be a number of seconds >= 0 (0: never replace), got {}", d.hung_actor_timeout_s))?;
+    ensure(
+        d.hung_actor_timeout_s == 0.0 || d.hung_actor_timeout_s >= d.straggler_timeout_s,
+        "distributed.hung_actor_timeout_s",
+        format!("must be 0 or at least distributed.straggler_timeout_s ({}): an actor is a straggler before it is replaced; got {}", d.straggler_timeout_s, d.hung_actor_timeout_s),
+    )?;
     let largest = [e.step_reward, e.offroad_reward, e.goal_reward].iter().fold(0.0f32, |m, r| m.max(r.abs()));
     ensure(d.max_abs_reward.is_finite() && d.max_abs_reward >= largest, "distributed.max_abs_reward", format!(
         "must be a finite number at least the largest |reward| of [env] ({largest}), got {}", d.max_abs_reward))?;
