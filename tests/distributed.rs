@@ -506,8 +506,10 @@ fn evaluations_on_the_actors_give_the_learners_own_results_in_order() {
     // with), on the same seeds: the same bits.
     for (split, key) in [("seen", None), ("unseen_goals", Some("test_unseen_goals"))] {
         let eval_dir = tmp.path().join(format!("eval-{split}"));
+        // One libtorch thread, as the actors evaluate (distributed.actor_threads = 1): a thread
+        // count can change libtorch's rounding.
         let status = Command::new(env!("CARGO_BIN_EXE_learner"))
-            .args(["eval", "--checkpoint", dir.to_str().unwrap(), "--split", split, "--out", eval_dir.to_str().unwrap()])
+            .args(["eval", "--checkpoint", dir.to_str().unwrap(), "--split", split, "--threads", "1", "--out", eval_dir.to_str().unwrap()])
             .env("RUST_LOG", "warn")
             .stdout(Stdio::null())
             .status()
@@ -521,6 +523,41 @@ fn evaluations_on_the_actors_give_the_learners_own_results_in_order() {
         assert_eq!(e["episodes"].as_u64(), Some(30));
         assert_eq!((&e["success_rate"], &e["mean_return"], &e["mean_length"]), (success, ret, len), "{split}: actors {s} vs learner {e}");
     }
+    assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
+}
+
+#[test]
+fn an_actor_killed_mid_evaluation_has_its_evaluation_run_elsewhere_and_rows_stay_in_order() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let log = tmp.path().join("learner.log");
+    let id = run_id("kev");
+    let start = starting();
+    // Evaluations long beside training (50 episodes every 20), so a kill often lands in one.
+    let mut learner = learner_cmd(&dir, &id, 400)
+        .args(["--set", "protocol.eval_every=20", "--set", "protocol.eval_episodes=50", "--set", "protocol.test_episodes=20"])
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    wait_for("actors to start", Duration::from_secs(60), || actor_pids(&dir).len() == 2);
+    drop(start);
+    let reissued = || std::fs::read_to_string(&log).unwrap_or_default().contains("the actor evaluating died; issuing the evaluation again");
+    let mut kills = 0;
+    while !reissued() && kills < 40 && learner.try_wait().unwrap().is_none() {
+        wait_for("a row", Duration::from_secs(120), || metric_rows(&dir) > 0 || learner.try_wait().unwrap().is_some());
+        if let Some(&victim) = actor_pids(&dir).first() {
+            signal(victim, libc::SIGKILL);
+            kills += 1;
+        }
+        std::thread::sleep(Duration::from_millis(700 + 97 * (kills % 7)));
+    }
+    assert!(reissued(), "no kill landed in an evaluation in {kills} kills: the test shows nothing");
+    let status = wait_exit(&mut learner, Duration::from_secs(300));
+    assert!(status.success(), "{}", std::fs::read_to_string(&log).unwrap());
+    let s = json(&dir.join("summary.json"));
+    assert_eq!(s["train_episodes"].as_u64(), Some(400), "{s}");
+    let want: Vec<u64> = (1..=20).map(|k| k * 20).collect();
+    assert_eq!(row_points(&dir), want, "every point's row, once, in order");
     assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
 }
 

@@ -240,6 +240,11 @@ pub struct EvalArgs {
     /// conditions) or unseen_goals (the goals held out of training).
     #[arg(long, value_name = "SPLIT", value_parser = ["seen", "unseen_conditions", "unseen_goals"], default_value = "seen")]
     pub split: String,
+    /// libtorch threads (default: the run's learner.threads). A thread count can change
+    /// libtorch's rounding; evaluations on the actors run with distributed.actor_threads (1),
+    /// so --threads 1 gives their bits.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub threads: Option<u32>,
     /// Folder for eval.json and routes/ (default: <run folder>/eval).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,

@@ -90,8 +90,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     if let Some(map) = &args.map {
         cfg.env.map = map.clone();
     }
-    if cfg.learner.threads > 0 {
-        tch::set_num_threads(cfg.learner.threads as i32);
+    match args.threads {
+        Some(n) => tch::set_num_threads(n as i32),
+        None if cfg.learner.threads > 0 => tch::set_num_threads(cfg.learner.threads as i32),
+        None => {}
     }
     let world = Arc::new(World::from_config(&cfg.world()).with_context(|| format!("loading map {} for {}", cfg.env.map, agent.checkpoint.display()))?);
     tracing::info!("{}", world.summary());

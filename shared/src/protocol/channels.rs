@@ -1,6 +1,7 @@
 //! The channel settings of a run, derived from its configuration in one place so that the
 //! learner and every actor open the services with identical values.
 
+use std::time::Duration;
 use super::{EvalChannel, TrajectoryChannel, TrajectoryShape, WeightsChannel};
 use crate::config::Config;
 
@@ -85,23 +86,71 @@ pub fn remove_domain(run_id: &str) -> Result<(), super::OpenError> {
     // SAFETY: called by the learner after its actors stopped and its own node was dropped, so
     // no process of this run uses the domain any more.
     let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<iceoryx2::prelude::ipc::Service>(&config) };
+    remove_domain_files(run_id, &config);
     Ok(())
+}
+
+/// Removes every file of the run's domain still on the machine: in /dev/shm and under
+/// iceoryx2's root folder (nodes, services), with the folders that held only such files. An
+/// actor killed while it was creating its node leaves files that iceoryx2's dead-node clean-up
+/// does not list. Only for a domain none of whose processes is alive.
+fn remove_domain_files(run_id: &str, config: &iceoryx2::config::Config) -> usize {
+    use iceoryx2::prelude::SemanticString;
+    fn sweep(dir: &std::path::Path, prefix: &str, depth: usize) -> usize {
+        let mut removed = 0;
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let path = e.path();
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                if depth > 0 {
+                    let n = sweep(&path, prefix, depth - 1);
+                    // A node's own folder (the innermost level) emptied here was the run's; the
+                    // folders above it are every run's.
+                    if depth == 1 && n > 0 && std::fs::remove_dir(&path).is_ok() {
+                        removed += 1;
+                    }
+                    removed += n;
+                }
+            } else if e.file_name().to_string_lossy().starts_with(prefix) && std::fs::remove_file(&path).is_ok() {
+                removed += 1;
+            }
+        }
+        removed
+    }
+    let prefix = prefix(run_id);
+    let root = std::path::PathBuf::from(String::from_utf8_lossy(config.global.root_path().as_bytes()).into_owned());
+    let removed = sweep(std::path::Path::new("/dev/shm"), &prefix, 0) + sweep(&root, &prefix, 3);
+    if removed > 0 {
+        tracing::debug!(run = run_id, removed, "removed files of the run's domain");
+    }
+    removed
 }
 
 /// Cleans the domains of runs that were killed outright: the resources of their dead nodes,
 /// then the domain file of any domain without a live node. Returns the run ids cleaned.
 pub fn cleanup_dead_runs() -> Vec<String> {
-    let mut ids: Vec<String> = std::fs::read_dir("/dev/shm")
-        .map(|d| {
-            d.flatten()
-                .filter_map(|e| {
-                    let name = e.file_name().to_string_lossy().into_owned();
-                    let rest = name.strip_prefix("nrl_")?;
-                    Some(rest.split('_').next()?.to_string())
-                })
-                .collect()
-        })
-        .unwrap_or_default();
+    /// Run ids of the files named nrl_<id>_… under `dir`, of files at least `age` old.
+    fn run_ids(dir: &std::path::Path, depth: usize, age: Duration, out: &mut Vec<String>) {
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if let Some(id) = name.strip_prefix("nrl_").and_then(|rest| rest.split('_').next()) {
+                let old = e.metadata().and_then(|m| m.modified()).is_ok_and(|t| t.elapsed().is_ok_and(|d| d >= age));
+                if old {
+                    out.push(id.to_string());
+                }
+            } else if depth > 0 && e.file_type().is_ok_and(|t| t.is_dir()) {
+                run_ids(&e.path(), depth - 1, age, out);
+            }
+        }
+    }
+    let mut ids = Vec::new();
+    run_ids(std::path::Path::new("/dev/shm"), 0, Duration::ZERO, &mut ids);
+    {
+        // Node files alone (a run whose domain file is gone): only old ones, since a run that
+        // is starting has files before it has a live node.
+        use iceoryx2::prelude::SemanticString;
+        let root = String::from_utf8_lossy(iceoryx2::config::Config::default().global.root_path().as_bytes()).into_owned();
+        run_ids(std::path::Path::new(&root), 3, Duration::from_secs(60), &mut ids);
+    }
     ids.sort();
     ids.dedup();
     let mut cleaned = Vec::new();
