@@ -134,6 +134,11 @@ fn two_actors_feed_the_learner_and_leave_nothing_behind() {
     assert!(s["policy_lag_mean"].as_f64().unwrap() >= 0.0);
     assert_eq!(s["transport"]["unknown_views"].as_u64(), Some(0), "{s}");
     assert_eq!(s["train_episodes"].as_u64(), Some(200), "exactly the protocol's count, episodes in flight left out: {s}");
+    // The work floor: the CPU time of the learner and its actors over the cores, which no run
+    // can beat.
+    let w = &s["work"];
+    let (cpu, floor, wall) = (w["cpu_seconds"].as_f64().unwrap(), w["floor_seconds"].as_f64().unwrap(), w["wall_seconds"].as_f64().unwrap());
+    assert!(cpu > 0.0 && floor > 0.0 && floor <= wall * 1.05 + 0.1, "{w}");
     // The map has a handful of distinct views: once the learner announced them, actors send
     // hashes, not pixels; and each actor timed how long new weights took to reach it.
     for a in ["0", "1"] {

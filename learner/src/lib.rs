@@ -20,6 +20,7 @@ use anyhow::Result;
 
 /// Runs one parsed command line.
 pub fn run(cli: cli::Cli) -> Result<()> {
+    train::work::mark_start();
     match cli.command {
         cli::Command::Train(args) => commands::train::run(&args),
         cli::Command::RenderMap(args) => commands::render_map::run(&args),

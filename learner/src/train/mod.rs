@@ -5,6 +5,7 @@
 pub mod checkpoint;
 pub mod metrics;
 pub mod tensorboard;
+pub mod work;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -133,6 +134,9 @@ pub struct Summary {
     pub test_unseen_goals: Option<SplitResult>,
     /// Map-file ids of the nodes never a goal in training.
     pub held_out_goals: Vec<u32>,
+    /// The CPU seconds of all the run's processes over the cores, beside the wall time, since
+    /// this process started ([`work`]).
+    pub work: work::WorkFloor,
     /// What training and each test drew: condition families, seed range, goals (training's
     /// only in the single-process mode; the actors' profiles hold theirs).
     pub draws: std::collections::BTreeMap<String, serde_json::Value>,
@@ -640,6 +644,7 @@ impl Trainer {
             test_unseen_conditions: unseen_conditions.map(|x| x.0),
             test_unseen_goals: unseen_goals.map(|x| x.0),
             held_out_goals: (0..map.len()).filter(|&n| world.held_out_goals[n]).map(|n| map.nodes[n].id).collect(),
+            work: work::WorkFloor::measure(),
             draws,
         };
         let path = self.run_dir.join("summary.json");
