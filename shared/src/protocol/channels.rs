@@ -45,6 +45,9 @@ pub fn eval_channel(cfg: &Config, run_id: &str, weights_len: usize) -> EvalChann
     }
 }
 
+/// How long a process of the run waits for another one creating a service or port it opens.
+pub const CREATION_TIMEOUT: Duration = Duration::from_secs(10);
+
 /// Prefix of every shared-memory file of a run's iceoryx2 domain.
 fn prefix(run_id: &str) -> String {
     format!("nrl_{run_id}_")
@@ -57,6 +60,10 @@ pub fn domain(run_id: &str) -> Result<iceoryx2::config::Config, super::OpenError
     let mut config = iceoryx2::config::Config::default();
     config.global.prefix = FileName::new(prefix(run_id).as_bytes())
         .map_err(|e| super::OpenError::InvalidSetting { name: prefix(run_id), reason: format!("{e:?}") })?;
+    // How long opening a service waits for another process that is creating it. iceoryx2's
+    // 1 s is too short on a loaded machine: with a load average of 10 on 2 cores an actor failed
+    // to open `eval-reports` (HangsInCreation) while its sibling was still creating it.
+    config.global.creation_timeout = CREATION_TIMEOUT;
     Ok(config)
 }
 
