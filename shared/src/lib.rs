@@ -15,4 +15,4 @@ pub mod protocol;
 pub mod trajectory;
 pub mod viewstore;
 
-pub use navworld::{env, map, render, stage};
+pub use navworld::{env, map, render, snapshot, stage};

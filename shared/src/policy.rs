@@ -96,6 +96,23 @@ impl ExplorationPolicy {
         }
     }
 
+    /// Writes the window of recent outcomes (all the state the policy has).
+    pub fn save_state(&self, w: &mut crate::snapshot::Writer) {
+        w.u64(self.recent.len() as u64);
+        for &s in &self.recent {
+            w.bool(s);
+        }
+    }
+
+    /// Restores what [`save_state`](Self::save_state) wrote.
+    pub fn load_state(&mut self, r: &mut crate::snapshot::Reader) -> Result<(), crate::snapshot::SnapshotError> {
+        let n = r.len("exploration window")?;
+        let recent = (0..n).map(|_| r.bool("exploration outcome")).collect::<Result<VecDeque<bool>, _>>()?;
+        self.successes = recent.iter().filter(|&&s| s).count();
+        self.recent = recent;
+        Ok(())
+    }
+
     /// Success rate of the recorded window; 0 before any episode.
     pub fn recent_success(&self) -> f64 {
         if self.recent.is_empty() {

@@ -10,3 +10,4 @@ pub mod map;
 pub mod pooled;
 pub mod profile;
 pub mod render;
+pub mod snapshot;

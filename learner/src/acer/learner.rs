@@ -65,6 +65,15 @@ impl Acer {
         Acer { cfg: cfg.learner.clone(), model, avg, optim, device, dedup: cfg.learner.dedup_views, version: 0, nonfinite_total: 0, nonfinite_streak: 0 }
     }
 
+    /// Skipped updates in a row so far (a checkpoint carries it on).
+    pub fn nonfinite_streak(&self) -> u32 {
+        self.nonfinite_streak
+    }
+
+    pub fn set_nonfinite_streak(&mut self, n: u32) {
+        self.nonfinite_streak = n;
+    }
+
     /// One update on `batch`, whose view ids refer to `store`.
     pub fn update(&mut self, batch: &[&ReplayTrajectory], store: &ViewStore) -> Result<UpdateStats, AcerError> {
         let batch_span = tracing::info_span!(target: navrl::profile::TARGET, "batch").entered();

@@ -27,6 +27,13 @@ pub struct Interrupted {
     pub checkpoints: PathBuf,
 }
 
+/// Writes the resolved configuration into the run folder; a resume writes it once its
+/// checkpoint is known to fit it, so that a refused resume leaves the folder as it was.
+pub fn write_config(run_dir: &Path, cfg: &Config) -> Result<()> {
+    let path = run_dir.join("config.toml");
+    navrl::fsutil::write_atomic(&path, cfg.to_toml().as_bytes()).with_context(|| format!("writing {}", path.display()))
+}
+
 pub fn device_of(cfg: &Config) -> Device {
     match cfg.learner.device {
         DeviceKind::Cpu => Device::Cpu,
@@ -80,7 +87,9 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     let world = Arc::new(World::from_config(&cfg.world())?);
     tracing::info!("{}", world.summary());
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
-    navrl::fsutil::write_atomic(&run_dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    if !args.resume {
+        write_config(&run_dir, &cfg)?;
+    }
     let summary = if args.local {
         tracing::info!(run_dir = %run_dir.display(), "training in one process (local mode)");
         train_local(&cfg, world, &run_dir, args.resume, args.quiet)?
@@ -141,6 +150,19 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
     };
     let mut actor: Actor<OwnedBuffer> = Actor::new(world, EnvSettings::from_config(&cfg.world()), settings, ExplorationPolicy::new(cfg.exploration.clone()), actor_model, device);
     actor.copy_weights(&trainer.acer.model.vs, trainer.acer.version);
+    if let Some((path, bytes)) = trainer.take_restored_actor() {
+        let restored = navrl::snapshot::Reader::open(&bytes, ACTOR_TAG, ACTOR_VERSION).and_then(|mut r| {
+            actor.load_state(&mut r)?;
+            r.finish()
+        });
+        restored.with_context(|| format!("{}", path.display()))?;
+    } else if resume {
+        tracing::warn!("the checkpoint holds no actor state (actor.bin): the environment copies start new episodes, so the run continues, not exactly");
+    }
+    if resume {
+        write_config(run_dir, cfg)?;
+    }
+    trainer.open_metrics()?;
 
     let total = cfg.protocol.train_episodes;
     let bar = progress_bar(total, quiet);
@@ -156,6 +178,9 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
             trainer.train_iteration()?;
             navrl::stage!("weights_load", actor.copy_weights(&trainer.acer.model.vs, trainer.acer.version));
         }
+        if trainer.checkpoint_is_due() {
+            trainer.set_actor_state(actor_state(&mut actor));
+        }
         trainer.periodic()?;
         bar.set_position(trainer.progress.episodes.min(total));
         if let Some(e) = trainer.last_eval {
@@ -165,5 +190,17 @@ pub fn train_local(cfg: &Config, world: Arc<World>, run_dir: &Path, resume: bool
     bar.finish_and_clear();
     tracing::info!(seconds = format!("{:.1}", started.elapsed().as_secs_f64()), "training done; running the test episodes");
     trainer.train_draws = Some(actor.draws());
+    trainer.set_actor_state(actor_state(&mut actor));
     trainer.finish()
+}
+
+/// The tag and layout version of `actor.bin`.
+const ACTOR_TAG: &[u8; 8] = b"NAVRLACT";
+const ACTOR_VERSION: u32 = 1;
+
+/// The actor's state as a checkpoint's `actor.bin` holds it.
+fn actor_state(actor: &mut Actor<OwnedBuffer>) -> Vec<u8> {
+    let mut w = navrl::snapshot::Writer::new(ACTOR_TAG, ACTOR_VERSION);
+    actor.save_state(&mut w);
+    w.bytes
 }

@@ -57,6 +57,10 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let device = crate::commands::train::device_of(cfg);
     tch::manual_seed(cfg.run.seed as i64);
     let mut trainer = Trainer::new(cfg.clone(), world, a.run_dir, a.resume, device)?;
+    if a.resume {
+        crate::commands::train::write_config(a.run_dir, cfg)?;
+    }
+    trainer.open_metrics()?;
     let quota = cfg.distributed.trajectories_per_version as usize;
     if quota > 0 {
         // Actors wait for new weights after `quota` trajectories each; the learner must not

@@ -55,7 +55,8 @@ impl MetricsWriter {
             if let Ok(old) = std::fs::read_to_string(&path) {
                 for line in old.lines().skip(1) {
                     let ep: u64 = line.split(',').next().and_then(|x| x.parse().ok()).unwrap_or(u64::MAX);
-                    if ep <= at {
+                    // A row cut short (by an earlier program's crash mid-write) is dropped.
+                    if ep <= at && line.split(',').count() == COLUMNS.len() {
                         text.push_str(line);
                         text.push('\n');
                     }
@@ -77,7 +78,13 @@ impl MetricsWriter {
         assert_eq!(row.len(), COLUMNS.len(), "one value per metrics column");
         let line: Vec<String> = row.iter().map(|v| if v.fract() == 0.0 && v.abs() < 1e15 { format!("{}", *v as i64) } else { format!("{v:.6}") }).collect();
         let mut f = std::fs::OpenOptions::new().append(true).open(&self.path).with_context(|| format!("appending to {}", self.path.display()))?;
-        writeln!(f, "{}", line.join(",")).with_context(|| format!("appending to {}", self.path.display()))?;
+        let before = f.metadata().with_context(|| format!("appending to {}", self.path.display()))?.len();
+        if let Err(e) = f.write_all(format!("{}\n", line.join(",")).as_bytes()).and_then(|()| f.flush()) {
+            // A full disk can take part of the row: cut it back off, so the file holds whole
+            // rows only (shortening a file needs no free space).
+            let _ = f.set_len(before);
+            return Err(e).with_context(|| format!("appending a row to {}", self.path.display()));
+        }
         self.events.scalars(row[0] as i64, COLUMNS[1..].iter().copied().zip(row[1..].iter().map(|&v| v as f32)))?;
         Ok(())
     }

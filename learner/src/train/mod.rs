@@ -4,6 +4,7 @@
 
 pub mod checkpoint;
 pub mod metrics;
+mod state;
 pub mod tensorboard;
 
 use std::path::{Path, PathBuf};
@@ -220,7 +221,10 @@ pub struct Trainer {
     lag_min: u64,
     /// Updates and wall time at the previous evaluation row, for the update rate.
     last_row: (u64, f64),
-    metrics: MetricsWriter,
+    /// Opened by [`open_metrics`](Self::open_metrics).
+    metrics: Option<MetricsWriter>,
+    /// The checkpoint's episode count on resume: metrics.csv keeps the rows up to it.
+    resume_at: Option<u64>,
     run_dir: PathBuf,
     started: Instant,
     wall_offset: f64,
@@ -238,6 +242,10 @@ pub struct Trainer {
     /// The oldest evaluation point whose row is not written yet (evaluations on actors): a
     /// checkpoint records it as the next evaluation, so a resume evaluates it again.
     pub eval_pending_from: Option<u64>,
+    /// The single-process mode's actor state, for the next checkpoint to hold.
+    actor_state: Option<Vec<u8>>,
+    /// The resumed checkpoint's actor state (`actor.bin`) and its path, for the caller's actor.
+    restored_actor: Option<(PathBuf, Vec<u8>)>,
 }
 
 impl Trainer {
@@ -245,15 +253,14 @@ impl Trainer {
     /// the latest checkpoint.
     pub fn new(cfg: Config, world: Arc<World>, run_dir: &Path, resume: bool, device: Device) -> Result<Trainer> {
         let mut acer = Acer::new(&cfg, device);
-        let progress = if resume {
-            checkpoint::load_latest(run_dir, &mut acer)?
-        } else {
-            Progress { next_eval: cfg.protocol.eval_every, next_checkpoint: cfg.protocol.checkpoint_every, ..Default::default() }
+        let loaded = if resume { Some(checkpoint::load_latest(run_dir, &mut acer)?) } else { None };
+        let progress = match &loaded {
+            Some(l) => l.progress,
+            None => Progress { next_eval: cfg.protocol.eval_every, next_checkpoint: cfg.protocol.checkpoint_every, ..Default::default() },
         };
-        let metrics = MetricsWriter::open(run_dir, resume.then_some(progress.episodes))?;
         let replay = Replay::new(cfg.learner.replay_capacity as usize, acer.model.net.input_shape());
         let rng = ChaCha8Rng::seed_from_u64(cfg.run.seed ^ 0x5EED ^ progress.episodes);
-        Ok(Trainer {
+        let mut trainer = Trainer {
             world,
             acer,
             replay,
@@ -270,7 +277,6 @@ impl Trainer {
             lag_max: 0,
             lag_min: u64::MAX,
             last_row: (progress.updates, progress.wall_seconds),
-            metrics,
             run_dir: run_dir.to_path_buf(),
             started: Instant::now(),
             last_eval: None,
@@ -283,8 +289,63 @@ impl Trainer {
             train_draws: None,
             after_end: 0,
             eval_pending_from: None,
+            actor_state: None,
+            restored_actor: None,
+            metrics: None,
+            resume_at: None,
             cfg,
-        })
+        };
+        if let Some(l) = &loaded {
+            trainer.restore(l)?;
+        }
+        trainer.resume_at = resume.then_some(progress.episodes);
+        Ok(trainer)
+    }
+
+    /// Opens metrics.csv (on resume: cut back to the checkpoint's rows) and the TensorBoard
+    /// file. Called once the caller's own state is restored too, so that a checkpoint that
+    /// does not fit the configuration leaves the run folder as it was.
+    pub fn open_metrics(&mut self) -> Result<()> {
+        self.metrics = Some(MetricsWriter::open(&self.run_dir, self.resume_at)?);
+        Ok(())
+    }
+
+    /// Restores the trainer's state and the replay from a loaded checkpoint; a checkpoint
+    /// without them (an earlier layout) continues from its weights and counters alone.
+    fn restore(&mut self, l: &checkpoint::Loaded) -> Result<()> {
+        let at = |f: &str| l.dir.join(f).display().to_string();
+        match l.file(checkpoint::TRAINER)? {
+            Some(b) => self.load_state(&b).with_context(|| at(checkpoint::TRAINER))?,
+            None => tracing::warn!("{} has no {}: the run continues from the weights and counters, not exactly", l.dir.display(), checkpoint::TRAINER),
+        }
+        match l.file(checkpoint::REPLAY)? {
+            Some(b) => {
+                let started = Instant::now();
+                self.replay.load_bytes(&b).with_context(|| at(checkpoint::REPLAY))?;
+                tracing::info!(trajectories = self.replay.len(), mb = format!("{:.1}", b.len() as f64 / 1e6), seconds = format!("{:.2}", started.elapsed().as_secs_f64()), "loaded the replay buffer");
+            }
+            None => {
+                tracing::warn!("{} holds no replay buffer (written with learner.checkpoint_replay = false): the resumed run starts with an empty one", l.dir.display());
+                self.pending = 0;
+            }
+        }
+        self.restored_actor = l.file(checkpoint::ACTOR)?.map(|b| (l.dir.join(checkpoint::ACTOR), b));
+        Ok(())
+    }
+
+    /// The resumed checkpoint's actor state (`actor.bin`) and its path, once.
+    pub fn take_restored_actor(&mut self) -> Option<(PathBuf, Vec<u8>)> {
+        self.restored_actor.take()
+    }
+
+    /// Gives the next checkpoint the single-process mode's actor state to hold.
+    pub fn set_actor_state(&mut self, bytes: Vec<u8>) {
+        self.actor_state = Some(bytes);
+    }
+
+    /// Whether the next [`periodic`](Self::periodic) writes a checkpoint.
+    pub fn checkpoint_is_due(&self) -> bool {
+        self.progress.episodes >= self.progress.next_checkpoint
     }
 
     pub fn done(&self) -> bool {
@@ -464,7 +525,12 @@ impl Trainer {
                 point = self.progress.next_checkpoint;
                 self.progress.next_checkpoint += self.cfg.protocol.checkpoint_every;
             }
-            self.checkpoint_at(point)?;
+            // A checkpoint that cannot be written (a full disk) costs only the episodes since
+            // the previous one should the run stop before the next: training goes on, and the
+            // next checkpoint point tries again.
+            if let Err(e) = self.checkpoint_at(point) {
+                tracing::warn!("could not write the checkpoint of episode {point}: {e:#}; {} still holds the previous one, training goes on and tries again at episode {}", self.run_dir.join("checkpoints").display(), self.progress.next_checkpoint);
+            }
         }
         Ok(())
     }
@@ -525,7 +591,7 @@ impl Trainer {
         let at = row.at;
         let mut values = vec![at as f64, r.mean_return, r.success_rate, r.mean_length, r.mean_entropy];
         values.extend(row.tail);
-        self.metrics.append(&values)?;
+        self.metrics.as_mut().expect("open_metrics is called before training").append(&values)?;
         self.best_eval_success = self.best_eval_success.max(r.success_rate);
         self.last_eval = Some(EvalSnapshot { success: r.success_rate, mean_return: r.mean_return });
         tracing::info!(
@@ -552,7 +618,22 @@ impl Trainer {
         if let Some(p) = self.eval_pending_from {
             progress.next_eval = progress.next_eval.min(p);
         }
-        navrl::stage!("checkpoint", checkpoint::save(&self.run_dir, &self.acer, &progress, point))
+        let trainer = self.state_bytes();
+        let actor = self.actor_state.take();
+        let replay = self.cfg.learner.checkpoint_replay.then(|| {
+            let started = Instant::now();
+            let b = self.replay.to_bytes();
+            tracing::debug!(mb = format!("{:.1}", b.len() as f64 / 1e6), seconds = format!("{:.2}", started.elapsed().as_secs_f64()), "serialised the replay buffer");
+            b
+        });
+        let mut files: Vec<(&str, &[u8])> = vec![(checkpoint::TRAINER, trainer.as_slice())];
+        if let Some(a) = &actor {
+            files.push((checkpoint::ACTOR, a.as_slice()));
+        }
+        if let Some(r) = &replay {
+            files.push((checkpoint::REPLAY, r.as_slice()));
+        }
+        navrl::stage!("checkpoint", checkpoint::save(&self.run_dir, &self.acer, &progress, point, &files))
     }
 
     /// The final tests' splits: training's, then unseen conditions (a world whose pictures
@@ -607,7 +688,10 @@ impl Trainer {
         if let Some((_, d)) = &unseen_goals {
             draws.insert("test_unseen_goals".to_string(), d.to_json(map));
         }
-        self.checkpoint()?;
+        // As at the periodic points, a full disk costs the final checkpoint, not the results.
+        if let Err(e) = self.checkpoint() {
+            tracing::warn!("could not write the final checkpoint: {e:#}; {} still holds the previous one", self.run_dir.join("checkpoints").display());
+        }
         let c = &self.cfg;
         let summary = Summary {
             test_success_rate: r.success_rate,

@@ -155,6 +155,8 @@ pub struct LearnerConfig {
     pub device: DeviceKind,
     pub threads: u32,
     pub max_nonfinite_updates: u32,
+    /// Checkpoints hold the replay buffer, for an exact resume; only the latest keeps it.
+    pub checkpoint_replay: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -8,6 +8,7 @@
 pub mod appearance;
 pub mod batch;
 pub mod episodes;
+mod state;
 pub mod views;
 
 use std::sync::Arc;
@@ -277,6 +278,8 @@ pub struct NavEnv {
     goal: usize,
     shortest: u32,
     goal_shown: Shown,
+    /// The picture the last observation showed of the current node.
+    shown: Shown,
     steps: u32,
     done: bool,
     log: DrawLog,
@@ -299,6 +302,7 @@ impl NavEnv {
             goal: 1,
             shortest: 0,
             goal_shown: Shown::Stored(1),
+            shown: Shown::Stored(0),
             steps: 0,
             done: true,
             log: DrawLog::default(),
@@ -376,7 +380,14 @@ impl NavEnv {
         let world = self.world.clone();
         let (state, drawn) = world.appearance.show(self.node, self.split.conditions, &mut self.rng);
         self.log.note(drawn);
+        self.shown = state.clone();
         Observation { node: self.node, goal: self.goal, state, goal_shown: self.goal_shown.clone(), world }
+    }
+
+    /// The last observation again, drawing nothing: what a restored copy shows
+    /// ([`NavEnv::load_state`]).
+    pub fn current(&self) -> Observation {
+        Observation { node: self.node, goal: self.goal, state: self.shown.clone(), goal_shown: self.goal_shown.clone(), world: self.world.clone() }
     }
 }
 

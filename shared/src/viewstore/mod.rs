@@ -11,6 +11,8 @@
 //! ([`acquire`](ViewStore::acquire) finds it again). Only the first `keep` distinct views are
 //! kept, so memory stays bounded even when views never repeat.
 
+mod state;
+
 use std::collections::HashMap;
 
 pub use navworld::hash::view_hash;
@@ -159,6 +161,16 @@ impl ViewStore {
     pub fn pooled(&self, id: u32) -> &[u8] {
         let m = self.shape.input_len();
         &self.pooled[id as usize * m..(id as usize + 1) * m]
+    }
+
+    /// Slots, live or free.
+    pub fn slots(&self) -> usize {
+        self.refs.len()
+    }
+
+    /// References view `id` has (0: a free slot).
+    pub fn references(&self, id: u32) -> u32 {
+        self.refs[id as usize]
     }
 
     /// Views with at least one reference.

@@ -1,6 +1,8 @@
 //! The replay buffer: trajectories with view ids into one [`ViewStore`], so each distinct view
 //! is held once. Capacity is in trajectories; when full the oldest is dropped (and counted).
 
+mod state;
+
 use std::collections::VecDeque;
 
 use rand::Rng;

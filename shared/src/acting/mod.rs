@@ -9,6 +9,8 @@
 //! the actor makes anyway for its own forward pass and which is all the learner stores: a
 //! sixteenth of the pixels at the default downsample, and no pooling on the learner's side.
 
+mod state;
+
 use std::sync::Arc;
 
 use rand::SeedableRng;
