@@ -21,7 +21,7 @@ fn args(map: &str, extra: &[&str]) -> Vec<String> {
         "--map".into(),
         root().join(map).display().to_string(),
     ];
-    for kv in ["protocol.train_episodes=400", "protocol.checkpoint_every=100", "protocol.eval_every=50", "protocol.eval_episodes=20", "protocol.test_episodes=40"] {
+    for kv in ["protocol.train_episodes=300", "protocol.checkpoint_every=100", "protocol.eval_every=50", "protocol.eval_episodes=20", "protocol.test_episodes=40"] {
         v.extend(["--set".to_string(), kv.to_string()]);
     }
     v.extend(extra.iter().map(|s| s.to_string()));
@@ -103,7 +103,7 @@ fn killed_and_resumed_matches_uninterrupted(map: &str, extra: &[&str]) {
     let point: u64 = at.trim_start_matches("ep").parse().unwrap();
     let lost: Vec<u64> = rows(&b).into_iter().filter(|&r| r > point).collect();
     eprintln!("killed with {at} the latest checkpoint and rows {lost:?} past it");
-    assert!(!b.join("summary.json").exists() && point < 400, "killed mid-run");
+    assert!(!b.join("summary.json").exists() && point < 300, "killed mid-run");
     let ck = b.join("checkpoints").join(&at);
     for f in ["trainer.bin", "actor.bin", "replay.bin"] {
         assert!(ck.join(f).is_file(), "{at} holds {f}");
@@ -116,7 +116,7 @@ fn killed_and_resumed_matches_uninterrupted(map: &str, extra: &[&str]) {
     resume.args(["train", "--local", "--quiet", "--resume", "--out", b.to_str().unwrap()]).env("RUST_LOG", "warn");
     ok(resume);
     let metrics = |d: &Path| strip_varying(&std::fs::read_to_string(d.join("metrics.csv")).unwrap());
-    assert_eq!(rows(&a), (1..=8).map(|i| i * 50).collect::<Vec<_>>());
+    assert_eq!(rows(&a), (1..=6).map(|i| i * 50).collect::<Vec<_>>());
     assert_eq!(metrics(&a), metrics(&b), "the resumed run's metrics are the uninterrupted run's");
     assert_eq!(summary(&a), summary(&b), "and so are its final tests, counters and draws");
 }

@@ -318,9 +318,9 @@ impl Trainer {
             Some(b) => self.load_state(&b).with_context(|| at(checkpoint::TRAINER))?,
             None => tracing::warn!("{} has no {}: the run continues from the weights and counters, not exactly", l.dir.display(), checkpoint::TRAINER),
         }
+        let started = Instant::now();
         match l.file(checkpoint::REPLAY)? {
             Some(b) => {
-                let started = Instant::now();
                 self.replay.load_bytes(&b).with_context(|| at(checkpoint::REPLAY))?;
                 tracing::info!(trajectories = self.replay.len(), mb = format!("{:.1}", b.len() as f64 / 1e6), seconds = format!("{:.2}", started.elapsed().as_secs_f64()), "loaded the replay buffer");
             }
@@ -618,14 +618,10 @@ impl Trainer {
         if let Some(p) = self.eval_pending_from {
             progress.next_eval = progress.next_eval.min(p);
         }
+        let started = Instant::now();
         let trainer = self.state_bytes();
         let actor = self.actor_state.take();
-        let replay = self.cfg.learner.checkpoint_replay.then(|| {
-            let started = Instant::now();
-            let b = self.replay.to_bytes();
-            tracing::debug!(mb = format!("{:.1}", b.len() as f64 / 1e6), seconds = format!("{:.2}", started.elapsed().as_secs_f64()), "serialised the replay buffer");
-            b
-        });
+        let replay = self.cfg.learner.checkpoint_replay.then(|| self.replay.to_bytes());
         let mut files: Vec<(&str, &[u8])> = vec![(checkpoint::TRAINER, trainer.as_slice())];
         if let Some(a) = &actor {
             files.push((checkpoint::ACTOR, a.as_slice()));
@@ -633,7 +629,14 @@ impl Trainer {
         if let Some(r) = &replay {
             files.push((checkpoint::REPLAY, r.as_slice()));
         }
-        navrl::stage!("checkpoint", checkpoint::save(&self.run_dir, &self.acer, &progress, point, &files))
+        let dir = navrl::stage!("checkpoint", checkpoint::save(&self.run_dir, &self.acer, &progress, point, &files))?;
+        tracing::info!(
+            dir = %dir.display(),
+            replay_mb = format!("{:.1}", replay.as_ref().map_or(0, |r| r.len()) as f64 / 1e6),
+            seconds = format!("{:.2}", started.elapsed().as_secs_f64()),
+            "checkpoint written"
+        );
+        Ok(dir)
     }
 
     /// The final tests' splits: training's, then unseen conditions (a world whose pictures
