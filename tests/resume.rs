@@ -223,3 +223,59 @@ fn a_checkpoint_a_full_disk_cuts_short_leaves_the_previous_one_and_training_goes
         .unwrap();
     assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
 }
+
+/// As [`FULL_DISK`], but the filler takes every byte and stays until the run has stopped; then
+/// it is removed and the run resumed on the same disk.
+const FULL_DISK_TO_THE_END: &str = r#"
+mount -t tmpfs -o size=16m tmpfs "$DISK" || { echo "cannot mount a tmpfs in a user namespace" >&2; exit 97; }
+"$LEARNER" "$@" --out "$DISK/run" 2> "$OUT/log" &
+pid=$!
+i=0
+until [ -f "$DISK/run/checkpoints/latest" ]; do
+  i=$((i+1)); if [ $i -gt 6000 ]; then kill $pid; echo "no first checkpoint" >&2; exit 98; fi; sleep 0.05
+done
+dd if=/dev/zero of="$DISK/filler" bs=4096 2>/dev/null
+wait $pid
+echo $? > "$OUT/rc"
+cat "$DISK/run/checkpoints/latest" > "$OUT/latest"
+cp "$DISK/run/metrics.csv" "$OUT/metrics-at-stop.csv"
+rm "$DISK/filler"
+"$LEARNER" train --local --quiet --resume --out "$DISK/run" 2> "$OUT/log-resume"
+echo $? > "$OUT/rc-resume"
+cp -a "$DISK/run" "$OUT/run"
+"#;
+
+#[test]
+fn a_disk_too_full_for_the_results_stops_the_run_cleanly_and_it_resumes_once_space_is_back() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (disk, out) = (tmp.path().join("disk"), tmp.path().join("out"));
+    std::fs::create_dir_all(&disk).unwrap();
+    std::fs::create_dir_all(&out).unwrap();
+    let res = Command::new("unshare")
+        .args(["--user", "--map-root-user", "--mount", "sh", "-c", FULL_DISK_TO_THE_END, "sh", "train", "--local", "--quiet"])
+        .args(args("world/maps/example/map.toml", &[]))
+        .env("DISK", &disk)
+        .env("OUT", &out)
+        .env("LEARNER", env!("CARGO_BIN_EXE_learner"))
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap_or_else(|e| panic!("this test needs unshare(1) (util-linux) to make a small disk: {e}"));
+    let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap_or_default();
+    let log = read("log");
+    assert!(res.status.success(), "the namespace script failed ({:?}): {}\nlearner log:\n{log}\n(user namespaces must be allowed: unshare --user --map-root-user --mount)", res.status.code(), String::from_utf8_lossy(&res.stderr));
+    eprintln!("{log}");
+    // A write of the results failed: status 1, one error naming a file and the OS error.
+    assert_eq!(read("rc").trim(), "1", "{log}");
+    let error = log.lines().find(|l| l.starts_with("error: ")).unwrap_or_else(|| panic!("an error line: {log}"));
+    assert!(error.contains("No space left on device") && error.contains("/disk/run/"), "{error}");
+    assert!(!log.contains("panicked"), "{log}");
+    // Whole rows only, and the checkpoint before the disk filled is the latest.
+    let at_stop = read("metrics-at-stop.csv");
+    assert!(at_stop.lines().all(|l| l.split(',').count() == 27), "{at_stop}");
+    assert_eq!(read("latest").trim(), "ep0000100");
+    // Once space is back the run resumes and completes.
+    assert_eq!(read("rc-resume").trim(), "0", "{}", read("log-resume"));
+    let run = out.join("run");
+    assert_eq!(rows(&run), vec![50, 100, 150, 200, 250, 300]);
+    assert!(run.join("summary.json").is_file());
+}

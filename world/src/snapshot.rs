@@ -65,6 +65,7 @@ impl Writer {
 }
 
 /// Reads values back in the order they were written.
+#[derive(Debug)]
 pub struct Reader<'a> {
     bytes: &'a [u8],
     at: usize,

@@ -3,7 +3,7 @@
 //! to the file so that a running TensorBoard sees it at once.
 
 use std::fs::File;
-use std::io::Write;
+use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
@@ -66,9 +66,17 @@ impl EventWriter {
         &self.path
     }
 
-    /// Appends one event as one record.
+    /// Appends one event as one record. A record a full disk cuts short is cut off again, so
+    /// the file holds whole records only.
     pub fn write(&mut self, e: &Event) -> Result<(), WriteError> {
-        self.file.write_all(&record::frame(&proto::encode(e))).map_err(|source| WriteError { path: self.path.clone(), source })
+        let err = |source| WriteError { path: self.path.clone(), source };
+        let before = self.file.metadata().map_err(err)?.len();
+        if let Err(source) = self.file.write_all(&record::frame(&proto::encode(e))) {
+            // The file is written at its cursor, which goes back to the end of the last record.
+            let _ = self.file.set_len(before).and_then(|()| self.file.seek(std::io::SeekFrom::Start(before)));
+            return Err(err(source));
+        }
+        Ok(())
     }
 
     /// Appends the scalars of one step, stamped with the current time.
