@@ -107,8 +107,11 @@ mod tests {
     use crate::env::{EnvSettings, World};
     use crate::map::Action;
 
+    /// What one step showed: node, goal, the two pictures, the reward.
+    type Seen = (usize, usize, Vec<u8>, Vec<u8>, f32);
+
     /// Steps `e` with a fixed action pattern, resetting at episode ends; what it observed.
-    fn walk(e: &mut NavEnv, n: usize) -> Vec<(usize, usize, Vec<u8>, Vec<u8>, f32)> {
+    fn walk(e: &mut NavEnv, n: usize) -> Vec<Seen> {
         let mut out = Vec::new();
         for i in 0..n {
             let a = Action::from_index(i % 3).unwrap();
