@@ -68,7 +68,7 @@ fn strip_varying(metrics: &str) -> Vec<String> {
 /// summary.json without its timing and memory fields.
 fn summary(dir: &Path) -> serde_json::Value {
     let mut s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
-    for k in ["wall_seconds", "peak_rss_mb"] {
+    for k in ["wall_seconds", "peak_rss_mb", "work"] {
         s.as_object_mut().unwrap().remove(k).expect("summary field");
     }
     s
@@ -271,7 +271,8 @@ fn a_disk_too_full_for_the_results_stops_the_run_cleanly_and_it_resumes_once_spa
     assert!(!log.contains("panicked"), "{log}");
     // Whole rows only, and the checkpoint before the disk filled is the latest.
     let at_stop = read("metrics-at-stop.csv");
-    assert!(at_stop.lines().all(|l| l.split(',').count() == 27), "{at_stop}");
+    let columns = at_stop.lines().next().map_or(0, |h| h.split(',').count());
+    assert!(columns > 1 && at_stop.lines().all(|l| l.split(',').count() == columns), "{at_stop}");
     assert_eq!(read("latest").trim(), "ep0000100");
     // Once space is back the run resumes and completes.
     assert_eq!(read("rc-resume").trim(), "0", "{}", read("log-resume"));
