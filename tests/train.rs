@@ -49,6 +49,11 @@ fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
     let trained = s["test_success_rate"].as_f64().unwrap();
     eprintln!("random policy success {random:.3}, trained {trained:.3}");
     assert!(trained >= random + 0.4, "test success {trained} is not clearly above a random policy's {random}");
+    // The chance figure beside it: the random policy on these very test episodes.
+    let chance = s["test_chance_success_rate"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&chance), "{chance}");
+    assert_eq!(chance, random::random_policy_on_the_test(&random::run_config(&dir), navrl::env::Split::TRAIN));
+    assert!(trained >= chance + 0.4, "test success {trained} is not clearly above chance {chance}");
     for key in ["test_mean_return", "env_steps", "learner_updates", "wall_seconds"] {
         assert!(s[key].as_f64().unwrap() > 0.0 || key == "test_mean_return", "{key} in summary.json");
     }
@@ -91,6 +96,7 @@ fn the_same_seed_gives_the_same_metrics() {
     assert_eq!(read(&a), read(&b));
     assert_ne!(read(&a), read(&c), "another seed gives another run");
     assert_eq!(summary(&a)["test_success_rate"], summary(&b)["test_success_rate"]);
+    assert_eq!(summary(&a)["test_chance_success_rate"], summary(&b)["test_chance_success_rate"], "chance is the same for a seed");
 }
 
 #[test]
@@ -182,8 +188,13 @@ fn held_out_conditions_and_goals_never_appear_in_training() {
     // The unseen-goal test: only held-out goals, training's conditions.
     assert!(goals("test_unseen_goals").iter().all(|g| held.contains(g)) && !goals("test_unseen_goals").is_empty());
     assert!(seeds("test_unseen_goals").1 < unseen_seeds);
-    for key in ["test_unseen_conditions", "test_unseen_goals"] {
+    let cfg = random::run_config(&dir);
+    for (key, split) in [("test_unseen_conditions", navrl::env::Split::UNSEEN_CONDITIONS), ("test_unseen_goals", navrl::env::Split::UNSEEN_GOALS)] {
         assert_eq!(s[key]["episodes"], 40, "{key}");
+        // Chance on the split's own episodes, the same figure as the observed environment's.
+        let chance = s[key]["chance_success_rate"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&chance), "{key}: {chance}");
+        assert_eq!(chance, random::random_policy_on_the_test(&cfg, split), "{key}");
     }
 }
 

@@ -45,6 +45,8 @@ struct EvalJson {
     greedy: bool,
     seed: u64,
     success_rate: f64,
+    /// A uniformly random policy's success on the same episodes and rule.
+    chance_success_rate: f64,
     mean_return: f64,
     mean_length: f64,
     mean_entropy: f64,
@@ -101,6 +103,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     }
     let settings = EvalSettings { split: split_named(&args.split), ..test_settings(&cfg, args.episodes) };
     let r = evaluate(&agent.model.net, &world, EnvSettings::from_config(&cfg.world()), settings, agent.device);
+    let chance = navrl::env::chance::random_policy(&world, EnvSettings::from_config(&cfg.world()), settings.seed, settings.episodes, settings.split);
 
     let id = |i: usize| world.map.nodes[i].id;
     let per_episode = r
@@ -129,6 +132,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         greedy: settings.greedy,
         seed: settings.seed,
         success_rate: r.success_rate,
+        chance_success_rate: chance.success_rate,
         mean_return: r.mean_return,
         mean_length: r.mean_length,
         mean_entropy: r.mean_entropy,
@@ -152,12 +156,13 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         navrl::fsutil::write_atomic(&path, bytes)?;
     }
     println!(
-        "{} on {} ({}, {}): success {:.1}%, return {:.2}, length {:.2} over {} episodes — {}",
+        "{} on {} ({}, {}): success {:.1}% (chance {:.1}%), return {:.2}, length {:.2} over {} episodes — {}",
         agent.checkpoint.display(),
         cfg.env.map,
         cfg.env.appearance.name(),
         args.split,
         100.0 * r.success_rate,
+        100.0 * chance.success_rate,
         r.mean_return,
         r.mean_length,
         r.episodes.len(),

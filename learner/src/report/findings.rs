@@ -238,6 +238,9 @@ fn held_out(t: &Table, h: HeldOut) -> Option<String> {
             s.push_str(&format!("; the smallest drop is {}'s, {}", setting_name(fusion, column), fmt_points(d)));
         }
     }
+    if let Some((seen, unseen)) = gap.chance {
+        s.push_str(&format!("; a uniformly random policy scores {unseen:.1}% on the same episodes of {} and {seen:.1}% on training's", h.title()));
+    }
     s.push('.');
     Some(s)
 }
@@ -376,6 +379,16 @@ mod tests {
         );
         // One run on unseen goals, which did better there: no setting to single out.
         assert_eq!(f[f.len() - 1], "Test success on unseen goals averages 60.0% against 50.0% on training's conditions and goals over the 1 finished run tested on both (a rise of 10.0 points).");
+        // Chance stated by the summaries: said beside the figures it is to be read against.
+        let mut chance = runs.clone();
+        for (r, (seen, unseen)) in chance.iter_mut().zip([(0.1, 0.05), (0.2, 0.15), (0.3, 0.1)]) {
+            let s = r.summary.as_mut().unwrap();
+            s.test_chance_success_rate = Some(seen);
+            s.test_unseen_conditions.as_mut().unwrap().chance_success_rate = Some(unseen);
+        }
+        let f = findings(&Table::build(&chance.iter().collect::<Vec<&Run>>()));
+        assert!(f[f.len() - 2].ends_with("10.0 points (n=1); a uniformly random policy scores 10.0% on the same episodes of unseen conditions and 20.0% on training's."), "{}", f[f.len() - 2]);
+        assert!(f[f.len() - 1].ends_with("(a rise of 10.0 points)."), "no chance stated on unseen goals: {}", f[f.len() - 1]);
         let plain = [run(Fusion::Hadamard, Exploration::Adaptive, true, Some(0.8), 0.0)];
         assert!(!findings(&Table::build(&plain.iter().collect::<Vec<&Run>>())).iter().any(|s| s.contains("unseen")));
     }

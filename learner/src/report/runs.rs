@@ -29,6 +29,10 @@ pub struct RunSummary {
     /// The test on held-out goals; null when no goal was held out.
     #[serde(default)]
     pub test_unseen_goals: Option<SplitSummary>,
+    /// A uniformly random policy's success on the main test's episodes; summaries written
+    /// before the field lack it.
+    #[serde(default)]
+    pub test_chance_success_rate: Option<f64>,
 }
 
 /// One held-out test split of `summary.json`.
@@ -41,6 +45,9 @@ pub struct SplitSummary {
     pub mean_length: f64,
     #[serde(default)]
     pub episodes: usize,
+    /// A uniformly random policy's success on the split's episodes.
+    #[serde(default)]
+    pub chance_success_rate: Option<f64>,
 }
 
 /// One evaluation row of `metrics.csv`.
@@ -229,8 +236,12 @@ mod tests {
             "test_unseen_goals": null, "held_out_goals": [3, 7], "draws": {"train": {}}}"#;
         let s: RunSummary = serde_json::from_str(new).unwrap();
         assert_eq!(s.appearance.as_deref(), Some("per_visit"));
-        assert_eq!(s.test_unseen_conditions, Some(SplitSummary { success_rate: 0.25, mean_return: -1.0, mean_length: 9.5, episodes: 40 }));
-        assert!(s.test_unseen_goals.is_none());
+        assert_eq!(s.test_unseen_conditions, Some(SplitSummary { success_rate: 0.25, mean_return: -1.0, mean_length: 9.5, episodes: 40, chance_success_rate: None }));
+        assert!(s.test_unseen_goals.is_none() && s.test_chance_success_rate.is_none());
+        let chance = r#"{"test_success_rate": 0.5, "test_mean_return": 1.5, "train_episodes": 300, "wall_seconds": 12.0, "test_chance_success_rate": 0.0625,
+            "test_unseen_goals": {"success_rate": 0.25, "chance_success_rate": 0.125, "mean_return": -1.0, "mean_length": 9.5, "episodes": 40}}"#;
+        let s: RunSummary = serde_json::from_str(chance).unwrap();
+        assert_eq!((s.test_chance_success_rate, s.test_unseen_goals.unwrap().chance_success_rate), (Some(0.0625), Some(0.125)));
         assert!(serde_json::from_str::<RunSummary>(r#"{"test_success_rate": "high"}"#).is_err(), "a wrong type is an error, not a panic");
     }
 

@@ -1,7 +1,8 @@
 //! Table I of the paper: test success per fusion (rows) and exploration × trust region
 //! (columns), here as mean ± std over seeds beside the paper's single-run figure; plus the same
 //! layout for the tests on held-out conditions and goals (when runs have them), the final
-//! evaluation return and the wall time per run.
+//! evaluation return and the wall time per run. Where summaries state it, each test cell has
+//! chance beside it: a uniformly random policy's success on the same episodes.
 //!
 //! Runs within the paper's explorations keep the paper's six columns, so that a partial
 //! reproduction still sits beside every figure of the paper. Runs with an exploration the paper
@@ -136,6 +137,14 @@ impl HeldOut {
         }
     }
 
+    /// The name in table.csv of chance on the split.
+    fn chance_metric(self) -> &'static str {
+        match self {
+            HeldOut::Conditions => "test_unseen_conditions_chance_pct",
+            HeldOut::Goals => "test_unseen_goals_chance_pct",
+        }
+    }
+
     fn of(self, s: &RunSummary) -> Option<SplitSummary> {
         match self {
             HeldOut::Conditions => s.test_unseen_conditions,
@@ -163,6 +172,8 @@ impl HeldOut {
 pub struct HeldOutCell {
     /// Test success on the split, percent.
     pub success: Option<Spread>,
+    /// A uniformly random policy's success on the same episodes, percent.
+    pub chance: Option<Spread>,
     /// Test success on training's conditions and goals minus on the split, percentage points,
     /// over the runs tested on both.
     pub drop: Option<Spread>,
@@ -175,6 +186,9 @@ pub struct Gap {
     pub runs: usize,
     pub seen: f64,
     pub unseen: f64,
+    /// A uniformly random policy's success on each test's episodes, percent, over those of
+    /// the runs whose summaries state both.
+    pub chance: Option<(f64, f64)>,
 }
 
 /// What the finished runs of one setting give.
@@ -182,6 +196,8 @@ pub struct Gap {
 pub struct Cell {
     /// Test success, percent.
     pub success: Option<Spread>,
+    /// A uniformly random policy's success on the same test episodes, percent.
+    pub chance: Option<Spread>,
     pub unseen_conditions: HeldOutCell,
     pub unseen_goals: HeldOutCell,
     pub final_return: Option<Spread>,
@@ -249,19 +265,25 @@ impl Table {
         HeldOut::ALL.into_iter().filter(|&h| self.has(h)).collect()
     }
 
+    /// Whether some finished run's summary states chance.
+    pub fn has_chance(&self) -> bool {
+        self.rows.iter().any(|r| r.cells.iter().any(|c| c.chance.is_some() || HeldOut::ALL.iter().any(|h| h.cell(c).chance.is_some())))
+    }
+
     /// The tables in Markdown, after a line on the runs' world when it is not the paper's.
     pub fn markdown(&self) -> String {
         let mut out = self.world_line();
         let held_out = self.held_out();
         let what = if held_out.is_empty() { "Test success (%)" } else { "Test success on training's conditions and goals (%)" };
-        out.push_str(&format!("{what}, mean ± std over seeds (n = finished runs) · the paper's single run:\n\n"));
+        let chance = if self.has_chance() { " · chance, a uniformly random policy on the same episodes (mean over seeds)" } else { "" };
+        out.push_str(&format!("{what}, mean ± std over seeds (n = finished runs) · the paper's single run{chance}:\n\n"));
         out.push_str(&self.grid(|c| {
             let paper = c.paper.map_or("—".to_string(), |p| format!("{p:.0}"));
-            format!("{} · paper {paper}", fmt_spread(c.success, 1))
+            format!("{} · paper {paper}{}", fmt_spread(c.success, 1), fmt_chance(c.chance))
         }));
         for h in held_out {
-            out.push_str(&format!("\nTest success on {} (%), mean ± std over seeds:\n\n", h.title()));
-            out.push_str(&self.grid(|c| fmt_spread(h.cell(c).success, 1)));
+            out.push_str(&format!("\nTest success on {} (%), mean ± std over seeds{}:\n\n", h.title(), if chance.is_empty() { "" } else { " · chance" }));
+            out.push_str(&self.grid(|c| format!("{}{}", fmt_spread(h.cell(c).success, 1), fmt_chance(h.cell(c).chance))));
         }
         out.push_str("\nFinal evaluation return (the last evaluation of training), mean ± std over seeds:\n\n");
         out.push_str(&self.grid(|c| fmt_spread(c.final_return, 2)));
@@ -318,13 +340,20 @@ impl Table {
         }
         out.push('\n');
         type Metric = (&'static str, fn(&Cell) -> Option<Spread>, bool);
+        let chance = self.has_chance();
         let mut metrics: Vec<Metric> = vec![("test_success_pct", |c| c.success, true)];
+        if chance {
+            metrics.push(("test_chance_pct", |c| c.chance, false));
+        }
         for h in self.held_out() {
-            let get: fn(&Cell) -> Option<Spread> = match h {
-                HeldOut::Conditions => |c| c.unseen_conditions.success,
-                HeldOut::Goals => |c| c.unseen_goals.success,
+            let (get, get_chance): (fn(&Cell) -> Option<Spread>, fn(&Cell) -> Option<Spread>) = match h {
+                HeldOut::Conditions => (|c| c.unseen_conditions.success, |c| c.unseen_conditions.chance),
+                HeldOut::Goals => (|c| c.unseen_goals.success, |c| c.unseen_goals.chance),
             };
             metrics.push((h.metric(), get, false));
+            if chance {
+                metrics.push((h.chance_metric(), get_chance, false));
+            }
         }
         metrics.push(("final_eval_return", |c| c.final_return, false));
         metrics.push(("wall_seconds", |c| c.wall_seconds, false));
@@ -351,6 +380,7 @@ fn cell(done: &[Done], fusion: Fusion, column: Column) -> Cell {
     let of = |f: &dyn Fn(&Run, &RunSummary) -> Option<f64>| Spread::of(&mine.iter().filter_map(|(r, s)| f(r, s)).collect::<Vec<f64>>());
     Cell {
         success: of(&|_, s| Some(s.test_success_rate)).map(|s| s.scaled(100.0)),
+        chance: of(&|_, s| s.test_chance_success_rate).map(|s| s.scaled(100.0)),
         unseen_conditions: held_out_cell(&mine, HeldOut::Conditions),
         unseen_goals: held_out_cell(&mine, HeldOut::Goals),
         final_return: of(&|r, _| r.final_eval_return()),
@@ -361,7 +391,8 @@ fn cell(done: &[Done], fusion: Fusion, column: Column) -> Cell {
 
 fn held_out_cell(done: &[Done], h: HeldOut) -> HeldOutCell {
     let of = |f: &dyn Fn(&RunSummary, SplitSummary) -> f64| Spread::of(&done.iter().filter_map(|(_, s)| h.of(s).map(|x| f(s, x))).collect::<Vec<f64>>()).map(|s| s.scaled(100.0));
-    HeldOutCell { success: of(&|_, x| x.success_rate), drop: of(&|s, x| s.test_success_rate - x.success_rate) }
+    let chance = Spread::of(&done.iter().filter_map(|(_, s)| h.of(s).and_then(|x| x.chance_success_rate)).collect::<Vec<f64>>()).map(|s| s.scaled(100.0));
+    HeldOutCell { success: of(&|_, x| x.success_rate), chance, drop: of(&|s, x| s.test_success_rate - x.success_rate) }
 }
 
 /// Mean test success (percent) on training's conditions and goals and on the held-out split,
@@ -372,7 +403,10 @@ fn gap(done: &[Done], h: HeldOut) -> Option<Gap> {
         return None;
     }
     let n = both.len() as f64;
-    Some(Gap { runs: both.len(), seen: 100.0 * both.iter().map(|x| x.0).sum::<f64>() / n, unseen: 100.0 * both.iter().map(|x| x.1).sum::<f64>() / n })
+    let chances: Vec<(f64, f64)> = done.iter().filter_map(|(_, s)| Some((s.test_chance_success_rate?, h.of(s)?.chance_success_rate?))).collect();
+    let m = chances.len() as f64;
+    let chance = (!chances.is_empty()).then(|| (100.0 * chances.iter().map(|x| x.0).sum::<f64>() / m, 100.0 * chances.iter().map(|x| x.1).sum::<f64>() / m));
+    Some(Gap { runs: both.len(), seen: 100.0 * both.iter().map(|x| x.0).sum::<f64>() / n, unseen: 100.0 * both.iter().map(|x| x.1).sum::<f64>() / n, chance })
 }
 
 /// `52.0 ± 3.1 (n=3)`; one seed has no spread: `52.0 (n=1)`; no run: `—`.
@@ -382,6 +416,12 @@ pub fn fmt_spread(s: Option<Spread>, decimals: usize) -> String {
         Some(Spread { n, mean, std: Some(sd) }) => format!("{mean:.decimals$} ± {sd:.decimals$} (n={n})"),
         Some(Spread { n, mean, std: None }) => format!("{mean:.decimals$} (n={n})"),
     }
+}
+
+/// ` · chance 6.3` beside a success cell, from the runs that state it; nothing where none does.
+/// Chance varies with the seed only through the episodes drawn, so its mean is enough.
+pub fn fmt_chance(s: Option<Spread>) -> String {
+    s.map_or(String::new(), |s| format!(" · chance {:.1}", s.mean))
 }
 
 /// The unit that suits a duration of `seconds`: its factor and name.
@@ -444,7 +484,7 @@ pub(crate) mod tests {
     /// A finished run tested on held-out conditions and/or goals, in a world that is not the paper's.
     fn split_run(fusion: Fusion, exploration: Exploration, trust_region: bool, seen: f64, conditions: Option<f64>, goals: Option<f64>) -> Run {
         let mut r = run(fusion, exploration, trust_region, Some(seen), 1.0);
-        let split = |x: Option<f64>| x.map(|success_rate| SplitSummary { success_rate, mean_return: 0.0, mean_length: 8.0, episodes: 40 });
+        let split = |x: Option<f64>| x.map(|success_rate| SplitSummary { success_rate, mean_return: 0.0, mean_length: 8.0, episodes: 40, chance_success_rate: None });
         if let Some(s) = r.summary.as_mut() {
             s.appearance = Some("per_visit".into());
             s.success_rule = Some("goal within shortest path + 2 actions".into());
@@ -570,6 +610,41 @@ pub(crate) mod tests {
         assert_eq!(metrics.iter().step_by(3).copied().collect::<Vec<_>>(), ["test_success_pct", "test_unseen_conditions_pct", "test_unseen_goals_pct", "final_eval_return", "wall_seconds"]);
         assert!(csv.contains("\nm,test_unseen_conditions_pct,hadamard,,,0,,,,0,,40.0000,14.1421,2,,,,0,\n"), "{csv}");
         assert!(csv.contains("\nm,test_unseen_goals_pct,hadamard,,,0,,,,0,,20.0000,,1,,,,0,\n"), "{csv}");
+    }
+
+    #[test]
+    fn chance_sits_beside_each_test_where_summaries_state_it() {
+        let mut runs = [
+            split_run(Fusion::Hadamard, Exploration::Adaptive, true, 0.8, Some(0.5), Some(0.4)),
+            split_run(Fusion::Hadamard, Exploration::Adaptive, true, 0.5, Some(0.3), Some(0.2)),
+        ];
+        for (r, k) in runs.iter_mut().zip([0.0, 0.1]) {
+            let s = r.summary.as_mut().unwrap();
+            // Seen 5 and 15 → 10; unseen conditions 4 and 14 → 9; unseen goals 2 and 12 → 7.
+            s.test_chance_success_rate = Some(0.05 + k);
+            s.test_unseen_conditions.as_mut().unwrap().chance_success_rate = Some(0.04 + k);
+            s.test_unseen_goals.as_mut().unwrap().chance_success_rate = Some(0.02 + k);
+        }
+        let t = Table::build(&runs.iter().collect::<Vec<&Run>>());
+        assert!(t.has_chance());
+        assert_eq!(t.columns, [Column::new(Exploration::Adaptive, true)]);
+        let c = t.rows[1].cells[0];
+        assert!((c.chance.unwrap().mean - 10.0).abs() < 1e-9 && c.chance.unwrap().n == 2, "{c:?}");
+        assert!((c.unseen_goals.chance.unwrap().mean - 7.0).abs() < 1e-9, "{c:?}");
+        let md = t.markdown();
+        assert!(md.contains("the paper's single run · chance, a uniformly random policy on the same episodes (mean over seeds):"), "{md}");
+        assert!(md.contains("| hadamard | 65.0 ± 21.2 (n=2) · paper — · chance 10.0 |\n"), "{md}");
+        assert!(md.contains("| concat | — · paper — |\n"), "a cell without runs has no chance: {md}");
+        assert!(md.contains("| hadamard | 40.0 ± 14.1 (n=2) · chance 9.0 |\n"), "{md}");
+        assert!(md.contains("| hadamard | 30.0 ± 14.1 (n=2) · chance 7.0 |\n"), "{md}");
+        let csv = t.csv("m");
+        let metrics: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').nth(1).unwrap()).step_by(3).collect();
+        assert_eq!(metrics, ["test_success_pct", "test_chance_pct", "test_unseen_conditions_pct", "test_unseen_conditions_chance_pct", "test_unseen_goals_pct", "test_unseen_goals_chance_pct", "final_eval_return", "wall_seconds"]);
+        assert!(csv.contains("\nm,test_unseen_goals_chance_pct,hadamard,7.0000,7.0711,2,\n"), "{csv}");
+        // Summaries from before chance: no chance anywhere.
+        let old = [split_run(Fusion::Hadamard, Exploration::Adaptive, true, 0.8, Some(0.5), None)];
+        let t = Table::build(&old.iter().collect::<Vec<&Run>>());
+        assert!(!t.has_chance() && !t.markdown().contains("chance") && !t.csv("m").contains("chance"));
     }
 
     #[test]

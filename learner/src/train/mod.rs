@@ -91,6 +91,9 @@ pub struct ActorStats {
 #[derive(Serialize)]
 pub struct Summary {
     pub test_success_rate: f64,
+    /// A uniformly random policy's success on the same test episodes and rule
+    /// (`navrl::env::chance`): what `test_success_rate` is to be read against.
+    pub test_chance_success_rate: f64,
     pub test_mean_return: f64,
     pub test_mean_length: f64,
     pub test_episodes: usize,
@@ -164,6 +167,8 @@ pub struct FinalTests {
 #[derive(Clone, Debug, Serialize)]
 pub struct SplitResult {
     pub success_rate: f64,
+    /// A uniformly random policy's success on the same episodes and rule.
+    pub chance_success_rate: f64,
     pub mean_return: f64,
     pub mean_length: f64,
     pub episodes: usize,
@@ -409,6 +414,13 @@ impl Trainer {
         }
     }
 
+    /// A uniformly random policy's success on the episodes of the evaluation
+    /// `evaluate_split(episodes, salt, split)` plays, under the same rule.
+    pub fn chance(&self, episodes: u32, salt: u64, split: Split) -> f64 {
+        let env = EnvSettings::from_config(&self.cfg.world());
+        navrl::env::chance::random_policy(&self.world, env, self.eval_settings(episodes, salt, split).seed, episodes, split).success_rate
+    }
+
     /// Evaluation on training's conditions and goals.
     pub fn evaluate(&self, episodes: u32, salt: u64) -> EvalResult {
         self.evaluate_split(episodes, salt, Split::TRAIN)
@@ -588,12 +600,14 @@ impl Trainer {
     /// The last checkpoint and `summary.json`, with the final tests run elsewhere.
     pub fn finish_with(&mut self, tests: FinalTests) -> Result<Summary> {
         let r = tests.seen;
-        let split = |r: EvalSummary| {
-            let result = SplitResult { success_rate: r.success_rate, mean_return: r.mean_return, mean_length: r.mean_length, episodes: r.episodes };
+        let chance = |split: Split| self.chance(self.cfg.protocol.test_episodes, navrl::env::episodes::test_salt(), split);
+        let split = |r: EvalSummary, s: Split| {
+            let result = SplitResult { success_rate: r.success_rate, chance_success_rate: chance(s), mean_return: r.mean_return, mean_length: r.mean_length, episodes: r.episodes };
             (result, r.draws)
         };
-        let unseen_conditions = tests.unseen_conditions.map(split);
-        let unseen_goals = tests.unseen_goals.map(split);
+        let unseen_conditions = tests.unseen_conditions.map(|r| split(r, Split::UNSEEN_CONDITIONS));
+        let unseen_goals = tests.unseen_goals.map(|r| split(r, Split::UNSEEN_GOALS));
+        let test_chance_success_rate = chance(Split::TRAIN);
         let world = self.world.clone();
         let map = &world.map;
         let mut draws = std::collections::BTreeMap::new();
@@ -611,6 +625,7 @@ impl Trainer {
         let c = &self.cfg;
         let summary = Summary {
             test_success_rate: r.success_rate,
+            test_chance_success_rate,
             test_mean_return: r.mean_return,
             test_mean_length: r.mean_length,
             test_episodes: r.episodes,

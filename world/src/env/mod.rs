@@ -7,6 +7,7 @@
 
 pub mod appearance;
 pub mod batch;
+pub mod chance;
 pub mod episodes;
 pub mod views;
 
@@ -224,6 +225,16 @@ pub struct Step {
     pub success: bool,
 }
 
+/// A step's consequences without its observation ([`NavEnv::step_unobserved`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transition {
+    pub reward: f32,
+    pub terminated: bool,
+    pub truncated: bool,
+    pub outcome: Outcome,
+    pub success: bool,
+}
+
 /// What an environment copy has drawn: condition families and seeds, and goals. The held-out
 /// split is checked against these on real runs.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -319,19 +330,38 @@ impl NavEnv {
         if let Some(s) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
-        let pairs = self.world.pairs_for(self.split.goals);
-        let (s, g) = pairs[self.rng.random_range(0..pairs.len())];
-        self.reset_to(s as usize, g as usize)
+        let (s, g) = self.draw_pair();
+        self.reset_to(s, g)
     }
 
-    /// Starts an episode at a given pair (evaluation of fixed routes, tests).
-    pub fn reset_to(&mut self, start: usize, goal: usize) -> Observation {
+    /// Starts an episode at the pair `reset(None)` would draw, without drawing or rendering
+    /// a picture: for a behaviour that does not look (a random policy), which then moves with
+    /// [`NavEnv::step_unobserved`]. Returns (start, goal).
+    pub fn reset_unobserved(&mut self) -> (usize, usize) {
+        let (s, g) = self.draw_pair();
+        self.begin(s, g);
+        (s, g)
+    }
+
+    /// The (start, goal) pair of the next episode: the first draw after a seed.
+    fn draw_pair(&mut self) -> (usize, usize) {
+        let pairs = self.world.pairs_for(self.split.goals);
+        let (s, g) = pairs[self.rng.random_range(0..pairs.len())];
+        (s as usize, g as usize)
+    }
+
+    fn begin(&mut self, start: usize, goal: usize) {
         assert!(start != goal && start < self.world.map.len() && goal < self.world.map.len(), "reset_to needs two distinct node indices");
         self.node = start;
         self.goal = goal;
         self.shortest = self.world.distances.get(start, goal).unwrap_or(u32::MAX / 2);
         self.steps = 0;
         self.done = false;
+    }
+
+    /// Starts an episode at a given pair (evaluation of fixed routes, tests).
+    pub fn reset_to(&mut self, start: usize, goal: usize) -> Observation {
+        self.begin(start, goal);
         let world = self.world.clone();
         let (shown, drawn) = world.appearance.show_goal(goal, self.split.conditions, &mut self.rng);
         self.goal_shown = shown;
@@ -342,6 +372,13 @@ impl NavEnv {
 
     /// Takes one action. Calling it after the episode ended is a programming error.
     pub fn step(&mut self, action: Action) -> Step {
+        let t = self.step_unobserved(action);
+        Step { obs: self.observation(), reward: t.reward, terminated: t.terminated, truncated: t.truncated, outcome: t.outcome, success: t.success }
+    }
+
+    /// Takes one action without drawing or rendering the next picture: the same move,
+    /// reward, ending and success rule as [`NavEnv::step`].
+    pub fn step_unobserved(&mut self, action: Action) -> Transition {
         assert!(!self.done, "step() after the episode ended; call reset()");
         self.steps += 1;
         let s = self.settings;
@@ -359,7 +396,17 @@ impl NavEnv {
         let truncated = !terminated && self.steps >= s.max_episode_steps;
         self.done = terminated || truncated;
         let success = outcome == Outcome::Goal && s.success.success(self.steps, self.shortest);
-        Step { obs: self.observation(), reward, terminated, truncated, outcome, success }
+        Transition { reward, terminated, truncated, outcome, success }
+    }
+
+    /// The node the agent stands on.
+    pub fn node(&self) -> usize {
+        self.node
+    }
+
+    /// The current episode's goal node.
+    pub fn goal(&self) -> usize {
+        self.goal
     }
 
     /// Actions taken in the current episode.
