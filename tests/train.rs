@@ -207,3 +207,65 @@ fn adaptive_exploration_trains_and_is_reported_as_such() {
     assert_eq!(s["exploration"], "adaptive");
     assert!(s["learner_updates"].as_u64().unwrap() > 0);
 }
+
+/// Every `[augment]` lever on at once, on a world with two training pictures per place: the run
+/// completes and logs the regulariser and the same-place objective.
+#[test]
+fn a_run_with_every_place_lever_on_completes_and_logs_their_losses() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let planner = root().join("world/maps/example/two_blocks_planner.txt").display().to_string();
+    let tiny = root().join("tests/fixtures/configs/tiny.toml").display().to_string();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
+    cmd.args(["train", "--local", "--quiet", "--out", dir.to_str().unwrap(), "--config", &tiny, "--map", &planner]).env("RUST_LOG", "warn");
+    cmd.args([
+        "--set", "env.appearance=variants",
+        "--set", "env.variants=2",
+        "--set", "env.goal_condition=random",
+        "--set", "env.held_out_goals=0.25",
+        "--set", "augment.shift_px=2",
+        "--set", "augment.brightness=0.1",
+        "--set", "augment.contrast=0.2",
+        "--set", "augment.gamma=0.2",
+        "--set", "augment.noise_std=0.02",
+        "--set", "augment.drac_weight=0.1",
+        "--set", "augment.same_place_weight=0.1",
+        "--set", "augment.same_place_nodes=4",
+        "--set", "protocol.train_episodes=100",
+        "--set", "protocol.test_episodes=20",
+    ]);
+    let out = cmd.output().expect("learner runs");
+    assert!(out.status.success(), "training failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&dir);
+    assert!(s["learner_updates"].as_u64().unwrap() > 0);
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = metrics.lines().last().unwrap().split(',').collect();
+    for name in ["losses/drac", "losses/same_place"] {
+        let col = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("{name} in the header"));
+        let v: f64 = last[col].parse().unwrap();
+        assert!(v.is_finite() && v > 0.0, "{name} = {v}: the term ran and cost something");
+    }
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(config.contains("[augment]") && config.contains("drac_weight = 0.1"), "the resolved config keeps the levers");
+}
+
+#[test]
+fn a_bad_augment_key_is_refused_with_its_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    for (set, want) in [
+        ("augment.contrast=1.5", "augment.contrast"),
+        ("augment.drac_weight=1", "augment.drac_weight"),
+        ("augment.same_place_weight=1", "env.appearance = \"variants\""),
+        ("augment.apply_to=\"both_ways\"", "apply_to"),
+    ] {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
+        cmd.args(["train", "--local", "--quiet", "--out", dir.to_str().unwrap()]).args(tiny_args()).args(["--set", set]).env("RUST_LOG", "warn");
+        let out = cmd.output().expect("learner runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(want), "{set}: {err}");
+        assert!(!err.contains("panicked"), "{set}: {err}");
+        assert!(!dir.join("summary.json").exists(), "{set}: nothing written");
+    }
+}

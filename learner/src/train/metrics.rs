@@ -25,6 +25,8 @@ pub const COLUMNS: &[&str] = &[
     "losses/kl_average",
     "losses/grad_norm",
     "losses/projected_fraction",
+    "losses/drac",
+    "losses/same_place",
     "perf/env_steps",
     "perf/learner_updates",
     "perf/skipped_updates",

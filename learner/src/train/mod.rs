@@ -38,6 +38,9 @@ struct Accum {
     kl: f64,
     grad_norm: f64,
     projected: f64,
+    /// The `[augment]` terms' sums and the updates that computed them.
+    drac: (f64, f64),
+    same_place: (f64, f64),
 }
 
 impl Accum {
@@ -53,10 +56,24 @@ impl Accum {
         self.kl += s.kl_avg;
         self.grad_norm += s.grad_norm;
         self.projected += s.projected;
+        if let Some(x) = s.loss_drac {
+            self.drac = (self.drac.0 + x, self.drac.1 + 1.0);
+        }
+        if let Some(x) = s.loss_same_place {
+            self.same_place = (self.same_place.0 + x, self.same_place.1 + 1.0);
+        }
     }
     fn mean(&self, x: f64) -> f64 {
         if self.n > 0.0 {
             x / self.n
+        } else {
+            f64::NAN
+        }
+    }
+    /// The mean of a term over the updates that computed it; NaN where none did (the lever is off).
+    fn mean_of(x: (f64, f64)) -> f64 {
+        if x.1 > 0.0 {
+            x.0 / x.1
         } else {
             f64::NAN
         }
@@ -255,6 +272,15 @@ impl Trainer {
         } else {
             Progress { next_eval: cfg.protocol.eval_every, next_checkpoint: cfg.protocol.checkpoint_every, ..Default::default() }
         };
+        // A resumed run goes on with the transforms and pairs of the updates it has not made.
+        acer.draws_from(progress.updates + progress.skipped_updates);
+        if cfg.augment.same_place_weight > 0.0 {
+            let pictures = crate::acer::same_place::PlacePictures::of(&world).with_context(|| {
+                format!("augment.same_place_weight = {}: {} has fewer than two training goals with two training pictures each", cfg.augment.same_place_weight, cfg.env.map)
+            })?;
+            let inputs = navrl::model::NodeInputs::new(&world.views, cfg.model.downsample);
+            acer.set_places(crate::acer::Places { pictures, inputs });
+        }
         let metrics = MetricsWriter::open(run_dir, resume.then_some(progress.episodes))?;
         let replay = Replay::new(cfg.learner.replay_capacity as usize, acer.model.net.input_shape());
         let rng = ChaCha8Rng::seed_from_u64(cfg.run.seed ^ 0x5EED ^ progress.episodes);
@@ -514,6 +540,8 @@ impl Trainer {
             a.mean(a.kl),
             a.mean(a.grad_norm),
             a.mean(a.projected),
+            Accum::mean_of(a.drac),
+            Accum::mean_of(a.same_place),
             self.progress.env_steps as f64,
             self.progress.updates as f64,
             self.progress.skipped_updates as f64,

@@ -26,6 +26,7 @@ pub struct Config {
     pub model: ModelConfig,
     pub exploration: ExplorationConfig,
     pub learner: LearnerConfig,
+    pub augment: AugmentConfig,
     pub actor: ActorConfig,
     pub distributed: DistributedConfig,
     pub protocol: ProtocolConfig,
@@ -126,6 +127,48 @@ pub enum Optimizer {
 pub enum DeviceKind {
     Cpu,
     Cuda,
+}
+
+/// Which views the transforms of `[augment]` change.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AugmentTarget {
+    Both,
+    State,
+    Goal,
+}
+
+impl AugmentTarget {
+    pub fn state(self) -> bool {
+        self != AugmentTarget::Goal
+    }
+    pub fn goal(self) -> bool {
+        self != AugmentTarget::State
+    }
+}
+
+/// `[augment]`: the levers for learning places rather than pictures; each key's meaning is in
+/// `configs/default.toml`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AugmentConfig {
+    pub shift_px: u32,
+    pub brightness: f64,
+    pub contrast: f64,
+    pub gamma: f64,
+    pub noise_std: f64,
+    pub apply_to: AugmentTarget,
+    pub drac_weight: f64,
+    pub same_place_weight: f64,
+    pub same_place_nodes: u32,
+    pub same_place_temperature: f64,
+}
+
+impl AugmentConfig {
+    /// Whether some transform changes the views.
+    pub fn transforms(&self) -> bool {
+        self.shift_px > 0 || self.brightness > 0.0 || self.contrast > 0.0 || self.gamma > 0.0 || self.noise_std > 0.0
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -83,7 +83,7 @@ fn the_defaults_file_reads_completely() {
     let r = Reference::parse(DEFAULT_TOML).unwrap();
     let defaults: toml::Table = DEFAULT_TOML.parse().unwrap();
     let sections: Vec<&str> = r.sections.iter().map(|s| s.name.as_str()).collect();
-    assert_eq!(sections, ["run", "env", "render", "model", "exploration", "learner", "actor", "distributed", "protocol", "remote"]);
+    assert_eq!(sections, ["run", "env", "render", "model", "exploration", "learner", "augment", "actor", "distributed", "protocol", "remote"]);
     let keys: usize = r.sections.iter().map(|s| s.keys.len()).sum();
     let expected: usize = defaults.values().map(|t| t.as_table().unwrap().len()).sum();
     assert_eq!(keys, expected);

@@ -210,3 +210,28 @@ fn the_single_process_mode_keeps_its_threads_in_every_world() {
     assert_eq!(c.core_split(false), c.distributed_split());
     assert_eq!(c.core_split(false).learner_threads, 1);
 }
+
+#[test]
+fn augment_keys_are_checked_and_name_themselves() {
+    for (text, want) in [
+        ("[augment]\nshift_px = 64", "my.toml: `augment.shift_px`: must be smaller than the pooled view (64x172 at model.downsample = 4), got 64"),
+        ("[augment]\nbrightness = -0.1", "my.toml: `augment.brightness`: must be between 0 and 1"),
+        ("[augment]\ncontrast = 1.0", "my.toml: `augment.contrast`: must be in [0, 1)"),
+        ("[augment]\ngamma = 3.0", "my.toml: `augment.gamma`: must be between 0 and 2"),
+        ("[augment]\nnoise_std = 2.0", "my.toml: `augment.noise_std`: must be between 0 and 1"),
+        ("[augment]\ndrac_weight = 0.5", "my.toml: `augment.drac_weight`: is on but no transform is"),
+        ("[augment]\nsame_place_weight = 0.5", "my.toml: `augment.same_place_weight`: needs env.appearance = \"variants\""),
+        ("[env]\nappearance = \"variants\"\nvariants = 1\n\n[augment]\nsame_place_weight = 0.5", "my.toml: `augment.same_place_weight`: needs env.variants >= 2"),
+        ("[augment]\nsame_place_nodes = 1", "my.toml: `augment.same_place_nodes`: must be at least 2"),
+        ("[augment]\nsame_place_temperature = 0.0", "my.toml: `augment.same_place_temperature`: must be a positive number"),
+    ] {
+        let e = err_of(text);
+        assert!(e.starts_with(want), "{text}: {e}");
+    }
+    // Every lever off by default, and a full set of levers is valid.
+    let c = Config::default_config();
+    assert!(!c.augment.transforms() && c.augment.drac_weight == 0.0 && c.augment.same_place_weight == 0.0);
+    let mut l = ConfigLoader::new();
+    l.text("[env]\nappearance = \"variants\"\n[augment]\nshift_px = 4\ncontrast = 0.3\ndrac_weight = 0.1\nsame_place_weight = 0.1\napply_to = \"goal\"", "ok.toml").unwrap();
+    assert_eq!(l.finish().unwrap().augment.apply_to, AugmentTarget::Goal);
+}

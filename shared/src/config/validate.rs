@@ -72,6 +72,22 @@ pub(super) fn validate(c: &Config) -> Check {
         ensure(tch::Cuda::is_available(), "learner.device", "is \"cuda\" but this libtorch has no CUDA device (see docs/performance.md, GPU)")?;
     }
 
+    let a = &c.augment;
+    let (net_h, net_w) = (e.image_height / m.downsample, e.image_width / m.downsample);
+    ensure(a.shift_px < net_h.min(net_w), "augment.shift_px", format!("must be smaller than the pooled view ({net_h}x{net_w} at model.downsample = {}), got {}", m.downsample, a.shift_px))?;
+    ensure(a.brightness >= 0.0 && a.brightness <= 1.0, "augment.brightness", format!("must be between 0 and 1 (inputs are in [0, 1]), got {}", a.brightness))?;
+    ensure(a.contrast >= 0.0 && a.contrast < 1.0, "augment.contrast", format!("must be in [0, 1) (a factor of 1 - contrast must stay positive), got {}", a.contrast))?;
+    ensure(a.gamma >= 0.0 && a.gamma <= 2.0, "augment.gamma", format!("must be between 0 and 2 (the power is exp(±gamma)), got {}", a.gamma))?;
+    ensure(a.noise_std >= 0.0 && a.noise_std <= 1.0, "augment.noise_std", format!("must be between 0 and 1, got {}", a.noise_std))?;
+    ensure(a.drac_weight >= 0.0 && a.drac_weight.is_finite(), "augment.drac_weight", format!("must be a number of at least 0, got {}", a.drac_weight))?;
+    ensure(a.drac_weight == 0.0 || a.transforms(), "augment.drac_weight", "is on but no transform is (augment.shift_px, brightness, contrast, gamma, noise_std are all 0): the regulariser would compare a view with itself")?;
+    ensure(a.same_place_weight >= 0.0 && a.same_place_weight.is_finite(), "augment.same_place_weight", format!("must be a number of at least 0, got {}", a.same_place_weight))?;
+    ensure(a.same_place_weight == 0.0 || e.appearance == super::AppearanceMode::Variants, "augment.same_place_weight", format!(
+        "needs env.appearance = \"variants\" (two stored pictures of a place under training's conditions), got \"{}\"", e.appearance.name()))?;
+    ensure(a.same_place_weight == 0.0 || e.variants >= 2, "augment.same_place_weight", format!("needs env.variants >= 2 (two pictures of a place to pull together), got {}", e.variants))?;
+    ensure(a.same_place_nodes >= 2, "augment.same_place_nodes", format!("must be at least 2 (one positive and at least one negative), got {}", a.same_place_nodes))?;
+    positive(a.same_place_temperature, "augment.same_place_temperature")?;
+
     ensure(c.actor.envs >= 1, "actor.envs", "must be at least 1")?;
     let d = &c.distributed;
     ensure(d.max_actors >= 1, "distributed.max_actors", "must be at least 1")?;

@@ -44,8 +44,14 @@ pub struct ViewBatchBuilder<'a> {
 struct Column<'a> {
     rows: HashMap<u64, i64>,
     inputs: Vec<Input<'a>>,
+    /// The key of each row of `inputs`.
+    keys: Vec<u64>,
     idx: Vec<i64>,
 }
+
+/// A change to one distinct view's network input as the batch is written: called with the
+/// view's key and its values.
+pub type RowMap<'m> = &'m mut dyn FnMut(u64, &mut [f32]);
 
 impl<'a> Column<'a> {
     fn push(&mut self, key: u64, input: Input<'a>, dedup: bool) {
@@ -54,6 +60,7 @@ impl<'a> Column<'a> {
             _ => {
                 let row = self.inputs.len() as i64;
                 self.inputs.push(input);
+                self.keys.push(key);
                 self.rows.insert(key, row);
                 row
             }
@@ -61,7 +68,7 @@ impl<'a> Column<'a> {
         self.idx.push(row);
     }
 
-    fn build(self, shape: InputShape, device: Device) -> (Tensor, Tensor) {
+    fn build(self, shape: InputShape, device: Device, mut map: Option<RowMap>) -> (Tensor, Tensor) {
         let (n, h, w) = (self.inputs.len() as i64, shape.net_height() as i64, shape.net_width() as i64);
         let len = shape.input_len();
         let views = Tensor::empty([n, 1, h, w], (Kind::Float, Device::Cpu));
@@ -69,10 +76,13 @@ impl<'a> Column<'a> {
             // SAFETY: a fresh contiguous CPU f32 tensor of n * len values (n > 0, so its
             // pointer is not null), not yet shared with anything.
             let out = unsafe { std::slice::from_raw_parts_mut(views.data_ptr() as *mut f32, n as usize * len) };
-            for (row, input) in out.chunks_exact_mut(len).zip(&self.inputs) {
+            for ((row, input), &key) in out.chunks_exact_mut(len).zip(&self.inputs).zip(&self.keys) {
                 match *input {
                     Input::Values(x) => row.copy_from_slice(x),
                     Input::Pooled(q) => row.iter_mut().zip(q).for_each(|(o, &v)| *o = dequantize(v)),
+                }
+                if let Some(f) = map.as_mut() {
+                    f(key, row);
                 }
             }
         }
@@ -108,8 +118,14 @@ impl<'a> ViewBatchBuilder<'a> {
     }
 
     pub fn build(self, device: Device) -> ViewBatch {
-        let (state_views, state_idx) = self.state.build(self.shape, device);
-        let (goal_views, goal_idx) = self.goal.build(self.shape, device);
+        self.build_mapped(device, None, None)
+    }
+
+    /// [`ViewBatchBuilder::build`], each distinct state and goal view changed by its map (in
+    /// row order, the order of the views' first samples) before it reaches the tensor.
+    pub fn build_mapped(self, device: Device, state: Option<RowMap>, goal: Option<RowMap>) -> ViewBatch {
+        let (state_views, state_idx) = self.state.build(self.shape, device, state);
+        let (goal_views, goal_idx) = self.goal.build(self.shape, device, goal);
         ViewBatch { state_views, state_idx, goal_views, goal_idx }
     }
 }

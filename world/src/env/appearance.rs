@@ -185,6 +185,12 @@ impl Appearance {
         plan
     }
 
+    /// The stored view indices of `node`'s training-condition variants; `None` where the
+    /// world stores none (`fixed`, `per_visit`) or the node keeps its image in every condition.
+    pub fn training_variants(&self, node: usize) -> Option<Vec<usize>> {
+        (self.mode == AppearanceMode::Variants && self.poses[node].is_some()).then(|| (0..self.variants).map(|k| self.variant_index(node, k, Conditions::Seen)).collect())
+    }
+
     /// Index of a stored variant view.
     fn variant_index(&self, node: usize, k: usize, c: Conditions) -> usize {
         let block = match c {
