@@ -51,6 +51,8 @@ fn a_trained_run_is_reported_and_evaluated() {
     let s = json(&run.join("summary.json"));
     assert_eq!(e["episodes"], 100);
     assert_eq!(e["success_rate"], s["test_success_rate"], "same episodes, same weights, same result");
+    assert_eq!(e["chance_success_rate"], s["test_chance_success_rate"], "the same episodes, the same chance");
+    assert!(said.contains("(chance "), "{said}");
     assert_eq!(e["mean_return"].as_f64().map(|x| (x * 1e4).round()), s["test_mean_return"].as_f64().map(|x| (x * 1e4).round()));
     assert!(e["mean_length"].as_f64().unwrap() > 0.0);
     assert_eq!(e["per_episode"].as_array().unwrap().len(), 100);
