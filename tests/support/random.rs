@@ -34,6 +34,7 @@ pub fn random_policy_success(root: &Path) -> f64 {
 /// The uniformly random policy on a run's own test episodes of `split`, stepped through the
 /// observed environment (every picture drawn) with the action stream `navrl::env::chance`
 /// uses: the figure `summary.json` states as the split's chance, computed another way.
+#[allow(dead_code)] // not every test binary that includes this file uses it
 pub fn random_policy_on_the_test(cfg: &navrl::config::Config, split: navrl::env::Split) -> f64 {
     use navrl::env::episodes::{episode_seed, eval_seed, test_salt};
     let world = std::sync::Arc::new(World::from_config(&cfg.world()).unwrap());

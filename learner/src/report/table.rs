@@ -346,7 +346,8 @@ impl Table {
             metrics.push(("test_chance_pct", |c| c.chance, false));
         }
         for h in self.held_out() {
-            let (get, get_chance): (fn(&Cell) -> Option<Spread>, fn(&Cell) -> Option<Spread>) = match h {
+            type Get = fn(&Cell) -> Option<Spread>;
+            let (get, get_chance): (Get, Get) = match h {
                 HeldOut::Conditions => (|c| c.unseen_conditions.success, |c| c.unseen_conditions.chance),
                 HeldOut::Goals => (|c| c.unseen_goals.success, |c| c.unseen_goals.chance),
             };
