@@ -49,6 +49,11 @@ fn a_tiny_run_learns_and_writes_a_complete_run_folder() {
     let trained = s["test_success_rate"].as_f64().unwrap();
     eprintln!("random policy success {random:.3}, trained {trained:.3}");
     assert!(trained >= random + 0.4, "test success {trained} is not clearly above a random policy's {random}");
+    // The chance figure beside it: the random policy on these very test episodes.
+    let chance = s["test_chance_success_rate"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&chance), "{chance}");
+    assert_eq!(chance, random::random_policy_on_the_test(&random::run_config(&dir), navrl::env::Split::TRAIN));
+    assert!(trained >= chance + 0.4, "test success {trained} is not clearly above chance {chance}");
     for key in ["test_mean_return", "env_steps", "learner_updates", "wall_seconds"] {
         assert!(s[key].as_f64().unwrap() > 0.0 || key == "test_mean_return", "{key} in summary.json");
     }
@@ -91,6 +96,7 @@ fn the_same_seed_gives_the_same_metrics() {
     assert_eq!(read(&a), read(&b));
     assert_ne!(read(&a), read(&c), "another seed gives another run");
     assert_eq!(summary(&a)["test_success_rate"], summary(&b)["test_success_rate"]);
+    assert_eq!(summary(&a)["test_chance_success_rate"], summary(&b)["test_chance_success_rate"], "chance is the same for a seed");
 }
 
 #[test]
@@ -182,8 +188,13 @@ fn held_out_conditions_and_goals_never_appear_in_training() {
     // The unseen-goal test: only held-out goals, training's conditions.
     assert!(goals("test_unseen_goals").iter().all(|g| held.contains(g)) && !goals("test_unseen_goals").is_empty());
     assert!(seeds("test_unseen_goals").1 < unseen_seeds);
-    for key in ["test_unseen_conditions", "test_unseen_goals"] {
+    let cfg = random::run_config(&dir);
+    for (key, split) in [("test_unseen_conditions", navrl::env::Split::UNSEEN_CONDITIONS), ("test_unseen_goals", navrl::env::Split::UNSEEN_GOALS)] {
         assert_eq!(s[key]["episodes"], 40, "{key}");
+        // Chance on the split's own episodes, the same figure as the observed environment's.
+        let chance = s[key]["chance_success_rate"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&chance), "{key}: {chance}");
+        assert_eq!(chance, random::random_policy_on_the_test(&cfg, split), "{key}");
     }
 }
 
@@ -195,4 +206,66 @@ fn adaptive_exploration_trains_and_is_reported_as_such() {
     let s = summary(&dir);
     assert_eq!(s["exploration"], "adaptive");
     assert!(s["learner_updates"].as_u64().unwrap() > 0);
+}
+
+/// Every `[augment]` lever on at once, on a world with two training pictures per place: the run
+/// completes and logs the regulariser and the same-place objective.
+#[test]
+fn a_run_with_every_place_lever_on_completes_and_logs_their_losses() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let planner = root().join("world/maps/example/two_blocks_planner.txt").display().to_string();
+    let tiny = root().join("tests/fixtures/configs/tiny.toml").display().to_string();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
+    cmd.args(["train", "--local", "--quiet", "--out", dir.to_str().unwrap(), "--config", &tiny, "--map", &planner]).env("RUST_LOG", "warn");
+    cmd.args([
+        "--set", "env.appearance=variants",
+        "--set", "env.variants=2",
+        "--set", "env.goal_condition=random",
+        "--set", "env.held_out_goals=0.25",
+        "--set", "augment.shift_px=2",
+        "--set", "augment.brightness=0.1",
+        "--set", "augment.contrast=0.2",
+        "--set", "augment.gamma=0.2",
+        "--set", "augment.noise_std=0.02",
+        "--set", "augment.drac_weight=0.1",
+        "--set", "augment.same_place_weight=0.1",
+        "--set", "augment.same_place_nodes=4",
+        "--set", "protocol.train_episodes=100",
+        "--set", "protocol.test_episodes=20",
+    ]);
+    let out = cmd.output().expect("learner runs");
+    assert!(out.status.success(), "training failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&dir);
+    assert!(s["learner_updates"].as_u64().unwrap() > 0);
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = metrics.lines().last().unwrap().split(',').collect();
+    for name in ["losses/drac", "losses/same_place"] {
+        let col = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("{name} in the header"));
+        let v: f64 = last[col].parse().unwrap();
+        assert!(v.is_finite() && v > 0.0, "{name} = {v}: the term ran and cost something");
+    }
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(config.contains("[augment]") && config.contains("drac_weight = 0.1"), "the resolved config keeps the levers");
+}
+
+#[test]
+fn a_bad_augment_key_is_refused_with_its_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    for (set, want) in [
+        ("augment.contrast=1.5", "augment.contrast"),
+        ("augment.drac_weight=1", "augment.drac_weight"),
+        ("augment.same_place_weight=1", "env.appearance = \"variants\""),
+        ("augment.apply_to=\"both_ways\"", "apply_to"),
+    ] {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
+        cmd.args(["train", "--local", "--quiet", "--out", dir.to_str().unwrap()]).args(tiny_args()).args(["--set", set]).env("RUST_LOG", "warn");
+        let out = cmd.output().expect("learner runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(want), "{set}: {err}");
+        assert!(!err.contains("panicked"), "{set}: {err}");
+        assert!(!dir.join("summary.json").exists(), "{set}: nothing written");
+    }
 }

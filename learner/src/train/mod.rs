@@ -40,6 +40,9 @@ struct Accum {
     kl: f64,
     grad_norm: f64,
     projected: f64,
+    /// The `[augment]` terms' sums and the updates that computed them.
+    drac: (f64, f64),
+    same_place: (f64, f64),
 }
 
 impl Accum {
@@ -55,10 +58,24 @@ impl Accum {
         self.kl += s.kl_avg;
         self.grad_norm += s.grad_norm;
         self.projected += s.projected;
+        if let Some(x) = s.loss_drac {
+            self.drac = (self.drac.0 + x, self.drac.1 + 1.0);
+        }
+        if let Some(x) = s.loss_same_place {
+            self.same_place = (self.same_place.0 + x, self.same_place.1 + 1.0);
+        }
     }
     fn mean(&self, x: f64) -> f64 {
         if self.n > 0.0 {
             x / self.n
+        } else {
+            f64::NAN
+        }
+    }
+    /// The mean of a term over the updates that computed it; NaN where none did (the lever is off).
+    fn mean_of(x: (f64, f64)) -> f64 {
+        if x.1 > 0.0 {
+            x.0 / x.1
         } else {
             f64::NAN
         }
@@ -95,6 +112,9 @@ pub struct ActorStats {
 #[derive(Serialize)]
 pub struct Summary {
     pub test_success_rate: f64,
+    /// A uniformly random policy's success on the same test episodes and rule
+    /// (`navrl::env::chance`): what `test_success_rate` is to be read against.
+    pub test_chance_success_rate: f64,
     pub test_mean_return: f64,
     pub test_mean_length: f64,
     pub test_episodes: usize,
@@ -171,6 +191,8 @@ pub struct FinalTests {
 #[derive(Clone, Debug, Serialize)]
 pub struct SplitResult {
     pub success_rate: f64,
+    /// A uniformly random policy's success on the same episodes and rule.
+    pub chance_success_rate: f64,
     pub mean_return: f64,
     pub mean_length: f64,
     pub episodes: usize,
@@ -264,6 +286,15 @@ impl Trainer {
             Some(l) => l.progress,
             None => Progress { next_eval: cfg.protocol.eval_every, next_checkpoint: cfg.protocol.checkpoint_every, ..Default::default() },
         };
+        // A resumed run goes on with the transforms and pairs of the updates it has not made.
+        acer.draws_from(progress.updates + progress.skipped_updates);
+        if cfg.augment.same_place_weight > 0.0 {
+            let pictures = crate::acer::same_place::PlacePictures::of(&world).with_context(|| {
+                format!("augment.same_place_weight = {}: {} has fewer than two training goals with two training pictures each", cfg.augment.same_place_weight, cfg.env.map)
+            })?;
+            let inputs = navrl::model::NodeInputs::new(&world.views, cfg.model.downsample);
+            acer.set_places(crate::acer::Places { pictures, inputs });
+        }
         let replay = Replay::new(cfg.learner.replay_capacity as usize, acer.model.net.input_shape());
         let rng = ChaCha8Rng::seed_from_u64(cfg.run.seed ^ 0x5EED ^ progress.episodes);
         let mut trainer = Trainer {
@@ -476,6 +507,13 @@ impl Trainer {
         }
     }
 
+    /// A uniformly random policy's success on the episodes of the evaluation
+    /// `evaluate_split(episodes, salt, split)` plays, under the same rule.
+    pub fn chance(&self, episodes: u32, salt: u64, split: Split) -> f64 {
+        let env = EnvSettings::from_config(&self.cfg.world());
+        navrl::env::chance::random_policy(&self.world, env, self.eval_settings(episodes, salt, split).seed, episodes, split).success_rate
+    }
+
     /// Evaluation on training's conditions and goals.
     pub fn evaluate(&self, episodes: u32, salt: u64) -> EvalResult {
         self.evaluate_split(episodes, salt, Split::TRAIN)
@@ -574,6 +612,8 @@ impl Trainer {
             a.mean(a.kl),
             a.mean(a.grad_norm),
             a.mean(a.projected),
+            Accum::mean_of(a.drac),
+            Accum::mean_of(a.same_place),
             self.progress.env_steps as f64,
             self.progress.updates as f64,
             self.progress.skipped_updates as f64,
@@ -679,12 +719,14 @@ impl Trainer {
     /// The last checkpoint and `summary.json`, with the final tests run elsewhere.
     pub fn finish_with(&mut self, tests: FinalTests) -> Result<Summary> {
         let r = tests.seen;
-        let split = |r: EvalSummary| {
-            let result = SplitResult { success_rate: r.success_rate, mean_return: r.mean_return, mean_length: r.mean_length, episodes: r.episodes };
+        let chance = |split: Split| self.chance(self.cfg.protocol.test_episodes, navrl::env::episodes::test_salt(), split);
+        let split = |r: EvalSummary, s: Split| {
+            let result = SplitResult { success_rate: r.success_rate, chance_success_rate: chance(s), mean_return: r.mean_return, mean_length: r.mean_length, episodes: r.episodes };
             (result, r.draws)
         };
-        let unseen_conditions = tests.unseen_conditions.map(split);
-        let unseen_goals = tests.unseen_goals.map(split);
+        let unseen_conditions = tests.unseen_conditions.map(|r| split(r, Split::UNSEEN_CONDITIONS));
+        let unseen_goals = tests.unseen_goals.map(|r| split(r, Split::UNSEEN_GOALS));
+        let test_chance_success_rate = chance(Split::TRAIN);
         let world = self.world.clone();
         let map = &world.map;
         let mut draws = std::collections::BTreeMap::new();
@@ -705,6 +747,7 @@ impl Trainer {
         let c = &self.cfg;
         let summary = Summary {
             test_success_rate: r.success_rate,
+            test_chance_success_rate,
             test_mean_return: r.mean_return,
             test_mean_length: r.mean_length,
             test_episodes: r.episodes,
