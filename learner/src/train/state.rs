@@ -17,7 +17,7 @@ impl Trainer {
         w.rng(&self.rng);
         w.u64(self.pending as u64);
         let a = &self.accum;
-        for x in [a.n, a.policy, a.bias, a.value, a.entropy, a.kl, a.grad_norm, a.projected] {
+        for x in [a.n, a.policy, a.bias, a.value, a.entropy, a.kl, a.grad_norm, a.projected, a.drac.0, a.drac.1, a.same_place.0, a.same_place.1] {
             w.f64(x);
         }
         w.u64(self.train_returns.len() as u64);
@@ -36,6 +36,7 @@ impl Trainer {
         w.u64(self.transport.dropped);
         w.u64(self.transport.actor_restarts);
         w.u64(self.transport.unknown_views);
+        w.u64(self.transport.stragglers);
         w.u64(self.actors.len() as u64);
         for (&id, s) in &self.actors {
             w.u32(id);
@@ -54,12 +55,12 @@ impl Trainer {
         let mut r = Reader::open(bytes, TAG, VERSION)?;
         self.rng = r.rng("trainer random stream")?;
         self.pending = r.len("trajectories awaiting their on-policy update")?;
-        let mut sums = [0.0; 8];
+        let mut sums = [0.0; 12];
         for x in &mut sums {
             *x = r.f64("update statistics")?;
         }
-        let [n, policy, bias, value, entropy, kl, grad_norm, projected] = sums;
-        self.accum = super::Accum { n, policy, bias, value, entropy, kl, grad_norm, projected };
+        let [n, policy, bias, value, entropy, kl, grad_norm, projected, drac_sum, drac_n, place_sum, place_n] = sums;
+        self.accum = super::Accum { n, policy, bias, value, entropy, kl, grad_norm, projected, drac: (drac_sum, drac_n), same_place: (place_sum, place_n) };
         let episodes = r.len("training episodes of the row")?;
         let (mut returns, mut successes) = (Vec::with_capacity(episodes), Vec::with_capacity(episodes));
         for _ in 0..episodes {
@@ -77,6 +78,7 @@ impl Trainer {
         self.transport.dropped = r.u64("dropped trajectories")?;
         self.transport.actor_restarts = r.u64("actor restarts")?;
         self.transport.unknown_views = r.u64("unknown views")?;
+        self.transport.stragglers = r.u64("stragglers")?;
         self.actors.clear();
         for _ in 0..r.len("actors")? {
             let id = r.u32("actor id")?;
