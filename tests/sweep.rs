@@ -102,7 +102,8 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
     let concat = row("concat");
     let cells: Vec<&str> = concat.split('|').map(str::trim).filter(|c| !c.is_empty()).collect();
     assert_eq!(cells[1], "— · paper 38", "{concat}");
-    assert!(cells[5].ends_with("(n=1) · paper 65") && cells[6].ends_with("(n=1) · paper 43"), "{concat}");
+    // A finished cell ends with a random policy's success on the same test episodes.
+    assert!(cells[5].contains("(n=1) · paper 65 · chance ") && cells[6].contains("(n=1) · paper 43 · chance "), "{concat}");
     let hadamard = row("hadamard");
     assert!(hadamard.contains("(n=1) · paper 94") && hadamard.contains("(n=1) · paper 68"), "{hadamard}");
     assert!(row("gated attention").contains("— · paper 99"));
@@ -185,7 +186,7 @@ fn a_sweep_beyond_the_papers_world_reports_its_columns_and_held_out_tests() {
     assert!(table.contains("Test success on training's conditions and goals (%)"), "{table}");
     assert!(table.contains("| fusion | categorical TRPO | adaptive ε TRPO |\n"), "{table}");
     let row = table.lines().find(|l| l.starts_with("| hadamard |")).unwrap_or_else(|| panic!("no hadamard row in:\n{table}"));
-    assert!(row.contains("(n=1) · paper 85 |") && row.ends_with("(n=1) · paper — |"), "{row}");
+    assert!(row.contains("(n=1) · paper 85 · chance ") && row.contains("(n=1) · paper — · chance "), "{row}");
     for title in ["Test success on unseen conditions (%)", "Test success on unseen goals (%)"] {
         let at = table.find(title).unwrap_or_else(|| panic!("no `{title}` in:\n{table}"));
         let hadamard = table[at..].lines().find(|l| l.starts_with("| hadamard |")).unwrap();

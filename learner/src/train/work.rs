@@ -69,13 +69,13 @@ mod tests {
 
     #[test]
     fn a_childs_cpu_time_counts_once_it_was_waited_for() {
-        mark_start();
         let before = WorkFloor::measure();
         // A child that burns about 0.2 s of CPU.
         let status = std::process::Command::new("sh").arg("-c").arg("i=0; while [ $i -lt 200000 ]; do i=$((i+1)); done").status().unwrap();
         assert!(status.success());
         let after = WorkFloor::measure();
+        // Other tests of this binary run in this process too and only add CPU time; the floor
+        // against the wall is checked where the process is a whole run (tests/distributed.rs).
         assert!(after.cpu_seconds > before.cpu_seconds + 0.01, "{before:?} -> {after:?}");
-        assert!(after.floor_seconds <= after.wall_seconds * 1.05 + 0.05, "no more CPU than the cores could give: {after:?}");
     }
 }
