@@ -218,11 +218,7 @@ fn a_killed_actor_is_replaced_and_training_goes_on() {
     assert!(learner.try_wait().unwrap().is_none(), "the learner keeps running");
     signal(learner.id(), libc::SIGINT);
     assert_eq!(wait_exit(&mut learner, Duration::from_secs(15)).code(), Some(130));
-    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    let col = header.iter().position(|h| *h == "perf/actor_restarts").unwrap();
-    let last: f64 = csv.lines().last().unwrap().split(',').nth(col).unwrap().parse().unwrap();
-    assert!(last >= 1.0, "the restart is counted");
+    assert!(last_value(&dir, "perf/actor_restarts") >= 1.0, "the restart is counted");
     assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
 }
 

@@ -144,6 +144,18 @@ fn without_a_terminal_progress_comes_as_plain_lines_at_each_evaluation() {
     assert!(evals[0].contains("episode=100 eval_success=") && evals[1].contains("episode=200 "), "{evals:?}");
 }
 
+/// A single-process run of the tiny configuration on the planner map (two blocks), into `dir`.
+fn tiny_on_planner(dir: &Path) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
+    cmd.args(["train", "--local", "--quiet", "--out", dir.to_str().unwrap()])
+        .arg("--config")
+        .arg(root().join("tests/fixtures/configs/tiny.toml"))
+        .arg("--map")
+        .arg(root().join("world/maps/example/two_blocks_planner.txt"))
+        .env("RUST_LOG", "warn");
+    cmd
+}
+
 /// A held-out split on a real run: the pictures of training never come from the held-out
 /// condition family or seed range, the held-out goals are never training's goals, and the
 /// tests draw exactly what they hold out.
@@ -151,10 +163,7 @@ fn without_a_terminal_progress_comes_as_plain_lines_at_each_evaluation() {
 fn held_out_conditions_and_goals_never_appear_in_training() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    let planner = root().join("world/maps/example/two_blocks_planner.txt").display().to_string();
-    let tiny = root().join("tests/fixtures/configs/tiny.toml").display().to_string();
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
-    cmd.args(["train", "--local", "--quiet", "--out", dir.to_str().unwrap(), "--config", &tiny, "--map", &planner]).env("RUST_LOG", "warn");
+    let mut cmd = tiny_on_planner(&dir);
     cmd.args([
         "--set", "env.appearance=per_visit",
         "--set", "env.goal_condition=random",
@@ -214,10 +223,7 @@ fn adaptive_exploration_trains_and_is_reported_as_such() {
 fn a_run_with_every_place_lever_on_completes_and_logs_their_losses() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    let planner = root().join("world/maps/example/two_blocks_planner.txt").display().to_string();
-    let tiny = root().join("tests/fixtures/configs/tiny.toml").display().to_string();
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_learner"));
-    cmd.args(["train", "--local", "--quiet", "--out", dir.to_str().unwrap(), "--config", &tiny, "--map", &planner]).env("RUST_LOG", "warn");
+    let mut cmd = tiny_on_planner(&dir);
     cmd.args([
         "--set", "env.appearance=variants",
         "--set", "env.variants=2",

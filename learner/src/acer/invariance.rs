@@ -31,9 +31,7 @@ pub fn invariance(clean_logits: &Tensor, clean_q: &Tensor, aug_logits: &Tensor, 
 mod tests {
     use super::*;
 
-    fn vals(x: &Tensor) -> Vec<f64> {
-        Vec::<f32>::try_from(x.flatten(0, -1).to_kind(Kind::Float)).unwrap().into_iter().map(f64::from).collect()
-    }
+    use crate::acer::losses_tests::vals;
 
     /// f32 math on three-element rows: each value and gradient is a handful of operations on
     /// numbers of order 1, so its rounding error is a few ulps (~1e-7); 1e-5 relative leaves a

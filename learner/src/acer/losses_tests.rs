@@ -4,7 +4,7 @@ use tch::{Kind, Tensor};
 
 use super::losses::*;
 
-fn vals(x: &Tensor) -> Vec<f64> {
+pub(super) fn vals(x: &Tensor) -> Vec<f64> {
     Vec::<f32>::try_from(x.flatten(0, -1).to_kind(Kind::Float)).unwrap().into_iter().map(f64::from).collect()
 }
 

@@ -71,9 +71,7 @@ impl PlacePictures {
 mod tests {
     use super::*;
 
-    fn vals(x: &Tensor) -> Vec<f64> {
-        Vec::<f32>::try_from(x.flatten(0, -1).to_kind(Kind::Float)).unwrap().into_iter().map(f64::from).collect()
-    }
+    use crate::acer::losses_tests::vals;
 
     /// f32 math on 2- and 3-element rows: a few dozen operations on numbers of order 1, so
     /// rounding stays near 1e-6 relative; 1e-5 leaves a margin and still catches a wrong term.

@@ -191,12 +191,12 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         // A terminal's Ctrl-C reaches the actors too: they exit, and must not be restarted.
         if !stop.load(Ordering::Relaxed) {
             let mut restarted: Vec<u32> = supervisor.restart_dead()?.into_iter().map(|k| k as u32).collect();
+            restarted.iter().for_each(|&k| watch.restarted(k, &mut round));
             for k in watch.check(Instant::now(), &mut round) {
                 supervisor.replace(k as usize)?;
                 watch.replaced(k, &mut round);
                 restarted.push(k);
             }
-            restarted.iter().for_each(|&k| watch.restarted(k, &mut round));
             if !restarted.is_empty() {
                 trainer.transport.actor_restarts = supervisor.restarts;
                 write_pids(a.run_dir, &supervisor)?;
