@@ -140,6 +140,9 @@ impl Hosts {
 
 pub fn run(a: &LearnerArgs) -> Result<()> {
     let stop = navrl::process::stop_flag().context("installing signal handlers")?;
+    // The learner that started this bridge: if it is gone when the bridge stops, it died
+    // (PR_SET_PDEATHSIG sent the SIGTERM) and the run is not over.
+    let learner_pid = std::os::unix::process::parent_id();
     let text = std::fs::read_to_string(&a.config).with_context(|| format!("--config {}: cannot read the run's config", a.config.display()))?;
     check_endpoints("--listen", &a.listen)?;
     let mut loader = ConfigLoader::new();
@@ -281,8 +284,12 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     }
     // No more trajectories: this unblocks Zenoh's receiving side if the queue was full.
     drop(traj_rx);
-    // The learner stops its bridge only when the run is over: tell the actor hosts.
-    if let Err(e) = session.put(&ke, "end").congestion_control(CongestionControl::Block).wait() {
+    // The learner stops its bridge only when the run is over: tell the actor hosts. A learner
+    // that died (SIGKILL) did not end the run: the hosts keep their actors and wait for it to
+    // come back with --resume, as they would across a broken link.
+    if std::os::unix::process::parent_id() != learner_pid {
+        tracing::warn!("the learner died: the actor hosts are not told the run ended, they wait for it to resume");
+    } else if let Err(e) = session.put(&ke, "end").congestion_control(CongestionControl::Block).wait() {
         tracing::warn!("cannot tell the actor hosts that the run ended: {e}");
     }
     // Give the message a moment to leave before the session closes.

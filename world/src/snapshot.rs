@@ -74,16 +74,23 @@ pub struct Reader<'a> {
 impl<'a> Reader<'a> {
     /// A reader past the tag and version, which must be `tag` and `version`.
     pub fn open(bytes: &'a [u8], tag: &[u8; 8], version: u32) -> Result<Reader<'a>, SnapshotError> {
+        Ok(Self::open_versions(bytes, tag, version..=version)?.0)
+    }
+
+    /// A reader past the tag and version, which must be `tag` and one of `versions` (a newer
+    /// layout that still reads the older ones); returns the version found too.
+    pub fn open_versions(bytes: &'a [u8], tag: &[u8; 8], versions: std::ops::RangeInclusive<u32>) -> Result<(Reader<'a>, u32), SnapshotError> {
         let mut r = Reader { bytes, at: 0 };
         let got = r.take("file tag", 8)?;
         if got != tag {
             return Err(SnapshotError { field: "file tag".into(), reason: format!("expected {:?}, found {:?}", String::from_utf8_lossy(tag), String::from_utf8_lossy(got)) });
         }
         let v = r.u32("layout version")?;
-        if v != version {
-            return Err(SnapshotError { field: "layout version".into(), reason: format!("expected {version}, found {v}") });
+        if !versions.contains(&v) {
+            let expected = if versions.start() == versions.end() { versions.start().to_string() } else { format!("{} to {}", versions.start(), versions.end()) };
+            return Err(SnapshotError { field: "layout version".into(), reason: format!("expected {expected}, found {v}") });
         }
-        Ok(r)
+        Ok((r, v))
     }
 
     fn take(&mut self, field: &str, n: usize) -> Result<&'a [u8], SnapshotError> {
