@@ -17,7 +17,7 @@ use crate::cli::ReportArgs;
 use crate::report::figures::{self, Chart, Series};
 use crate::report::findings::findings;
 use crate::report::routes::{encode_png, pick, RoutePainter};
-use crate::report::runs::{discover, map_label, EvalRow, Run, Setting};
+use crate::report::runs::{discover, map_label, EvalRow, Memory, Run, Setting};
 use crate::report::stats::{mean_curve, CurvePoint};
 use crate::report::table::{column_title, columns, fmt_seconds, fusion_title, Column, Table};
 use crate::trained::{test_settings, TrainedAgent};
@@ -117,6 +117,7 @@ pub fn write(dir: &Path) -> Result<Written> {
                 let _ = writeln!(report, "{h} Routes\n\nNot drawn: {e:#}.\n");
             }
         }
+        report.push_str(&memory_figure(g, h, &mut files)?);
         report.push_str(&runs_table(g, h));
     }
     let (config_name, config_text) = config_listing(dir, &runs)?;
@@ -277,6 +278,53 @@ fn route_figures(g: &Group, h: &str, files: &mut Files) -> Result<String> {
         files.push((PathBuf::from(format!("figures/{stem}.png")), encode_png(&img)?));
         let _ = writeln!(md, "![test episode {}](figures/{stem}.png)\n", i + 1);
     }
+    Ok(md)
+}
+
+/// Runs drawn in the memory figure (two lines each).
+const MEMORY_RUNS: usize = 6;
+
+/// The learner's resident memory and that memory less the replay's, per run, against training
+/// episodes: what shows whether memory stays bounded once the replay is full.
+fn memory_figure(g: &Group, h: &str, files: &mut Files) -> Result<String> {
+    const COLORS: [RGBColor; MEMORY_RUNS] =
+        [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(255, 127, 14), RGBColor(148, 103, 189), RGBColor(140, 86, 75)];
+    let with: Vec<&Run> = g.runs.iter().copied().filter(|r| r.rows.iter().any(|x| x.memory.is_some())).take(MEMORY_RUNS).collect();
+    if with.is_empty() {
+        return Ok(String::new());
+    }
+    let point = |x: f64, y: f64| CurvePoint { x, mean: y, std: 0.0, n: 1 };
+    let mut series = Vec::new();
+    let mut md = format!(
+        "{h} Memory\n\nThe learner's resident memory (`perf/rss_mb`, solid) and that memory less the replay's (`perf/replay_mb`, dashed){}:\n\n\
+         | run | resident, first → last evaluation | replay, first → last | resident − replay, second half of the run (min–max) |\n| --- | --- | --- | --- |\n",
+        if g.runs.len() > with.len() { format!(", for the first {} runs", with.len()) } else { String::new() }
+    );
+    let mut top: f64 = 0.0;
+    for (r, color) in with.iter().zip(COLORS) {
+        let rows: Vec<(f64, Memory)> = r.rows.iter().filter_map(|x| x.memory.map(|m| (x.episode as f64, m))).collect();
+        top = rows.iter().fold(top, |t, (_, m)| t.max(m.rss_mb));
+        series.push(Series { label: format!("{} resident", r.name), color, dashed: false, points: rows.iter().map(|(x, m)| point(*x, m.rss_mb)).collect() });
+        series.push(Series { label: format!("{} less replay", r.name), color, dashed: true, points: rows.iter().map(|(x, m)| point(*x, m.rss_mb - m.replay_mb)).collect() });
+        let (first, last) = (rows[0].1, rows[rows.len() - 1].1);
+        let half = &rows[rows.len() / 2..];
+        let (lo, hi) = half.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (_, m)| (lo.min(m.rss_mb - m.replay_mb), hi.max(m.rss_mb - m.replay_mb)));
+        let _ = writeln!(
+            md,
+            "| {} | {:.0} → {:.0} MB | {:.0} → {:.0} MB | {lo:.0}–{hi:.0} MB (episodes {}–{}) |",
+            r.name,
+            first.rss_mb,
+            last.rss_mb,
+            first.replay_mb,
+            last.replay_mb,
+            half[0].0,
+            half[half.len() - 1].0
+        );
+    }
+    let stem = format!("memory{}", g.suffix);
+    add_chart(files, &stem, &chart(format!("Learner memory — {}", map_label(&g.map)), "MB", series, Some((0.0, (top * 1.1).max(1.0))), SeriesLabelPosition::LowerRight))?;
+    md.push('\n');
+    md.push_str(&embed(&stem, "learner memory"));
     Ok(md)
 }
 

@@ -57,6 +57,16 @@ pub struct EvalRow {
     pub eval_return: f64,
     pub eval_success: f64,
     pub policy_entropy: f64,
+    /// `perf/rss_mb` and `perf/replay_mb`: the learner's resident memory and its replay's,
+    /// in MB; `None` for runs written before these columns, or where a cell is empty.
+    pub memory: Option<Memory>,
+}
+
+/// The learner's memory at an evaluation row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Memory {
+    pub rss_mb: f64,
+    pub replay_mb: f64,
 }
 
 /// The setting a run trained: one cell of Table I.
@@ -142,6 +152,7 @@ pub fn parse_metrics(text: &str) -> Result<Vec<EvalRow>> {
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).with_context(|| format!("no `{name}` column in the header"));
     let (ep, ret, succ, ent) = (col("train_episode")?, col("charts/eval_return")?, col("charts/eval_success")?, col("charts/policy_entropy")?);
+    let (rss, replay) = (col("perf/rss_mb").ok(), col("perf/replay_mb").ok());
     let mut rows = Vec::new();
     for (i, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
         let cells: Vec<&str> = line.split(',').collect();
@@ -153,7 +164,11 @@ pub fn parse_metrics(text: &str) -> Result<Vec<EvalRow>> {
         if episode < 0.0 || episode.fract() != 0.0 {
             bail!("line {}: train_episode `{episode}` is not a count", i + 2);
         }
-        rows.push(EvalRow { episode: episode as u64, eval_return: num(ret)?, eval_success: num(succ)?, policy_entropy: num(ent)? });
+        let memory = match (rss, replay) {
+            (Some(r), Some(p)) if cells.get(r).is_some_and(|c| !c.trim().is_empty()) => Some(Memory { rss_mb: num(r)?, replay_mb: num(p)? }),
+            _ => None,
+        };
+        rows.push(EvalRow { episode: episode as u64, eval_return: num(ret)?, eval_success: num(succ)?, policy_entropy: num(ent)?, memory });
     }
     Ok(rows)
 }
@@ -214,8 +229,12 @@ mod tests {
         let text = "train_episode,charts/eval_success,extra,charts/eval_return,charts/policy_entropy\n100,0.5,9,-1.25,1.0\n200,0.75,9,2.5,NaN\n";
         let rows = parse_metrics(text).unwrap();
         assert_eq!(rows.len(), 2);
-        assert_eq!(rows[0], EvalRow { episode: 100, eval_return: -1.25, eval_success: 0.5, policy_entropy: 1.0 });
+        assert_eq!(rows[0], EvalRow { episode: 100, eval_return: -1.25, eval_success: 0.5, policy_entropy: 1.0, memory: None });
         assert!(rows[1].policy_entropy.is_nan());
+        let rows = parse_metrics("train_episode,charts/eval_success,charts/eval_return,charts/policy_entropy,perf/replay_mb,perf/rss_mb\n100,0.5,1,1,2.5,300\n").unwrap();
+        assert_eq!(rows[0].memory, Some(Memory { rss_mb: 300.0, replay_mb: 2.5 }));
+        let e = parse_metrics("train_episode,charts/eval_success,charts/eval_return,charts/policy_entropy,perf/replay_mb,perf/rss_mb\n100,0.5,1,1,y,300\n").unwrap_err();
+        assert!(format!("{e:#}").contains("line 2: `y` is not a number"), "{e:#}");
         let e = parse_metrics("train_episode,charts/eval_return\n").unwrap_err();
         assert!(format!("{e:#}").contains("no `charts/eval_success` column"), "{e:#}");
         let e = parse_metrics("train_episode,charts/eval_return,charts/eval_success,charts/policy_entropy\n100,x,1,1\n").unwrap_err();
