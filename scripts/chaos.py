@@ -635,7 +635,8 @@ def main():
                f"{'two network namespaces' if r.net.netns else 'loopback'}.", "", fault_table(r), "", counts, ""]
         succ = s.get("test_success_rate")
         if baseline:
-            out.append(f"Test success {succ:.2f} under faults, {baseline.get('test_success_rate'):.2f} without (same seed).")
+            out.append(f"Test success {succ:.2f} under faults, {baseline.get('test_success_rate'):.2f} without (same seed; "
+                       f"that run's learner wall time {baseline.get('wall_seconds', 0):.0f} s).")
         else:
             out.append(f"Test success {succ:.2f} under faults.")
         text = "\n".join(out)
