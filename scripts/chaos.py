@@ -556,7 +556,7 @@ def parse():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seed", type=int, default=1, help="draws the faults' order and points, the actors they hit, and the run's seed")
     p.add_argument("--short", action="store_true", help="the tiny test configuration on the example map (a few minutes)")
-    p.add_argument("--episodes", type=int, help="training episodes (default: 12000 short, 3000 otherwise)")
+    p.add_argument("--episodes", type=int, help="training episodes (default: 12000 short, the protocol's 5000 otherwise)")
     p.add_argument("--config", action="append", default=[], help="more config files for the learner")
     p.add_argument("--set", action="append", default=[], help="more section.key=value overrides for the learner")
     p.add_argument("--map", help="the learner's map (default: the example map with --short, Town 02 otherwise)")
@@ -579,7 +579,7 @@ def parse():
         a.eval_every, a.checkpoint_every, a.disk_mb = 100, 500, 64
         a.set = ["protocol.eval_episodes=20", *a.set]
     else:
-        a.episodes = a.episodes or 3000
+        a.episodes = a.episodes or 5000
         a.eval_every, a.checkpoint_every, a.disk_mb = 100, 500, 1024
     if a.episodes < 4 * a.checkpoint_every:
         p.error(f"--episodes {a.episodes}: at least {4 * a.checkpoint_every} are needed for the faults to fall between checkpoints")
