@@ -454,9 +454,18 @@ class Run:
             time.sleep(0.2)
         if r is None:
             raise Fail("the resumed learner wrote no metrics row within 300 s")
-        joined = self.learner_log.lines_after(tr, r"actor host joined")
+        # The hosts were not told the run ended: they wait and join the resumed learner.
+        joined = None
+        while time.time() < tr + 60 and self.learner_alive():
+            fresh = self.learner_log.lines_after(tr, r"actor host joined host=\"chaos\"")
+            if fresh:
+                joined = fresh[0][0]
+                break
+            time.sleep(0.2)
+        if joined is None:
+            raise Fail("the actor host did not join the resumed learner within 60 s")
         return (f"local actors gone {gone:.1f} s after it; resumed from the checkpoint of episode {self.kill_ckpt} "
-                f"(last row before: {row}); actor host {'rejoined' if joined else 'not rejoined'}"), r - t
+                f"(last row before: {row}); actor host rejoined {joined - tr:.1f} s after the restart"), max(r, joined) - t
 
 
 def summary_tables(run, a):

@@ -140,8 +140,8 @@ impl Hosts {
 
 pub fn run(a: &LearnerArgs) -> Result<()> {
     let stop = navrl::process::stop_flag().context("installing signal handlers")?;
-    // The learner that started this bridge: if it is gone when the bridge stops, it died
-    // (PR_SET_PDEATHSIG sent the SIGTERM) and the run is not over.
+    // The learner asks the kernel for SIGUSR2 when it dies: then the run is not over.
+    let learner_died = navrl::process::parent_died_flag(&stop).context("installing signal handlers")?;
     let learner_pid = std::os::unix::process::parent_id();
     let text = std::fs::read_to_string(&a.config).with_context(|| format!("--config {}: cannot read the run's config", a.config.display()))?;
     check_endpoints("--listen", &a.listen)?;
@@ -287,7 +287,7 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     // The learner stops its bridge only when the run is over: tell the actor hosts. A learner
     // that died (SIGKILL) did not end the run: the hosts keep their actors and wait for it to
     // come back with --resume, as they would across a broken link.
-    if std::os::unix::process::parent_id() != learner_pid {
+    if learner_died.load(Ordering::Relaxed) || std::os::unix::process::parent_id() != learner_pid {
         tracing::warn!("the learner died: the actor hosts are not told the run ended, they wait for it to resume");
     } else if let Err(e) = session.put(&ke, "end").congestion_control(CongestionControl::Block).wait() {
         tracing::warn!("cannot tell the actor hosts that the run ended: {e}");

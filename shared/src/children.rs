@@ -48,6 +48,8 @@ pub struct Children {
     ids: Option<Vec<u32>>,
     /// Variables added to each child's environment (the run's secret: never on a command line).
     env: Vec<(String, String)>,
+    /// The signal the kernel sends a child when the thread that started it dies.
+    death_signal: libc::c_int,
     children: Vec<Option<Child>>,
     /// Children restarted because they exited.
     pub restarts: u64,
@@ -64,9 +66,21 @@ impl Children {
         Self::start(label, program, args, None, env)
     }
 
+    /// Like [`Children::one`], but a child whose parent dies gets
+    /// [`crate::process::PARENT_DIED`] instead of SIGTERM, so it can tell the parent's death
+    /// from being stopped. The parent's thread that starts it must live as long as the child
+    /// should: the kernel sends the signal when that thread ends.
+    pub fn one_told_of_death(label: &'static str, program: PathBuf, args: Vec<String>, env: Vec<(String, String)>) -> Result<Children, ChildError> {
+        Self::start_with(label, program, args, None, env, crate::process::PARENT_DIED)
+    }
+
     fn start(label: &'static str, program: PathBuf, args: Vec<String>, ids: Option<Vec<u32>>, env: Vec<(String, String)>) -> Result<Children, ChildError> {
+        Self::start_with(label, program, args, ids, env, libc::SIGTERM)
+    }
+
+    fn start_with(label: &'static str, program: PathBuf, args: Vec<String>, ids: Option<Vec<u32>>, env: Vec<(String, String)>, death_signal: libc::c_int) -> Result<Children, ChildError> {
         let n = ids.as_ref().map_or(1, |i| i.len());
-        let mut s = Children { label, program, args, ids, env, children: Vec::new(), restarts: 0 };
+        let mut s = Children { label, program, args, ids, env, death_signal, children: Vec::new(), restarts: 0 };
         for k in 0..n {
             let child = s.spawn(k)?;
             s.children.push(Some(child));
@@ -87,10 +101,11 @@ impl Children {
         #[cfg(target_os = "linux")]
         {
             use std::os::unix::process::CommandExt;
+            let death_signal = self.death_signal;
             // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
             unsafe {
-                c.pre_exec(|| {
-                    if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                c.pre_exec(move || {
+                    if libc::prctl(libc::PR_SET_PDEATHSIG, death_signal) != 0 {
                         return Err(std::io::Error::last_os_error());
                     }
                     Ok(())
@@ -217,5 +232,40 @@ mod tests {
         assert!(!std::path::Path::new(&format!("/proc/{old}")).exists() || std::fs::read_to_string(format!("/proc/{old}/cmdline")).unwrap_or_default().is_empty());
         assert!(s.restart_dead().unwrap().is_empty());
         s.stop(Duration::from_secs(5));
+    }
+
+    #[test]
+    fn a_child_told_of_death_gets_sigusr2_when_its_parent_thread_dies_and_sigterm_when_stopped() {
+        let dir = std::env::temp_dir().join(format!("navrl-children-death-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // The shell writes which signal ended it; `wait` lets the trap run at once.
+        let script = |f: &std::path::Path| {
+            let f = f.display();
+            format!("trap 'echo usr2 > {f}; exit 0' USR2; trap 'echo term > {f}; exit 0' TERM; sleep 30 & wait")
+        };
+        let (died, stopped) = (dir.join("died"), dir.join("stopped"));
+        let s = script(&died);
+        // The kernel signals when the thread that started the child ends: a thread of its own.
+        let pid = std::thread::spawn(move || {
+            let c = Children::one_told_of_death("death", "sh".into(), vec!["-c".into(), s], vec![]).unwrap();
+            std::thread::sleep(Duration::from_millis(300));
+            let pid = c.pids()[0].unwrap();
+            // Dropping would stop it with SIGTERM: leave it to the kernel.
+            std::mem::forget(c);
+            pid
+        })
+        .join()
+        .unwrap();
+        let mut c = Children::one_told_of_death("death", "sh".into(), vec!["-c".into(), script(&stopped)], vec![]).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        c.stop(Duration::from_secs(5));
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !died.exists() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let read = |f: &std::path::Path| std::fs::read_to_string(f).unwrap_or_default().trim().to_owned();
+        assert_eq!(read(&died), "usr2", "child {pid} of a thread that ended");
+        assert_eq!(read(&stopped), "term");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -51,6 +51,20 @@ pub fn stop_flag() -> std::io::Result<Arc<AtomicBool>> {
     Ok(stop)
 }
 
+/// The signal a child started with [`crate::children::Children::one_told_of_death`] gets
+/// from the kernel when its parent dies (SIGUSR2: nothing else sends it).
+pub const PARENT_DIED: libc::c_int = libc::SIGUSR2;
+
+/// A flag that [`PARENT_DIED`] sets; it also sets `stop`. Asking `getppid` after a stop cannot
+/// tell the parent's death from a stop: a multi-threaded parent killed outright can signal its
+/// children while some of its threads, which keep its process id, still run.
+pub fn parent_died_flag(stop: &Arc<AtomicBool>) -> std::io::Result<Arc<AtomicBool>> {
+    let died = Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(PARENT_DIED, died.clone())?;
+    signal_hook::flag::register(PARENT_DIED, stop.clone())?;
+    Ok(died)
+}
+
 /// Moves this process to the SCHED_IDLE scheduling policy (Linux): it then runs only when a
 /// core would otherwise be idle.
 pub fn set_idle_priority() -> std::io::Result<()> {

@@ -1,7 +1,8 @@
 //! The learner-side bridge process (`navrl-bridge learner`), started next to the actors when
 //! `remote.listen` names Zenoh endpoints, so that actors on other hosts join the run. It is a
-//! child like the actors ([`Children`]): SIGTERM when the learner dies, restarted if it dies,
-//! stopped with the actors at the end (SIGTERM: it tells the actor hosts that the run ended).
+//! child like the actors ([`Children`]), restarted if it dies and stopped with the actors at
+//! the end (SIGTERM: it tells the actor hosts that the run ended); when the learner dies it gets
+//! SIGUSR2 instead and leaves the hosts waiting for the run to resume.
 //! Nothing in the learner waits on it.
 
 use std::path::Path;
@@ -25,7 +26,7 @@ pub fn start(cfg: &Config, run_dir: &Path, run_id: &str, secret: &str) -> Result
     for e in &cfg.remote.listen {
         args.extend(["--listen".into(), e.clone()]);
     }
-    let bridge = Children::one("bridge", sibling_program("navrl-bridge", "NAVRL_BRIDGE_BIN")?, args, navrl::protocol::secret::child_env(secret))?;
+    let bridge = Children::one_told_of_death("bridge", sibling_program("navrl-bridge", "NAVRL_BRIDGE_BIN")?, args, navrl::protocol::secret::child_env(secret))?;
     tracing::info!(listen = ?cfg.remote.listen, "bridge for actor hosts started");
     Ok(Some(bridge))
 }
