@@ -402,6 +402,7 @@ class Run:
         missing = [r for r in HOSTILE_RULES if r not in seen]
         if missing:
             raise Fail(f"the hostile host's malformed trajectories: no refusal logged for {', '.join(missing)} within 120 s")
+        self.burst_span = (t, max(seen.values()))
         return f"refused for each of the {len(HOSTILE_RULES)} rules, each reason logged once; training went on", max(seen.values()) - t
 
     def full_disk(self, rng):
@@ -427,7 +428,7 @@ class Run:
     def learner_kill(self, rng):
         pids = [p for p in (read_json(self.run_dir / "actors.json") or []) if p]
         row = self.last_row()
-        t = time.time()
+        t = self.kill_time = time.time()
         self.learner.send_signal(signal.SIGKILL)
         self.learner.wait()
         gone = None
@@ -443,6 +444,9 @@ class Run:
         latest = (self.run_dir / "checkpoints" / "latest").read_text().strip()
         ckpt = read_json(self.run_dir / "checkpoints" / latest / "progress.json")
         self.kill_row, self.kill_ckpt = row, (ckpt or {}).get("episodes", 0)
+        # When the restored checkpoint was written: what the dead learner counted after it is lost.
+        written = self.learner_log.lines_after(0, rf"checkpoint written dir=\S*/{re.escape(latest)}\b")
+        self.kill_ckpt_time = written[-1][0] if written else 0.0
         tr = time.time()
         self.start_learner(resume=True)
         r = None
@@ -519,7 +523,15 @@ def summary_tables(run, a):
         ("learner", "training episodes counted", s.get("train_episodes", 0)),
     ]
     if hasattr(run, "kill_row"):
-        rows.append(("learner", f"episodes trained again after its SIGKILL (last row {run.kill_row} − checkpoint {run.kill_ckpt})", run.kill_row - run.kill_ckpt))
+        # The last row is a lower bound on the episodes at the kill: a checkpoint written after
+        # that row (its batch crossed the point) stands for more episodes than the row.
+        rows.append(("learner", f"episodes trained again after its SIGKILL, at least (last row {run.kill_row} − checkpoint {run.kill_ckpt}, 0 if the checkpoint came after the row)", max(0, run.kill_row - run.kill_ckpt)))
+    # Refusals counted after the restored checkpoint by a learner that then died are lost with it.
+    burst = getattr(run, "burst_span", None)
+    lost_refusals = bool(burst and hasattr(run, "kill_ckpt_time") and burst[0] < run.kill_time and run.kill_ckpt_time < burst[1])
+    if lost_refusals:
+        rows.append(("learner", "hostile refusals counted by the learner that died before its next checkpoint (lost with it)",
+                     len(HOSTILE_RULES) * HOSTILE_EACH - hostile_refused))
     md = ["| side | what | count |", "|---|---|---:|"] + [f"| {w} | {x} | {n} |" for w, x, n in rows]
 
     # The rules (docs/reliability.md).
@@ -528,10 +540,14 @@ def summary_tables(run, a):
     injected = {r["fault"] for r in run.results if r["at_s"] is not None}
     if "malformed_burst" in injected:
         want = len(HOSTILE_RULES) * HOSTILE_EACH
-        if hostile_refused != want:
+        if lost_refusals:
+            # The learner that counted them died before its next checkpoint: the counts went with it.
+            if not 0 <= hostile_refused <= want:
+                fails.append(f"the learner refused {hostile_refused} of the hostile host's trajectories, more than the {want} that break a rule")
+        elif hostile_refused != want:
             fails.append(f"the learner refused {hostile_refused} of the hostile host's trajectories, the plan breaks a rule in {want}")
-        if refused.get("total", 0) != want:
-            fails.append(f"the learner refused {refused.get('total')} trajectories in all; only the hostile host's {want} break a rule")
+        if refused.get("total", 0) != hostile_refused:
+            fails.append(f"the learner refused {refused.get('total')} trajectories in all; only the hostile host's {hostile_refused} broke a rule")
         if outside != HOSTILE_EACH:
             fails.append(f"the bridge refused {outside} trajectories outside the hostile host's ids, not {HOSTILE_EACH}")
     elif refused.get("total", 0) != 0:
@@ -542,8 +558,8 @@ def summary_tables(run, a):
         fails.append(f"the bridges received {bridged} remote trajectories, more than the host sent ({host_sent})")
     if host_sent - bridged > 0 and not ({"link_cut", "learner_kill"} & injected):
         fails.append(f"{host_sent - bridged} remote trajectories lost with no link cut or learner death")
-    if hasattr(run, "kill_row") and not (0 <= run.kill_row - run.kill_ckpt <= a.checkpoint_every):
-        fails.append(f"the learner's death lost {run.kill_row - run.kill_ckpt} episodes, more than checkpoint_every ({a.checkpoint_every})")
+    if hasattr(run, "kill_row") and run.kill_row - run.kill_ckpt > a.checkpoint_every:
+        fails.append(f"the learner's death lost at least {run.kill_row - run.kill_ckpt} episodes, more than checkpoint_every ({a.checkpoint_every})")
     if acc([0, 1]) == 0 or acc(remote_ids) == 0:
         fails.append("the local or remote actors trained nothing")
     residue = [f for f in os.listdir("/dev/shm") if run.run_id in f]
