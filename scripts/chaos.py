@@ -95,14 +95,14 @@ class Log:
     def wait_for(self, t, pattern, timeout, alive=None):
         """The time of the first line after `t` matching `pattern`, waiting up to `timeout` s."""
         end = time.time() + timeout
-        while time.time() < end:
+        while True:
+            # Looked at once even when the time is already up: the line may be there.
             found = self.lines_after(t, pattern)
             if found:
                 return found[0][0]
-            if alive is not None and not alive():
+            if time.time() >= end or (alive is not None and not alive()):
                 return None
             time.sleep(0.2)
-        return None
 
 
 class Net:
@@ -383,9 +383,7 @@ class Run:
         r = self.learner_log.wait_for(max(tu, left), r"actor host joined", 90, self.learner_alive)
         if r is None:
             raise Fail("the actor host did not rejoin within 90 s of the link coming back")
-        left = [(left, "")]
-        seen = f"seen leaving after {left[0][0] - t:.1f} s" if left else "not seen leaving"
-        return f"host {seen}, {rows} metrics rows meanwhile; rejoined", r - tu
+        return f"host seen leaving after {left - t:.1f} s, {rows} metrics rows meanwhile; rejoined", r - tu
 
     def malformed_burst(self, rng):
         t = time.time()
@@ -449,23 +447,11 @@ class Run:
         self.kill_ckpt_time = written[-1][0] if written else 0.0
         tr = time.time()
         self.start_learner(resume=True)
-        r = None
-        while time.time() < tr + 300 and self.learner_alive():
-            fresh = self.learner_log.lines_after(tr, r"evaluation episode=")
-            if fresh:
-                r = fresh[0][0]
-                break
-            time.sleep(0.2)
+        r = self.learner_log.wait_for(tr, r"evaluation episode=", 300, self.learner_alive)
         if r is None:
             raise Fail("the resumed learner wrote no metrics row within 300 s")
         # The hosts were not told the run ended: they wait and join the resumed learner.
-        joined = None
-        while time.time() < tr + 60 and self.learner_alive():
-            fresh = self.learner_log.lines_after(tr, r"actor host joined host=\"chaos\"")
-            if fresh:
-                joined = fresh[0][0]
-                break
-            time.sleep(0.2)
+        joined = self.learner_log.wait_for(tr, r"actor host joined host=\"chaos\"", tr + 60 - time.time(), self.learner_alive)
         if joined is None:
             raise Fail("the actor host did not join the resumed learner within 60 s")
         return (f"local actors gone {gone:.1f} s after it; resumed from the checkpoint of episode {self.kill_ckpt} "
