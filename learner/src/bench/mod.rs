@@ -145,8 +145,18 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             // The target is for drawn conditions; the reference condition's row is shown beside them.
             let (target, met) = if row.conditions == "reference" { ("", None) } else { (">= 7x", Some(row.speedup >= 7.0)) };
             rep.row("  speed-up of the fast renderer", format!("{:.2}x", row.speedup), target, met);
+            let p = &row.passes;
+            rep.row(
+                "  fast by pass: setup / columns / sky / ground / objects / sensor",
+                format!("{:.2} / {:.2} / {:.2} / {:.2} / {:.2} / {:.2} ms", p.setup_ms, p.columns_ms, p.sky_ms, p.ground_ms, p.objects_ms, p.sensor_ms),
+                "",
+                None,
+            );
+            rep.row("  speed-up if the ground cost nothing", format!("{:.2}x", row.ceiling_without_ground()), "", None);
             rows.push(json!({"conditions": row.conditions, "views": row.views, "reference_ms": {"median": row.reference.median_ms, "p10": row.reference.p10_ms, "p90": row.reference.p90_ms},
-                             "fast_ms": {"median": row.fast.median_ms, "p10": row.fast.p10_ms, "p90": row.fast.p90_ms}, "speedup": row.speedup, "differing_views": row.differing_views}));
+                             "fast_ms": {"median": row.fast.median_ms, "p10": row.fast.p10_ms, "p90": row.fast.p90_ms}, "speedup": row.speedup, "differing_views": row.differing_views,
+                             "fast_passes_ms": {"setup": p.setup_ms, "columns": p.columns_ms, "sky": p.sky_ms, "ground": p.ground_ms, "objects": p.objects_ms, "sensor": p.sensor_ms},
+                             "speedup_ceiling_without_ground": row.ceiling_without_ground()}));
         }
         rep.section("render", json!({"map": r.map, "width": r.width, "height": r.height, "lanes": r.lanes, "rows": rows}))?;
     }

@@ -3,10 +3,12 @@
 //!
 //! Both renderers draw the same views in one run, each view timed on its own and the order
 //! alternating from view to view, so drift in the machine's speed (other work on shared cores)
-//! falls on both alike. Every pair of pictures is also compared byte for byte.
+//! falls on both alike. Every pair of pictures is also compared byte for byte. A third,
+//! separately timed render of each view splits the fast renderer's time by pass.
 
 use std::time::Instant;
 
+use super::fast::PassTimes;
 use super::{Condition, Family, FastRenderer, RenderSettings};
 use crate::map::{Map, MapError};
 
@@ -60,6 +62,16 @@ pub struct BenchRow {
     pub speedup: f64,
     /// Views whose two pictures were not byte-identical (0 expected).
     pub differing_views: usize,
+    /// The fast renderer's median milliseconds in each pass (from its timed renders).
+    pub passes: PassTimes,
+}
+
+impl BenchRow {
+    /// The speed-up the fast renderer would have if its ground pixels cost nothing: the
+    /// reference's median over the sum of the other passes' medians.
+    pub fn ceiling_without_ground(&self) -> f64 {
+        self.reference.median_ms / (self.passes.total_ms() - self.passes.ground_ms)
+    }
 }
 
 /// The whole run.
@@ -96,6 +108,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
     fast.render_into(&poses[0], &warm, &mut out);
     for kind in kinds {
         let (mut reference_ms, mut fast_ms, mut differing) = (Vec::new(), Vec::new(), 0);
+        let mut passes: Vec<PassTimes> = Vec::new();
         for i in 0..opts.views.max(1) {
             let pose = &poses[i % poses.len()];
             let condition = match kind {
@@ -122,10 +135,21 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
                 (r, f, img)
             };
             differing += usize::from(img.as_raw() != &out);
+            passes.push(fast.render_timed(pose, &condition, &mut out));
+            differing += usize::from(img.as_raw() != &out);
             reference_ms.push(r);
             fast_ms.push(f);
         }
         let (reference, fast) = (Spread::of(reference_ms), Spread::of(fast_ms));
+        let median = |f: fn(&PassTimes) -> f64| Spread::of(passes.iter().map(f).collect()).median_ms;
+        let passes = PassTimes {
+            setup_ms: median(|p| p.setup_ms),
+            columns_ms: median(|p| p.columns_ms),
+            sky_ms: median(|p| p.sky_ms),
+            ground_ms: median(|p| p.ground_ms),
+            objects_ms: median(|p| p.objects_ms),
+            sensor_ms: median(|p| p.sensor_ms),
+        };
         rows.push(BenchRow {
             conditions: kind.map_or("reference", Family::name).to_string(),
             views: opts.views.max(1),
@@ -133,6 +157,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
             fast,
             speedup: reference.median_ms / fast.median_ms,
             differing_views: differing,
+            passes,
         });
     }
     Ok(BenchReport { map: map.source.clone(), width: w, height: h, lanes: super::fast::lanes_name(), rows })
@@ -158,6 +183,27 @@ impl std::fmt::Display for BenchReport {
                 spread(&r.fast),
                 r.speedup,
                 r.differing_views
+            )?;
+        }
+        writeln!(f, "fast renderer by pass, median ms per view; ceiling: reference / all passes but the ground")?;
+        writeln!(
+            f,
+            "{:<10} {:>6} {:>8} {:>6} {:>7} {:>8} {:>7}  {:>7}",
+            "conditions", "setup", "columns", "sky", "ground", "objects", "sensor", "ceiling"
+        )?;
+        for r in &self.rows {
+            let p = &r.passes;
+            writeln!(
+                f,
+                "{:<10} {:>6.2} {:>8.2} {:>6.2} {:>7.2} {:>8.2} {:>7.2}  {:>6.2}x",
+                r.conditions,
+                p.setup_ms,
+                p.columns_ms,
+                p.sky_ms,
+                p.ground_ms,
+                p.objects_ms,
+                p.sensor_ms,
+                r.ceiling_without_ground()
             )?;
         }
         Ok(())

@@ -10,7 +10,7 @@ use super::super::shading::GLOW_POWER;
 use super::super::view::{enter, Hit, View, CONTACT_SHADOW, FAR_GROUND_M};
 use super::ground::{self, Buffers, Ground};
 use super::tables::Row;
-use super::{cull, sky, walls, Scratch};
+use super::{cull, sky, walls, Clock, Scratch};
 use crate::map::geometry::Vec2;
 
 /// First pass: each column's ray, its walls (into `value`/`depth`), the end of its sky, the
@@ -98,7 +98,7 @@ fn wall(view: &View, hit: &Hit, d: Vec2, k: f32, rows: std::ops::Range<usize>, x
 
 /// Second pass, row by row: the sky above each column's walls and the ground below them.
 #[inline(always)]
-pub(crate) fn sky_and_ground(view: &View, rows: &[Row], shadows: bool, s: &mut Scratch) {
+pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool, s: &mut Scratch, clock: &mut C) {
     let lens = view.lens;
     let light = view.light;
     let (w, h) = (lens.width as usize, lens.height as usize);
@@ -120,6 +120,7 @@ pub(crate) fn sky_and_ground(view: &View, rows: &[Row], shadows: bool, s: &mut S
     let ground_rows = s.ground_from.iter().copied().min().unwrap_or(h as u32) as usize;
     for (y, row) in rows.iter().enumerate().take(h) {
         if y < sky_rows {
+            let started = clock.now();
             let mut x = 0;
             while x < w {
                 if (y as u32) < s.sky_end[x] {
@@ -145,8 +146,10 @@ pub(crate) fn sky_and_ground(view: &View, rows: &[Row], shadows: bool, s: &mut S
                     x += 1;
                 }
             }
+            clock.add_sky(started);
         }
         if y >= ground_rows {
+            let started = clock.now();
             let mut x = 0;
             while x < w {
                 if (y as u32) >= s.ground_from[x] {
@@ -169,6 +172,7 @@ pub(crate) fn sky_and_ground(view: &View, rows: &[Row], shadows: bool, s: &mut S
                     x += 1;
                 }
             }
+            clock.add_ground(started);
         }
     }
 }

@@ -137,7 +137,7 @@ impl FastRenderer {
 
     /// Renders into `out`, `width * height` bytes, row-major (the bytes of [`Self::render`]).
     pub fn render_into(&self, pose: &CameraPose, condition: &Condition, out: &mut [u8]) {
-        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, out, wide_lanes()));
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, out, wide_lanes(), &mut Untimed));
     }
 
     /// [`Self::render`] on the baseline SSE2 path even where AVX2 is there (for the tests).
@@ -145,11 +145,18 @@ impl FastRenderer {
     pub(crate) fn render_baseline(&self, pose: &CameraPose, condition: &Condition) -> GrayImage {
         let (w, h) = self.size();
         let mut img = GrayImage::new(w, h);
-        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, &mut img, false));
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, &mut img, false, &mut Untimed));
         img
     }
 
-    fn render_with(&self, s: &mut Scratch, pose: &CameraPose, condition: &Condition, out: &mut [u8], wide: bool) {
+    /// [`Self::render_into`], timing each pass of the view (for `bench render`): the same bytes.
+    pub fn render_timed(&self, pose: &CameraPose, condition: &Condition, out: &mut [u8]) -> PassTimes {
+        let mut clock = Timed::default();
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, out, wide_lanes(), &mut clock));
+        clock.times
+    }
+
+    fn render_with<C: Clock>(&self, s: &mut Scratch, pose: &CameraPose, condition: &Condition, out: &mut [u8], wide: bool, clock: &mut C) {
         let r = &self.reference;
         let lens = &r.lens;
         let (w, h) = (lens.width as usize, lens.height as usize);
@@ -157,19 +164,21 @@ impl FastRenderer {
         if w == 0 || h == 0 {
             return;
         }
+        let started = clock.now();
         s.fit(w, h);
         let camera = condition.camera(pose);
         let light = Light::of(condition);
         let town = Town { roads: &r.roads, scene: &r.scene, slots: &r.slots, seed: r.seed };
         let view = View::new(town, lens, &camera, &light, condition);
         let sensor = Sensor::of(condition);
+        clock.add_setup(started);
         #[cfg(target_arch = "x86_64")]
         if wide {
             // SAFETY: the CPU has AVX2 (checked at run time just above).
-            unsafe { passes_avx2(&view, &self.rows, &sensor, s, out) };
+            unsafe { passes_avx2(&view, &self.rows, &sensor, s, out, clock) };
             return;
         }
-        passes(&view, &self.rows, &sensor, s, out);
+        passes(&view, &self.rows, &sensor, s, out, clock);
     }
 }
 
@@ -200,26 +209,110 @@ pub fn lanes_name() -> &'static str {
 
 /// Every pass of one view, from the rays to the bytes.
 #[inline(always)]
-fn passes_inline(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8]) {
+fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
     let w = view.lens.width as usize;
+    let started = clock.now();
     let shadows = columns::walls_and_spans(view, s);
-    columns::sky_and_ground(view, rows, shadows, s);
+    clock.add_columns(started);
+    columns::sky_and_ground(view, rows, shadows, s, clock);
+    let started = clock.now();
     columns::cars_and_trees(view, s);
+    clock.add_objects(started);
+    let started = clock.now();
     for (y, (v, px)) in s.value.chunks_exact(w).zip(out.chunks_exact_mut(w)).enumerate() {
         sensor::row(sensor, y as u32, v, px);
     }
+    clock.add_sensor(started);
 }
 
 /// [`passes_inline`] for the baseline x86-64 (SSE2).
-fn passes(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8]) {
-    passes_inline(view, rows, sensor, s, out)
+fn passes<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
+    passes_inline(view, rows, sensor, s, out, clock)
 }
 
 /// [`passes_inline`] compiled for AVX2, chosen at run time; the binary still runs on any x86-64.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn passes_avx2(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8]) {
-    passes_inline(view, rows, sensor, s, out)
+fn passes_avx2<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
+    passes_inline(view, rows, sensor, s, out, clock)
+}
+
+/// Milliseconds one view spent in each pass of [`FastRenderer`] (`bench render`'s breakdown).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PassTimes {
+    /// Condition, camera, light and the view's lists of what is in sight.
+    pub setup_ms: f64,
+    /// The column pass: rays, building hits, walls, where sky and ground begin, shadows.
+    pub columns_ms: f64,
+    /// Sky pixels (row pass).
+    pub sky_ms: f64,
+    /// Ground pixels (row pass): road coverage, ground noise, fog, shadows, the wet mirror.
+    pub ground_ms: f64,
+    /// Parked cars and trees.
+    pub objects_ms: f64,
+    /// The sensor: exposure, noise and the bytes.
+    pub sensor_ms: f64,
+}
+
+impl PassTimes {
+    pub fn total_ms(&self) -> f64 {
+        self.setup_ms + self.columns_ms + self.sky_ms + self.ground_ms + self.objects_ms + self.sensor_ms
+    }
+}
+
+/// Where the passes report their time. The untimed renderer's clock is a unit type whose
+/// methods are empty, so its passes compile to the code without any timing.
+pub(crate) trait Clock {
+    type Mark: Copy;
+    fn now(&self) -> Self::Mark;
+    fn add_setup(&mut self, _since: Self::Mark) {}
+    fn add_columns(&mut self, _since: Self::Mark) {}
+    fn add_sky(&mut self, _since: Self::Mark) {}
+    fn add_ground(&mut self, _since: Self::Mark) {}
+    fn add_objects(&mut self, _since: Self::Mark) {}
+    fn add_sensor(&mut self, _since: Self::Mark) {}
+}
+
+pub(crate) struct Untimed;
+
+impl Clock for Untimed {
+    type Mark = ();
+    #[inline(always)]
+    fn now(&self) {}
+}
+
+#[derive(Default)]
+struct Timed {
+    times: PassTimes,
+}
+
+fn ms_since(t: std::time::Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+impl Clock for Timed {
+    type Mark = std::time::Instant;
+    fn now(&self) -> std::time::Instant {
+        std::time::Instant::now()
+    }
+    fn add_setup(&mut self, since: std::time::Instant) {
+        self.times.setup_ms += ms_since(since);
+    }
+    fn add_columns(&mut self, since: std::time::Instant) {
+        self.times.columns_ms += ms_since(since);
+    }
+    fn add_sky(&mut self, since: std::time::Instant) {
+        self.times.sky_ms += ms_since(since);
+    }
+    fn add_ground(&mut self, since: std::time::Instant) {
+        self.times.ground_ms += ms_since(since);
+    }
+    fn add_objects(&mut self, since: std::time::Instant) {
+        self.times.objects_ms += ms_since(since);
+    }
+    fn add_sensor(&mut self, since: std::time::Instant) {
+        self.times.sensor_ms += ms_since(since);
+    }
 }
 
 impl std::fmt::Debug for FastRenderer {
