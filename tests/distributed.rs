@@ -576,3 +576,33 @@ fn evaluations_in_the_learner_stay_available() {
     assert_eq!(row_points(&dir), [100]);
     assert_eq!(actor_evaluations(&dir), 0, "the learner evaluated itself");
 }
+
+#[test]
+fn a_learner_killed_while_evaluations_are_out_resumes_them_with_the_weights_of_their_points() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let id = run_id("kpe");
+    let extra = ["--set", "protocol.eval_every=50", "--set", "protocol.checkpoint_every=100", "--set", "protocol.test_episodes=20"];
+    let start = starting();
+    let mut learner = learner_cmd(&dir, &id, 300).args(extra).stderr(Stdio::null()).spawn().unwrap();
+    wait_for("actors to start", Duration::from_secs(60), || actor_pids(&dir).len() == 2);
+    drop(start);
+    // The row of 100 is taken as the checkpoint of 100 is written, so that evaluation is always
+    // out at the checkpoint; the kill comes at once, mostly before its report.
+    let latest = dir.join("checkpoints/latest");
+    wait_for("the checkpoint of 100", Duration::from_secs(300), || std::fs::read_to_string(&latest).is_ok_and(|s| s.trim() == "ep0000100"));
+    let killing = STARTS.write().unwrap_or_else(|e| e.into_inner());
+    signal(learner.id(), libc::SIGKILL);
+    let _ = learner.wait();
+    let evals = dir.join("checkpoints/ep0000100/evals.bin");
+    assert!(evals.is_file(), "the checkpoint holds the evaluations still out");
+    let weights = std::fs::metadata(dir.join("checkpoints/ep0000100/model.safetensors")).unwrap().len();
+    assert!(std::fs::metadata(&evals).unwrap().len() > weights / 2, "with the weights of their points");
+    drop(killing);
+    let out = learner_cmd(&dir, &run_id("kpr"), 300).args(extra).arg("--resume").env("RUST_LOG", "info").output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("evaluations still out at the checkpoint are issued again"), "{err}");
+    assert_eq!(row_points(&dir), [50, 100, 150, 200, 250, 300], "every point's row, once, in order");
+    assert_eq!(json(&dir.join("summary.json"))["train_episodes"].as_u64(), Some(300));
+}

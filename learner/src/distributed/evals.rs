@@ -263,6 +263,11 @@ impl RowQueue {
         out
     }
 
+    /// The rows not written yet, oldest point first.
+    pub fn rows(&self) -> impl Iterator<Item = &RowStats> {
+        self.rows.values().map(|(row, _)| row)
+    }
+
     /// The oldest point not written yet.
     pub fn oldest(&self) -> Option<u64> {
         self.rows.keys().next().copied()

@@ -5,6 +5,7 @@
 
 pub mod bridge;
 pub mod evals;
+pub mod pending;
 pub mod round;
 pub mod stragglers;
 
@@ -108,11 +109,24 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             reports: EvalReportSubscriber::new(&node, &ch)?,
             evals: Evals::new(0..a.actors, cfg.env.max_episode_steps, ch.queue),
             rows: RowQueue::default(),
+            works: std::collections::BTreeMap::new(),
             tests: std::collections::BTreeMap::new(),
         })
     } else {
         None
     };
+    // A resumed run's evaluations that were still out at its checkpoint, with their points' weights.
+    let restored = trainer.take_restored_evals();
+    match on_actors.as_mut() {
+        Some(o) => restored.into_iter().for_each(|p| o.track(p.row, p.work)),
+        None => {
+            for p in restored {
+                let w = &p.work;
+                let r = trainer.evaluate_weights(&w.weights, trainer.eval_settings(w.episodes, w.salt, w.split))?;
+                trainer.write_row(p.row, &r.summary())?;
+            }
+        }
+    }
 
     let args = vec!["--config".into(), a.run_dir.join("config.toml").display().to_string(), "--run-id".into(), a.run_id.to_string()];
     let mut supervisor = Children::actors(actor_program()?, args, (0..a.actors).collect(), secret::child_env(&secret))?;
@@ -177,11 +191,12 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         }
         match on_actors.as_mut() {
             Some(o) => {
-                for row in trainer.periodic_deferred()? {
+                for row in trainer.periodic_deferred() {
                     let work = o.work(&trainer, row.at, cfg.protocol.eval_episodes, Split::TRAIN);
-                    o.evals.add(Job::Row(row.at), work);
-                    o.rows.push(row);
+                    o.track(row, work);
                 }
+                // After the rows just taken are among those held: the checkpoint keeps them.
+                trainer.checkpoint_due_with(|| o.pending_bytes())?;
                 for k in o.step(&mut trainer, &mut round, a.actors)? {
                     watch.heard(k, &mut round);
                 }
@@ -265,6 +280,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         b.stop(Duration::from_secs(5));
     }
     supervisor.stop(Duration::from_secs(5));
+    let evals = on_actors.as_ref().and_then(OnActors::pending_bytes);
     drop((subscriber, publisher, held, on_actors, node));
     protocol::cleanup_stale(&iox)?;
     channels::remove_domain(a.run_id)?;
@@ -272,7 +288,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         tracing::warn!(total = trainer.refused.total, by_reason = ?trainer.refused.by_reason, "trajectories were refused (summary.json: refused)");
     }
     if stop.load(Ordering::Relaxed) {
-        let dir = trainer.checkpoint()?;
+        let dir = trainer.checkpoint(evals)?;
         tracing::info!(checkpoint = %dir.display(), "interrupted; final checkpoint written");
         return Ok(Ended::Interrupted);
     }
@@ -290,10 +306,27 @@ struct OnActors {
     reports: EvalReportSubscriber,
     evals: Evals,
     rows: RowQueue,
+    /// The work of each row still in `rows`, kept for a checkpoint's `evals.bin`.
+    works: std::collections::BTreeMap<u64, Work>,
     tests: std::collections::BTreeMap<u8, navrl::eval::EvalSummary>,
 }
 
 impl OnActors {
+    /// A metrics row to be written once `work`, its evaluation, is in.
+    fn track(&mut self, row: crate::train::RowStats, work: Work) {
+        self.evals.add(Job::Row(row.at), work.clone());
+        self.works.insert(row.at, work);
+        self.rows.push(row);
+    }
+
+    /// `evals.bin`'s bytes: every row not written yet, with its evaluation's work; `None`
+    /// when there is none.
+    fn pending_bytes(&self) -> Option<Vec<u8>> {
+        let rows: Vec<pending::PendingRow> =
+            self.rows.rows().filter_map(|r| Some(pending::PendingRow { row: r.clone(), work: self.works.get(&r.at)?.clone() })).collect();
+        (!rows.is_empty()).then(|| pending::encode(&rows))
+    }
+
     /// An evaluation of the trainer's weights as they are now, with the settings the learner
     /// itself would use.
     fn work(&self, trainer: &Trainer, salt: u64, episodes: u32, split: Split) -> Work {
@@ -334,9 +367,9 @@ impl OnActors {
         }
         self.evals.issue(&mut self.requests)?;
         for (row, r) in self.rows.ready() {
+            self.works.remove(&row.at);
             trainer.write_row(row, &r)?;
         }
-        trainer.eval_pending_from = self.rows.oldest();
         for k in 0..actors {
             round.excuse(k, self.evals.busy(k));
         }

@@ -4,7 +4,8 @@
 //! optimiser state and the counters (`progress.json`), the trainer's state (`trainer.bin`),
 //! the single-process mode's actor (`actor.bin`: environment copies mid-episode, exploration)
 //! and, under `learner.checkpoint_replay`, the replay buffer (`replay.bin`), which only the
-//! latest checkpoint keeps.
+//! latest checkpoint keeps; in the distributed mode, the evaluations still out on the actors
+//! with the weights of their points (`evals.bin`).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -34,6 +35,8 @@ pub const TRAINER: &str = "trainer.bin";
 pub const ACTOR: &str = "actor.bin";
 /// The replay buffer's file, in the latest checkpoint only.
 pub const REPLAY: &str = "replay.bin";
+/// The distributed mode's evaluations still out (`distributed::pending`).
+pub const EVALS: &str = "evals.bin";
 
 /// Writes `bytes` to a new file `path` and flushes it to the disk.
 fn write_synced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {

@@ -178,6 +178,16 @@ impl RowStats {
     pub fn for_test(at: u64) -> RowStats {
         RowStats { at, tail: Vec::new() }
     }
+
+    /// A row from its point and its columns beyond the evaluation (a checkpoint's `evals.bin`).
+    pub fn from_parts(at: u64, tail: Vec<f64>) -> RowStats {
+        RowStats { at, tail }
+    }
+
+    /// The row's columns beyond its evaluation, in metrics order.
+    pub fn tail(&self) -> &[f64] {
+        &self.tail
+    }
 }
 
 /// The final tests' results: training's split, and the held-out splits the world has.
@@ -267,9 +277,8 @@ pub struct Trainer {
     pub train_draws: Option<navrl::env::DrawLog>,
     /// Trajectories that arrived after the protocol's episodes were done.
     after_end: u64,
-    /// The oldest evaluation point whose row is not written yet (evaluations on actors): a
-    /// checkpoint records it as the next evaluation, so a resume evaluates it again.
-    pub eval_pending_from: Option<u64>,
+    /// The resumed checkpoint's evaluations still out, until the distributed mode takes them.
+    restored_evals: Vec<crate::distributed::pending::PendingRow>,
     /// The single-process mode's actor state, for the next checkpoint to hold.
     actor_state: Option<Vec<u8>>,
     /// The resumed checkpoint's actor state (`actor.bin`) and its path, for the caller's actor.
@@ -325,17 +334,17 @@ impl Trainer {
             device,
             train_draws: None,
             after_end: 0,
-            eval_pending_from: None,
+            restored_evals: Vec::new(),
             actor_state: None,
             restored_actor: None,
             metrics: None,
             resume_at: None,
             cfg,
         };
+        trainer.resume_at = resume.then_some(progress.episodes);
         if let Some(l) = &loaded {
             trainer.restore(l)?;
         }
-        trainer.resume_at = resume.then_some(progress.episodes);
         Ok(trainer)
     }
 
@@ -367,7 +376,23 @@ impl Trainer {
             }
         }
         self.restored_actor = l.file(checkpoint::ACTOR)?.map(|b| (l.dir.join(checkpoint::ACTOR), b));
+        if let Some(b) = l.file(checkpoint::EVALS)? {
+            let len = navrl::model::weights::flat_len(&self.acer.model.vs);
+            let rows = crate::distributed::pending::decode(&b, len, crate::distributed::pending::row_columns()).with_context(|| at(checkpoint::EVALS))?;
+            // Their rows are written again, with the same figures, even where one reached
+            // metrics.csv before the learner died.
+            if let Some(first) = rows.first() {
+                self.resume_at = self.resume_at.map(|r| r.min(first.row.at.saturating_sub(1)));
+                tracing::info!(points = ?rows.iter().map(|p| p.row.at).collect::<Vec<_>>(), "evaluations still out at the checkpoint are issued again with the weights of their points");
+            }
+            self.restored_evals = rows;
+        }
         Ok(())
+    }
+
+    /// The resumed checkpoint's evaluations still out (`evals.bin`), once.
+    pub fn take_restored_evals(&mut self) -> Vec<crate::distributed::pending::PendingRow> {
+        std::mem::take(&mut self.restored_evals)
     }
 
     /// The resumed checkpoint's actor state (`actor.bin`) and its path, once.
@@ -538,15 +563,16 @@ impl Trainer {
     /// [`periodic`](Self::periodic) without running the evaluations: the rows of the points
     /// reached, with every column but the evaluation's taken now, for the caller to evaluate
     /// elsewhere (an evaluation point's salt is its row's `at`) and write with
-    /// [`write_row`](Self::write_row) in order.
-    pub fn periodic_deferred(&mut self) -> Result<Vec<RowStats>> {
+    /// [`write_row`](Self::write_row) in order. The caller then writes the checkpoint that
+    /// is due with [`checkpoint_due_with`](Self::checkpoint_due_with), once these rows are
+    /// among the evaluations it holds.
+    pub fn periodic_deferred(&mut self) -> Vec<RowStats> {
         let mut rows = Vec::new();
         while let Some(at) = self.eval_due() {
             release_free_heap();
             rows.push(self.take_row(at));
         }
-        self.checkpoint_due()?;
-        Ok(rows)
+        rows
     }
 
     /// The next evaluation point, once training reached it.
@@ -559,6 +585,12 @@ impl Trainer {
     }
 
     fn checkpoint_due(&mut self) -> Result<()> {
+        self.checkpoint_due_with(|| None)
+    }
+
+    /// Writes the checkpoint that is due, if one is; `evals` gives the bytes of the
+    /// evaluations still out (`evals.bin`, the distributed mode's evaluations on the actors).
+    pub fn checkpoint_due_with(&mut self, evals: impl FnOnce() -> Option<Vec<u8>>) -> Result<()> {
         if self.progress.episodes >= self.progress.next_checkpoint {
             // Episodes end in batches of environment copies, so the batch that crosses a
             // checkpoint point may end past it (301 for 300), and where depends on float
@@ -572,7 +604,7 @@ impl Trainer {
             // A checkpoint that cannot be written (a full disk) costs only the episodes since
             // the previous one should the run stop before the next: training goes on, and the
             // next checkpoint point tries again.
-            if let Err(e) = self.checkpoint_at(point) {
+            if let Err(e) = self.checkpoint_at(point, evals()) {
                 tracing::warn!("could not write the checkpoint of episode {point}: {e:#}; {} still holds the previous one, training goes on and tries again at episode {}", self.run_dir.join("checkpoints").display(), self.progress.next_checkpoint);
             }
         }
@@ -653,18 +685,16 @@ impl Trainer {
         Ok(())
     }
 
-    /// A checkpoint named for the episodes trained so far (the end of training, an interruption).
-    pub fn checkpoint(&mut self) -> Result<PathBuf> {
-        self.checkpoint_at(self.progress.episodes)
+    /// A checkpoint named for the episodes trained so far (the end of training, an interruption),
+    /// holding `evals` as its `evals.bin` (see [`checkpoint_due_with`](Self::checkpoint_due_with)).
+    pub fn checkpoint(&mut self, evals: Option<Vec<u8>>) -> Result<PathBuf> {
+        self.checkpoint_at(self.progress.episodes, evals)
     }
 
     /// A checkpoint named for the protocol point `point` (`epNNNNNNN`).
-    fn checkpoint_at(&mut self, point: u64) -> Result<PathBuf> {
+    fn checkpoint_at(&mut self, point: u64, evals: Option<Vec<u8>>) -> Result<PathBuf> {
         self.progress.wall_seconds = self.wall_seconds();
-        let mut progress = self.progress;
-        if let Some(p) = self.eval_pending_from {
-            progress.next_eval = progress.next_eval.min(p);
-        }
+        let progress = self.progress;
         let started = Instant::now();
         let trainer = self.state_bytes();
         let actor = self.actor_state.take();
@@ -675,6 +705,9 @@ impl Trainer {
         }
         if let Some(r) = &replay {
             files.push((checkpoint::REPLAY, r.as_slice()));
+        }
+        if let Some(e) = &evals {
+            files.push((checkpoint::EVALS, e.as_slice()));
         }
         let dir = navrl::stage!("checkpoint", checkpoint::save(&self.run_dir, &self.acer, &progress, point, &files))?;
         tracing::info!(
@@ -741,7 +774,7 @@ impl Trainer {
             draws.insert("test_unseen_goals".to_string(), d.to_json(map));
         }
         // As at the periodic points, a full disk costs the final checkpoint, not the results.
-        if let Err(e) = self.checkpoint() {
+        if let Err(e) = self.checkpoint(None) {
             tracing::warn!("could not write the final checkpoint: {e:#}; {} still holds the previous one", self.run_dir.join("checkpoints").display());
         }
         let c = &self.cfg;
