@@ -241,6 +241,13 @@ remote_ids="['100', '101']"; if ((hostile)); then remote_ids="['100', '101', '20
 check "the learner's bridge carried them (its counters hold the remote ids only)" "$b" "sorted(j['by_actor']) == $remote_ids"
 check "the learner's local actor trained too" "$s" "$a['0']['trajectories'] > 0"
 check "the actor host received weights over the link" "$work/actors/bridge.json" "j['weights'] > 1"
+if ((!hostile && !intruders && !disconnect && !flap)); then
+  check "the actor host's actors ran evaluations the learner addressed to them" "$work/actors/bridge.json" "j['eval_requests'] > 0 and j['eval_reports'] > 0"
+  check "their reports reached the learner, none refused" "$b" "j['eval_reports'] > 0 and j['refused_eval_reports'] == 0"
+  rows=$(python3 -c 'import csv,sys; print(" ".join(r[0] for r in list(csv.reader(open(sys.argv[1])))[1:]))' "$work/learner/metrics.csv")
+  want=$(seq -s ' ' 100 100 "$episodes")
+  if [[ "$rows" == "$want" ]]; then echo "netns-test: ok: every evaluation point's row, once, in order"; else echo "netns-test: FAIL: rows $rows, expected $want" >&2; fail=1; fi
+fi
 if ((disconnect)); then check "the actor host was seen joining twice" "$b" "j['hosts_joined'] >= 2"; fi
 if ((intruders)); then
   check "nothing reached the learner host's keys (weights, end) from a host" "$b" "j['foreign_writes'] == 0"

@@ -76,9 +76,9 @@ pub fn run(args: &Args) -> Result<()> {
         // A restarted actor continues with fresh streams: mix in the start time.
         seed: cfg.run.seed ^ ((args.actor_id as u64 + 1) << 40) ^ std::process::id() as u64,
     };
-    // Evaluations come from the learner of this host only: an actor host's actors (their own
-    // domain) get none.
-    let mut evals = if cfg.distributed.eval_on_actors && args.domain.is_none() {
+    // Evaluations come from the learner, or on an actor host (its own domain) from the host's
+    // bridge, which relays them from the learner's host.
+    let mut evals = if cfg.distributed.eval_on_actors {
         let ch = channels::eval_channel(&cfg, &scope, weights_len);
         Some(EvalServer {
             requests: EvalRequestSubscriber::new(&node, &ch, args.actor_id)?,

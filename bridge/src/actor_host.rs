@@ -8,7 +8,9 @@
 //! stop at network namespaces), so what reaches the learner from here always went through the
 //! link. When the link drops the actors keep their last weights (and, with a per-version quota,
 //! wait); Zenoh reconnects on its own and the flow resumes. The run's "end" message stops the
-//! host.
+//! host. Evaluations the learner addresses to this host's actors arrive on
+//! `eval-requests/<tag>` and are published to them here; their reports go back on
+//! `eval-reports/<tag>`.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -21,7 +23,7 @@ use zenoh::sample::{Locality, SampleKind};
 use zenoh::{Session, Wait};
 
 use navrl::config::{check_remote_files, Config, ConfigLoader, LinkMode, Side};
-use navrl::protocol::{self, channels};
+use navrl::protocol::{self, channels, EvalReportSubscriber, EvalRequestPublisher};
 
 use crate::actors::{self, actor_program, ActorSet};
 use crate::link::{self, check_endpoints, key, LinkError, Role, Security};
@@ -215,9 +217,19 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
     let scope = protocol::secret::scope(&run_id, &secret);
     let ports = ActorHostPorts::new(&node, &channels::trajectory_channel(&cfg, &scope), &channels::weights_channel(&cfg, &scope, weights_len))?;
 
+    let eval_ch = channels::eval_channel(&cfg, &scope, weights_len);
+    let mut evals = if cfg.distributed.eval_on_actors && !a.synthetic && !a.hostile {
+        Some((EvalRequestPublisher::new(&node, &eval_ch)?, EvalReportSubscriber::new(&node, &eval_ch)?))
+    } else {
+        None
+    };
+
     let kt = key(&run_id, &format!("trajectories/{host_tag}"));
     let (kw, ke, kl) = (key(&run_id, "weights"), key(&run_id, "end"), key(&run_id, "learner"));
-    let kh = link::host_token(&run_id, &host_tag, offset, n);
+    // The bench's and the tests' sources run no evaluations: the host says so, and the
+    // learner's host declines requests for its actors at once.
+    let evaluates = cfg.distributed.eval_on_actors && !a.synthetic && !a.hostile;
+    let kh = link::host_token(&run_id, &host_tag, offset, n, evaluates);
     let derr = |what: &'static str, k: &str| {
         let k = k.to_owned();
         move |e: zenoh::Error| LinkError::Declare { what, key: k, reason: e.to_string() }
@@ -228,6 +240,9 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
     let weights = session.declare_subscriber(&kw).with(RingChannel::new(1)).allowed_origin(Locality::Remote).wait().map_err(derr("subscriber", &kw))?;
     let end = session.declare_subscriber(&ke).allowed_origin(Locality::Remote).wait().map_err(derr("subscriber", &ke))?;
     let learner = session.liveliness().declare_subscriber(&kl).wait().map_err(derr("liveliness subscriber", &kl))?;
+    let (kq, kr) = (key(&run_id, &format!("eval-requests/{host_tag}")), key(&run_id, &format!("eval-reports/{host_tag}")));
+    let eval_requests = session.declare_subscriber(&kq).allowed_origin(Locality::Remote).wait().map_err(derr("subscriber", &kq))?;
+    let eval_reports = session.declare_publisher(&kr).congestion_control(CongestionControl::Block).wait().map_err(derr("publisher", &kr))?;
     // Declared last: the learner's host answers it with the weights, to subscribers that exist.
     let token = session.liveliness().declare_token(&kh).wait().map_err(derr("liveliness token", &kh))?;
 
@@ -316,6 +331,31 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
                     }
                 }
             }
+            if let Some((requests, reports)) = evals.as_mut() {
+                while let Ok(Some(q)) = eval_requests.try_recv() {
+                    match crate::wire::decode_eval_request(&q.payload().to_bytes(), weights_len) {
+                        Ok((spec, w)) => {
+                            requests.publish(&spec, &w)?;
+                            stats.eval_requests += 1;
+                        }
+                        Err(e) => {
+                            stats.refused += 1;
+                            tracing::error!("refused an evaluation request from the learner's host: {e}");
+                        }
+                    }
+                }
+                loop {
+                    match reports.receive() {
+                        Ok(Some(r)) => match eval_reports.put(crate::wire::encode_eval_report(&r.header, &r.episodes)).wait() {
+                            Ok(()) => stats.eval_reports += 1,
+                            // Lost: the learner issues the evaluation again after its timeout.
+                            Err(e) => tracing::warn!("{}", LinkError::Io { op: "put", key: kr.clone(), reason: e.to_string() }),
+                        },
+                        Ok(None) => break,
+                        Err(e) => tracing::warn!("{e}"),
+                    }
+                }
+            }
             if let Ok(Some(_)) = end.try_recv() {
                 tracing::info!("the run ended on the learner's host; stopping");
                 return Ok(true);
@@ -328,6 +368,9 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
             }
             if last_tick.elapsed() > Duration::from_millis(500) {
                 ports.update_connections()?;
+                if let Some((requests, _)) = &evals {
+                    requests.update_connections()?;
+                }
                 if !stop.load(Ordering::Relaxed) {
                     set.restart_dead()?;
                     stats.actor_restarts = set.restarts;
@@ -346,7 +389,7 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
     tracing::info!(trajectories = stats.trajectories, weights = stats.weights, "actor host stopped");
     // Close first: it undeclares everything, so no sample arrives for a dropped channel.
     let _ = session.close().wait();
-    drop((trajectories, weights, end, learner, token));
+    drop((trajectories, weights, end, learner, token, eval_requests, eval_reports, evals));
     drop((ports, node));
     protocol::cleanup_stale(&iox)?;
     channels::remove_domain(&domain)?;

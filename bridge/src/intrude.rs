@@ -52,7 +52,7 @@ pub fn attempt(session: &Session, run_id: &str, own_tag: &str, (victim, victim_i
     w[24..32].copy_from_slice(&(MARKER_VERSION).to_ne_bytes());
     session.put(key(run_id, "weights"), w).wait().map_err(err)?;
     session.put(key(run_id, "end"), "end").wait().map_err(err)?;
-    let token = session.liveliness().declare_token(host_token(run_id, victim, *victim_id, 1)).wait().map_err(err)?;
+    let token = session.liveliness().declare_token(host_token(run_id, victim, *victim_id, 1, false)).wait().map_err(err)?;
     // Blocking, as a real host publishes trajectories: a put that may be dropped on a busy link
     // would leave the learner host fewer forgeries to refuse than the test counts.
     for seq in 0..FORGED {

@@ -7,6 +7,13 @@
 //! Nothing here waits on an actor host: with none connected the bridge idles and the learner
 //! trains on its local actors; a host that (re)joins is sent the newest weights at once.
 //!
+//! Evaluations (`distributed.eval_on_actors`): the learner addresses some to actor hosts'
+//! actors; this bridge relays each to the host whose ids hold that actor
+//! (`eval-requests/<tag>`, which only that host may subscribe to) and puts the host's reports
+//! (`eval-reports/<tag>`) into the learner's report service, refusing a report for an actor
+//! id outside the host's announced range. A request or report lost on the link is the
+//! learner's to issue again (its evaluation timeout).
+//!
 //! What an actor host may do is fenced twice: Zenoh's access control (TLS or user/password,
 //! see [`crate::link::access_control`]) lets it write only its own tag's keys, and this bridge
 //! accepts from `trajectories/<tag>` only actor ids that host announced in its liveliness
@@ -26,7 +33,7 @@ use zenoh::sample::{Locality, SampleKind};
 use zenoh::Wait;
 
 use navrl::config::{check_remote_files, ConfigLoader, LinkMode, Side};
-use navrl::protocol::{self, channels};
+use navrl::protocol::{self, channels, EvalReportPublisher, EvalRequestSubscriber};
 
 use crate::link::{self, check_endpoints, key, Announcement, LinkError, Role, Security};
 use crate::local::{LearnerPorts, LocalError};
@@ -138,6 +145,75 @@ impl Hosts {
     }
 }
 
+/// Relays the learner's requests for actor hosts' actors to their hosts, and the hosts'
+/// reports to the learner. Failures on the link are logged and left to the learner's timeout.
+#[allow(clippy::too_many_arguments)]
+fn relay_evaluations(
+    session: &zenoh::Session,
+    run_id: &str,
+    hosts: &Hosts,
+    requests: &mut EvalRequestSubscriber,
+    relayed: &mut EvalReportPublisher,
+    reports: &std::sync::mpsc::Receiver<zenoh::sample::Sample>,
+    max_episodes: usize,
+    stats: &mut Stats,
+) {
+    loop {
+        let r = match requests.next() {
+            Ok(Some(r)) => r,
+            Ok(None) => break,
+            Err(e) => {
+                tracing::warn!("{e}");
+                continue;
+            }
+        };
+        // Requests for the learner's own actors are theirs to take.
+        if r.spec.actor_id < hosts.local_actors {
+            continue;
+        }
+        let host = hosts.by_tag.values().find(|h| h.holds(r.spec.actor_id));
+        let Some(host) = host.filter(|h| h.evaluates) else {
+            // No host of this id runs evaluations (it left, or its actors are not real ones).
+            let declined = navrl::protocol::EvalReportHeader::declined(r.spec.request_id, r.spec.actor_id);
+            if let Err(e) = relayed.relay(&declined, &[]) {
+                tracing::warn!("{e}");
+            }
+            continue;
+        };
+        let msg = crate::wire::encode_eval_request(r.header(), r.weights());
+        let k = key(run_id, &format!("eval-requests/{}", host.tag));
+        stats.eval_requests += 1;
+        tracing::debug!(actor = r.spec.actor_id, request = r.spec.request_id, host = host.tag, "evaluation request relayed");
+        // A request is megabytes of weights: a thread of its own, so that a congested link
+        // never holds up the trajectories.
+        let session = session.clone();
+        std::thread::spawn(move || {
+            if let Err(e) = session.put(&k, msg).congestion_control(CongestionControl::Block).wait() {
+                tracing::warn!("{}", LinkError::Io { op: "put", key: k, reason: e.to_string() });
+            }
+        });
+    }
+    while let Ok(s) = reports.try_recv() {
+        let tag = s.key_expr().as_str().rsplit('/').next().unwrap_or_default().to_owned();
+        let msg = s.payload().to_bytes();
+        let checked = crate::wire::decode_eval_report(&msg, max_episodes).map_err(|e| e.to_string()).and_then(|(h, records)| match hosts.by_tag.get(&tag) {
+            Some(host) if host.holds(h.actor_id) => Ok((h, records)),
+            Some(host) => Err(format!("actor id {} is outside the host's {}..{}", h.actor_id, host.first, host.first + host.count)),
+            None => Err("the host announced no actor ids".into()),
+        });
+        match checked {
+            Ok((h, records)) => match relayed.relay(&h, &records) {
+                Ok(_) => stats.eval_reports += 1,
+                Err(e) => tracing::warn!("{e}"),
+            },
+            Err(why) => {
+                stats.refused_eval_reports += 1;
+                tracing::error!(host = tag, "refused an evaluation report from an actor host: {why}");
+            }
+        }
+    }
+}
+
 pub fn run(a: &LearnerArgs) -> Result<()> {
     let stop = navrl::process::stop_flag().context("installing signal handlers")?;
     // The learner asks the kernel for SIGUSR2 when it dies: then the run is not over.
@@ -169,6 +245,14 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     let scope = protocol::secret::scope(&a.run_id, &protocol::secret::secret_from_env()?);
     let ports = LearnerPorts::new(&node, &channels::trajectory_channel(&cfg, &scope), &channels::weights_channel(&cfg, &scope, weights_len))?;
 
+    let eval_ch = channels::eval_channel(&cfg, &scope, weights_len);
+    let mut evals = if cfg.distributed.eval_on_actors {
+        // The report publisher's own actor id is never used: relayed reports keep theirs.
+        Some((EvalRequestSubscriber::every_actor(&node, &eval_ch)?, EvalReportPublisher::new(&node, &eval_ch, u32::MAX)?))
+    } else {
+        None
+    };
+
     let session = link::open(Role::Listen { endpoints: &listen, run_id: &a.run_id, hosts: &allowed }, &security)?;
     let (kt, kw, kc, kl, ke, ka) = (
         key(&a.run_id, "trajectories/*"),
@@ -183,6 +267,15 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     // (A channel of our own rather than Zenoh's FifoChannel: dropping its receiver at shutdown
     // releases a callback blocked on a full queue quietly, so the session can close.)
     let (traj_tx, traj_rx) = std::sync::mpsc::sync_channel::<zenoh::sample::Sample>(16);
+    let (report_tx, report_rx) = std::sync::mpsc::sync_channel::<zenoh::sample::Sample>(16);
+    let kr = key(&a.run_id, "eval-reports/*");
+    let reports = session
+        .declare_subscriber(&kr)
+        .callback(move |s| {
+            let _ = report_tx.send(s);
+        })
+        .wait()
+        .map_err(declare_err("subscriber", &kr))?;
     let trajectories = session
         .declare_subscriber(&kt)
         .callback(move |s| {
@@ -276,6 +369,9 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
             }
             next = if batch < 32 { traj_rx.try_recv().ok() } else { None };
         }
+        if let Some((requests, relayed)) = evals.as_mut() {
+            relay_evaluations(&session, &a.run_id, &hosts, requests, relayed, &report_rx, eval_ch.max_episodes, &mut stats);
+        }
         if last_write.elapsed() > Duration::from_secs(1) {
             stats.foreign_writes = foreign.load(Ordering::Relaxed);
             stats.write();
@@ -283,7 +379,7 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
         }
     }
     // No more trajectories: this unblocks Zenoh's receiving side if the queue was full.
-    drop(traj_rx);
+    drop((traj_rx, report_rx));
     // The learner stops its bridge only when the run is over: tell the actor hosts. A learner
     // that died (SIGKILL) did not end the run: the hosts keep their actors and wait for it to
     // come back with --resume, as they would across a broken link.
@@ -299,7 +395,7 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
     tracing::info!(trajectories = stats.trajectories, weights = stats.weights, "bridge stopped");
     // Close first: it undeclares everything, so no sample arrives for a dropped channel.
     let _ = session.close().wait();
-    drop((trajectories, config, host_tokens, guards, _token));
+    drop((trajectories, reports, config, host_tokens, guards, _token, evals));
     weights.stop();
     drop((ports, node));
     Ok(())

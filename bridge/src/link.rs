@@ -140,15 +140,16 @@ pub fn access_control(run_id: &str, hosts: &[String], subject_field: &str) -> se
                "messages": ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"],
                "key_exprs": [k("weights"), k("end"), k("config"), k("learner"), "navrl/*/learner"]}),
         json!({"id": "send", "flows": ["egress"], "permission": "allow", "messages": all, "key_exprs": [k("**"), "navrl/*/learner"]}),
-        json!({"id": "no-relay", "flows": ["egress"], "permission": "deny", "messages": ["put", "delete"], "key_exprs": [k("trajectories/**")]}),
+        json!({"id": "no-relay", "flows": ["egress"], "permission": "deny", "messages": ["put", "delete"], "key_exprs": [k("trajectories/**"), k("eval-reports/**")]}),
     ];
     let mut subjects = Vec::new();
     let mut policies = vec![json!({"id": "every-host", "rules": ["read", "send", "no-relay"], "subjects": hosts.iter().map(|h| format!("host-{h}")).collect::<Vec<_>>()})];
     for h in hosts {
-        rules.push(json!({"id": format!("own-{h}"), "flows": ["ingress"], "permission": "allow", "messages": ["put"], "key_exprs": [k(&format!("trajectories/{h}"))]}));
+        rules.push(json!({"id": format!("own-{h}"), "flows": ["ingress"], "permission": "allow", "messages": ["put"], "key_exprs": [k(&format!("trajectories/{h}")), k(&format!("eval-reports/{h}"))]}));
         rules.push(json!({"id": format!("token-{h}"), "flows": ["ingress"], "permission": "allow", "messages": ["liveliness_token"], "key_exprs": [k(&format!("actors/{h}/**"))]}));
+        rules.push(json!({"id": format!("evals-{h}"), "flows": ["ingress"], "permission": "allow", "messages": ["declare_subscriber"], "key_exprs": [k(&format!("eval-requests/{h}"))]}));
         subjects.push(json!({"id": format!("host-{h}"), subject_field: [h]}));
-        policies.push(json!({"id": format!("own-{h}"), "rules": [format!("own-{h}"), format!("token-{h}")], "subjects": [format!("host-{h}")]}));
+        policies.push(json!({"id": format!("own-{h}"), "rules": [format!("own-{h}"), format!("token-{h}"), format!("evals-{h}")], "subjects": [format!("host-{h}")]}));
     }
     json!({"enabled": true, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies})
 }
@@ -215,8 +216,11 @@ pub fn key(run_id: &str, what: &str) -> String {
 
 /// An actor host's liveliness token: its tag and the actor ids it announces
 /// (`first..first + count`), which are the only ids the learner host accepts from it.
-pub fn host_token(run_id: &str, tag: &str, first: u32, count: u32) -> String {
-    key(run_id, &format!("actors/{tag}/{first}/{count}"))
+/// The key of an actor host's token, `actors/<tag>/<first>/<count>`, with a last part
+/// `evaluates` when its actors run the learner's evaluations.
+pub fn host_token(run_id: &str, tag: &str, first: u32, count: u32, evaluates: bool) -> String {
+    let tail = if evaluates { "/evaluates" } else { "" };
+    key(run_id, &format!("actors/{tag}/{first}/{count}{tail}"))
 }
 
 /// An actor host's announcement, read back from its token's key.
@@ -225,20 +229,27 @@ pub struct Announcement {
     pub tag: String,
     pub first: u32,
     pub count: u32,
+    /// Its actors run evaluations (real actors; not the bench's or the tests' sources).
+    pub evaluates: bool,
 }
 
 impl Announcement {
-    /// Reads `navrl/<id>/actors/<tag>/<first>/<count>`; `None` for anything else (which only
-    /// a host outside access control could declare).
+    /// Reads `navrl/<id>/actors/<tag>/<first>/<count>[/evaluates]`; `None` for anything else
+    /// (which only a host outside access control could declare).
     pub fn parse(key: &str) -> Option<Announcement> {
         let mut parts = key.split('/');
-        let (Some("navrl"), Some(_), Some("actors"), Some(tag), Some(first), Some(count), None) =
-            (parts.next(), parts.next(), parts.next(), parts.next(), parts.next(), parts.next(), parts.next())
+        let (Some("navrl"), Some(_), Some("actors"), Some(tag), Some(first), Some(count), last, None) =
+            (parts.next(), parts.next(), parts.next(), parts.next(), parts.next(), parts.next(), parts.next(), parts.next())
         else {
             return None;
         };
+        let evaluates = match last {
+            None => false,
+            Some("evaluates") => true,
+            Some(_) => return None,
+        };
         let (first, count) = (first.parse::<u32>().ok()?, count.parse::<u32>().ok()?);
-        (navrl::config::host_tag(tag) && count > 0 && first.checked_add(count).is_some()).then(|| Announcement { tag: tag.to_owned(), first, count })
+        (navrl::config::host_tag(tag) && count > 0 && first.checked_add(count).is_some()).then(|| Announcement { tag: tag.to_owned(), first, count, evaluates })
     }
 
     /// Whether `id` is one of this host's actor ids.
@@ -258,11 +269,12 @@ mod tests {
 
     #[test]
     fn a_host_token_reads_back_and_malformed_ones_are_refused() {
-        let a = Announcement::parse(&host_token("r1", "lab-2", 100, 3)).unwrap();
-        assert_eq!(a, Announcement { tag: "lab-2".into(), first: 100, count: 3 });
+        let a = Announcement::parse(&host_token("r1", "lab-2", 100, 3, false)).unwrap();
+        assert_eq!(a, Announcement { tag: "lab-2".into(), first: 100, count: 3, evaluates: false });
+        assert!(Announcement::parse(&host_token("r1", "lab-2", 100, 3, true)).unwrap().evaluates);
         assert!(a.holds(100) && a.holds(102) && !a.holds(103) && !a.holds(99));
         assert!(a.overlaps(102, 5) && a.overlaps(0, 101) && !a.overlaps(103, 1) && !a.overlaps(0, 100));
-        for bad in ["navrl/r1/actors/lab-2", "navrl/r1/actors/lab-2/100", "navrl/r1/actors/lab 2/1/1", "navrl/r1/actors/h/1/0", "navrl/r1/actors/h/4294967295/2", "navrl/r1/actors/h/1/2/3", "navrl/r1/weights/h/1/2"] {
+        for bad in ["navrl/r1/actors/lab-2", "navrl/r1/actors/lab-2/100", "navrl/r1/actors/lab 2/1/1", "navrl/r1/actors/h/1/0", "navrl/r1/actors/h/4294967295/2", "navrl/r1/actors/h/1/2/3", "navrl/r1/actors/h/1/2/evaluates/4", "navrl/r1/weights/h/1/2"] {
             assert_eq!(Announcement::parse(bad), None, "{bad}");
         }
     }
@@ -272,7 +284,8 @@ mod tests {
         let acl = access_control("r1", &["a".into(), "b".into()], "cert_common_names");
         let rule = |id: &str| acl["rules"].as_array().unwrap().iter().find(|r| r["id"] == id).unwrap().clone();
         assert_eq!(acl["default_permission"], "deny");
-        assert_eq!(rule("own-a")["key_exprs"], serde_json::json!(["navrl/r1/trajectories/a"]));
+        assert_eq!(rule("own-a")["key_exprs"], serde_json::json!(["navrl/r1/trajectories/a", "navrl/r1/eval-reports/a"]));
+        assert_eq!(rule("evals-b")["key_exprs"], serde_json::json!(["navrl/r1/eval-requests/b"]));
         assert_eq!(rule("token-b")["key_exprs"], serde_json::json!(["navrl/r1/actors/b/**"]));
         let read = rule("read");
         assert!(!read["messages"].as_array().unwrap().iter().any(|m| m == "put" || m == "liveliness_token"), "reading rights never include writes: {read}");

@@ -62,6 +62,12 @@ pub struct Stats {
     pub hosts: BTreeMap<String, (u32, u32)>,
     /// Actor processes restarted (actor host only).
     pub actor_restarts: u64,
+    /// Evaluation requests relayed to actor hosts (learner's host) or to this host's actors
+    /// (actor host), and their reports relayed back.
+    pub eval_requests: u64,
+    pub eval_reports: u64,
+    /// Learner's host only: reports refused (malformed, or for an actor id outside the host's).
+    pub refused_eval_reports: u64,
     pub seconds: f64,
     pub by_actor: BTreeMap<u32, ActorCount>,
     #[serde(skip)]
@@ -78,6 +84,9 @@ impl Stats {
             trajectories: 0,
             trajectory_bytes: 0,
             weights: 0,
+            eval_requests: 0,
+            eval_reports: 0,
+            refused_eval_reports: 0,
             weights_bytes: 0,
             weights_version: 0,
             refused: 0,

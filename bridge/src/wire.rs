@@ -2,7 +2,9 @@
 //! [`TrajectoryHeader`] followed by only the *valid* parts of its payload (the view slots in
 //! use, the `steps` step records, the goal view, the `steps + 1` state views); the receiving
 //! host puts each part back at its fixed offset in a full-length loan. A weights sample is its
-//! 48-byte [`WeightsHeader`] followed by the f32 parameters.
+//! 48-byte [`WeightsHeader`] followed by the f32 parameters. An evaluation request is its
+//! 64-byte [`EvalRequestHeader`] followed by the f32 weights it evaluates; an evaluation report
+//! its 112-byte [`EvalReportHeader`] followed by one 20-byte [`EvalEpisode`] per episode.
 //!
 //! Actors on an actor host never leave out pixels: the learner's views-held list is not
 //! relayed, so every view crosses the link in full.
@@ -14,7 +16,10 @@
 
 use core::mem::size_of;
 
-use navrl::protocol::{check_layout, check_weights_layout, LayoutError, TrajectoryHeader, TrajectoryShape, WeightsHeader};
+use navrl::protocol::{
+    check_eval_report_layout, check_eval_request_layout, check_layout, check_weights_layout, EvalEpisode, EvalReportHeader, EvalRequestHeader, EvalSpec, LayoutError,
+    TrajectoryHeader, TrajectoryShape, WeightsHeader,
+};
 
 /// Why a message from the link was refused.
 #[derive(Debug, thiserror::Error)]
@@ -131,6 +136,62 @@ pub fn decode_weights(msg: &[u8]) -> Result<(WeightsHeader, &[u8]), WireError> {
     Ok((h, body))
 }
 
+fn as_bytes<T: Copy>(v: &[T]) -> &[u8] {
+    // SAFETY: used for f32 and `EvalEpisode` (repr(C), explicit padding), so every byte is
+    // initialised; a u8 view has no alignment requirement.
+    unsafe { core::slice::from_raw_parts(v.as_ptr().cast::<u8>(), size_of_val(v)) }
+}
+
+/// Encodes an evaluation request: its header as the learner sent it, then its weights.
+pub fn encode_eval_request(header: &EvalRequestHeader, weights: &[f32]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(size_of::<EvalRequestHeader>() + size_of_val(weights));
+    out.extend_from_slice(header_bytes(header));
+    out.extend_from_slice(as_bytes(weights));
+    out
+}
+
+/// Reads and checks an evaluation request of `weights_len` parameters: its spec and weights.
+pub fn decode_eval_request(msg: &[u8], weights_len: usize) -> Result<(EvalSpec, Vec<f32>), WireError> {
+    let h: EvalRequestHeader = read_header(msg, "evaluation request")?;
+    let body = &msg[size_of::<EvalRequestHeader>()..];
+    let expected = size_of::<EvalRequestHeader>() + weights_len * size_of::<f32>();
+    if msg.len() != expected {
+        return Err(WireError::Length { what: "evaluation request", found: msg.len(), expected });
+    }
+    let layout = |source| WireError::Layout { what: "evaluation request", source };
+    check_eval_request_layout(&h, weights_len).map_err(layout)?;
+    let spec = h.spec().ok_or(LayoutError::Value { field: "split", value: h.split as u32 }).map_err(layout)?;
+    let weights = body.chunks_exact(4).map(|c| f32::from_ne_bytes(c.try_into().expect("4 bytes"))).collect();
+    Ok((spec, weights))
+}
+
+/// Encodes an evaluation report: its header as the actor sent it, then its records.
+pub fn encode_eval_report(header: &EvalReportHeader, records: &[EvalEpisode]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(size_of::<EvalReportHeader>() + size_of_val(records));
+    out.extend_from_slice(header_bytes(header));
+    out.extend_from_slice(as_bytes(records));
+    out
+}
+
+/// Reads and checks an evaluation report of at most `max_episodes` records: its header and
+/// records, every record's outcome a known one.
+pub fn decode_eval_report(msg: &[u8], max_episodes: usize) -> Result<(EvalReportHeader, Vec<EvalEpisode>), WireError> {
+    let h: EvalReportHeader = read_header(msg, "evaluation report")?;
+    let n = (h.episodes as usize).min(max_episodes);
+    let expected = size_of::<EvalReportHeader>() + n * size_of::<EvalEpisode>();
+    if msg.len() != expected || h.episodes as usize > max_episodes {
+        return Err(WireError::Length { what: "evaluation report", found: msg.len(), expected });
+    }
+    let layout = |source| WireError::Layout { what: "evaluation report", source };
+    check_eval_report_layout(&h, n).map_err(layout)?;
+    let body = &msg[size_of::<EvalReportHeader>()..];
+    let records: Vec<EvalEpisode> = body.chunks_exact(size_of::<EvalEpisode>()).map(|c| read_header::<EvalEpisode>(c, "evaluation record")).collect::<Result<_, _>>()?;
+    if let Some(bad) = records.iter().find(|e| e.score().is_none()) {
+        return Err(layout(LayoutError::Value { field: "outcome", value: bad.outcome as u32 }));
+    }
+    Ok((h, records))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -212,6 +273,61 @@ mod tests {
         assert_eq!(back, flat);
         assert!(decode_weights(&msg[..msg.len() - 4]).is_err());
         assert!(decode_weights(&msg[..msg.len() - 1]).is_err());
+    }
+
+    #[test]
+    fn evaluation_requests_and_reports_cross_unchanged_and_broken_ones_are_refused() {
+        use navrl::protocol::{EVAL_REPORT_MAGIC, EVAL_REQUEST_MAGIC};
+        let h = EvalRequestHeader {
+            magic: EVAL_REQUEST_MAGIC,
+            layout_version: LAYOUT_VERSION,
+            header_size: size_of::<EvalRequestHeader>() as u32,
+            actor_id: 7,
+            request_id: 3,
+            salt: 100,
+            weights_version: 9,
+            at_episodes: 100,
+            len: 3,
+            episodes: 2,
+            split: navrl::protocol::split_code(navrl::env::Split::TRAIN),
+            greedy: 1,
+            _pad: [0; 2],
+        };
+        let flat = [1.0f32, -2.5, 3.25];
+        let msg = encode_eval_request(&h, &flat);
+        let (spec, w) = decode_eval_request(&msg, 3).unwrap();
+        assert_eq!((spec.actor_id, spec.request_id, spec.salt, spec.episodes, spec.greedy, spec.at_episodes), (7, 3, 100, 2, true, 100));
+        assert_eq!(w, flat);
+        assert!(decode_eval_request(&msg, 4).is_err(), "another network's size");
+        assert!(decode_eval_request(&msg[..msg.len() - 4], 3).is_err());
+        let mut bad = msg.clone();
+        bad[0] ^= 0xff;
+        assert!(matches!(decode_eval_request(&bad, 3), Err(WireError::Layout { .. })));
+
+        let r = EvalReportHeader {
+            magic: EVAL_REPORT_MAGIC,
+            layout_version: LAYOUT_VERSION,
+            header_size: size_of::<EvalReportHeader>() as u32,
+            actor_id: 7,
+            request_id: 3,
+            entropy_sum: 1.5,
+            steps: 9,
+            episodes: 2,
+            ..Default::default()
+        };
+        let records = [
+            EvalEpisode { episode_return: 9.97, length: 3, start: 1, goal: 4, success: 1, outcome: 2, _pad: [0; 2] },
+            EvalEpisode { episode_return: -5.06, length: 6, start: 2, goal: 0, success: 0, outcome: 1, _pad: [0; 2] },
+        ];
+        let msg = encode_eval_report(&r, &records);
+        let (got, back) = decode_eval_report(&msg, 50).unwrap();
+        assert_eq!((got, back.as_slice()), (r, &records[..]));
+        assert!(decode_eval_report(&msg, 1).is_err(), "more records than the run's longest evaluation");
+        assert!(decode_eval_report(&msg[..msg.len() - 1], 50).is_err());
+        let mut bad = msg.clone();
+        let at = size_of::<EvalReportHeader>() + 17;
+        bad[at] = 9;
+        assert!(matches!(decode_eval_report(&bad, 50), Err(WireError::Layout { .. })), "an unknown outcome");
     }
 
     /// The decoders against random and mutated bytes: they never panic, never allocate (a

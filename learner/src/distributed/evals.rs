@@ -1,12 +1,13 @@
 //! Evaluations on the actors (`distributed.eval_on_actors`): the learner hands each periodic
-//! evaluation, and each final test split, whole to one local actor with the weights of its
-//! evaluation point, and trains on while it runs.
+//! evaluation, and each final test split, whole to one actor (local, or on an actor host) with
+//! the weights of its evaluation point, and trains on while it runs.
 //!
 //! - One evaluation never spans actors: its episodes run in one batch that shrinks as they end,
 //!   as in the learner, so the same weights give the same bits (a batch of one row differs
 //!   from a row of a larger batch in libtorch).
-//! - Requests go round-robin over the local actors; an actor with a request outstanding is
-//!   excused from the round (round.rs) until it reports.
+//! - Requests go round-robin over the local actors and the actor hosts' actors heard from
+//!   lately (the learner host's bridge relays theirs); a local actor with a request
+//!   outstanding is excused from the round (round.rs) until it reports.
 //! - A request whose actor died (the supervisor restarted it) or that is not answered in time
 //!   is issued again to the next actor (the result is the same: same weights, same seed); after
 //!   [`MAX_ATTEMPTS`] tries the learner evaluates the kept weights itself. In time means within
@@ -76,7 +77,9 @@ struct Pending {
 
 /// Evaluations handed to actors, and those waiting for one.
 pub struct Evals {
+    /// The local actors first, then the actor hosts' actors heard from lately.
     actors: Vec<u32>,
+    local: usize,
     next_actor: usize,
     next_request: u64,
     jobs: BTreeMap<Job, Pending>,
@@ -88,12 +91,16 @@ pub struct Evals {
     answered: BTreeMap<u32, Duration>,
     /// Actors no request is given to while another can take it (stragglers).
     avoid: std::collections::BTreeSet<u32>,
+    /// Actor hosts' actors that declined a request: never given another.
+    declining: std::collections::BTreeSet<u32>,
 }
 
 impl Evals {
     pub fn new(actors: impl IntoIterator<Item = u32>, max_episode_steps: u32, queue: usize) -> Evals {
+        let actors: Vec<u32> = actors.into_iter().collect();
         Evals {
-            actors: actors.into_iter().collect(),
+            local: actors.len(),
+            actors,
             next_actor: 0,
             next_request: 1,
             jobs: BTreeMap::new(),
@@ -102,7 +109,20 @@ impl Evals {
             queue: queue.max(1),
             answered: BTreeMap::new(),
             avoid: Default::default(),
+            declining: Default::default(),
         }
+    }
+
+    /// The actor hosts' actors that may be given evaluations besides the local ones (those
+    /// heard from lately); a job issued to one that drops out expires as any other.
+    pub fn set_remote(&mut self, remote: impl IntoIterator<Item = u32>) {
+        self.actors.truncate(self.local);
+        for id in remote {
+            if !self.actors.contains(&id) && !self.declining.contains(&id) {
+                self.actors.push(id);
+            }
+        }
+        self.next_actor %= self.actors.len().max(1);
     }
 
     pub fn add(&mut self, job: Job, work: Work) {
@@ -182,6 +202,24 @@ impl Evals {
             *longest = (*longest).max(took);
         }
         Some(job)
+    }
+
+    /// `actor` declined request `request_id` (it runs no evaluations): the job is issued again
+    /// at once, and `actor` is never given another.
+    pub fn declined(&mut self, request_id: u64, actor: u32) {
+        self.declining.insert(actor);
+        if let Some(pos) = self.actors[self.local..].iter().position(|&a| a == actor) {
+            self.actors.remove(self.local + pos);
+        }
+        self.next_actor %= self.actors.len().max(1);
+        let Some(&job) = self.requests.get(&request_id) else { return };
+        if let Some(p) = self.jobs.get_mut(&job) {
+            if p.issued.is_some_and(|(a, _)| a == actor) {
+                p.issued = None;
+                // A decline is not a try: the job keeps its tries for actors that evaluate.
+                p.tried.retain(|&a| a != actor);
+            }
+        }
     }
 
     /// Whether requests avoid `actor` while another actor can take them.
@@ -307,6 +345,27 @@ mod tests {
         q.done(400, summary(0.4));
         assert_eq!(q.ready().len(), 1);
         assert_eq!(q.oldest(), Some(500));
+    }
+
+    #[test]
+    fn actor_hosts_actors_take_turns_and_one_that_declines_is_never_asked_again() {
+        let t0 = Instant::now();
+        let mut e = Evals::new([0, 1], 12, 2);
+        e.set_remote([100, 101]);
+        assert_eq!(e.actors, [0, 1, 100, 101]);
+        e.set_remote([101, 0]);
+        assert_eq!(e.actors, [0, 1, 101], "a local id is not added twice; 100 went quiet");
+        e.add(Job::Row(100), work(50));
+        let id = issue_by_hand(&mut e, Job::Row(100), 101, t0);
+        e.declined(id, 101);
+        let p = &e.jobs[&Job::Row(100)];
+        assert!(p.issued.is_none() && p.tried.is_empty(), "waiting again, with every try left");
+        assert_eq!(e.actors, [0, 1]);
+        e.set_remote([100, 101]);
+        assert_eq!(e.actors, [0, 1, 100], "101 declined: never again");
+        // A local actor is never dropped by a decline.
+        e.declined(id, 0);
+        assert_eq!(e.actors, [0, 1, 100]);
     }
 
     #[test]

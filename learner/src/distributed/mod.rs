@@ -101,7 +101,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let weights_len = weights::flat_len(&trainer.acer.model.vs);
     let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, &scope, weights_len))?;
     publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes)?;
-    // Evaluations on the local actors (remote hosts' actors never get one).
+    // Evaluations on the actors: the local ones, and actor hosts' actors heard from lately.
     let mut on_actors = if cfg.distributed.eval_on_actors {
         let ch = channels::eval_channel(cfg, &scope, weights_len);
         Some(OnActors {
@@ -145,6 +145,10 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut round = Round::new(0..a.actors, cfg.distributed.trajectories_per_version, split.shares_ahead);
     round.published(trainer.acer.version);
     let mut watch = Watch::new(cfg.distributed.straggler_timeout_s, cfg.distributed.hung_actor_timeout_s);
+    // Actor hosts' actors by when their last trajectory came: those heard within the straggler
+    // timeout may be given evaluations.
+    let mut remote_heard: std::collections::BTreeMap<u32, Instant> = Default::default();
+    let remote_silence = Duration::from_secs_f64(f64::from(cfg.distributed.straggler_timeout_s).max(1.0));
     while !trainer.done() && !stop.load(Ordering::Relaxed) {
         if subscriber.wait(Duration::from_millis(200))? == WaitOutcome::Ready {
             last_arrival = Instant::now();
@@ -153,6 +157,9 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
                     Ok(Some(t)) => {
                         let m = t.meta();
                         round.arrived(m.actor_id, m.policy_version);
+                        if m.actor_id >= a.actors {
+                            remote_heard.insert(m.actor_id, Instant::now());
+                        }
                         watch.heard(m.actor_id, &mut round);
                         trainer.ingest(&t);
                     }
@@ -238,8 +245,9 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             if let Some(h) = &held {
                 h.update_connections()?;
             }
-            if let Some(o) = &on_actors {
+            if let Some(o) = on_actors.as_mut() {
                 o.requests.update_connections()?;
+                o.evals.set_remote(remote_heard.iter().filter(|(_, t)| t.elapsed() < remote_silence).map(|(&id, _)| id));
             }
             last_connections = Instant::now();
         }
@@ -350,6 +358,11 @@ impl OnActors {
             match self.reports.receive() {
                 Ok(Some(r)) => {
                     reported.push(r.header.actor_id);
+                    if r.header.episodes == 0 {
+                        // Declined (an actor host whose actors run no evaluations): elsewhere, at once.
+                        self.evals.declined(r.header.request_id, r.header.actor_id);
+                        continue;
+                    }
                     let Some(job) = self.evals.reported(r.header.request_id) else { continue };
                     let summary = r.summary().context("an evaluation report with an unknown outcome")?;
                     tracing::debug!(?job, actor = r.header.actor_id, "evaluation reported");

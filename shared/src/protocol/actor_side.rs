@@ -408,15 +408,26 @@ impl WeightsSample {
     }
 }
 
-/// An actor's end of the evaluation requests: it takes those addressed to it.
+/// An actor's end of the evaluation requests: it takes those addressed to it. The learner
+/// host's bridge takes every request (to relay those of actor hosts' actors).
 pub struct EvalRequestSubscriber {
     subscriber: Subscriber<ipc::Service, [f32], EvalRequestHeader>,
     name: String,
-    actor_id: u32,
+    /// `None`: every request.
+    actor_id: Option<u32>,
 }
 
 impl EvalRequestSubscriber {
     pub fn new(node: &IpcNode, channel: &EvalChannel, actor_id: u32) -> Result<Self, OpenError> {
+        Self::open(node, channel, Some(actor_id))
+    }
+
+    /// A subscriber that takes the requests of every actor (the learner host's bridge).
+    pub fn every_actor(node: &IpcNode, channel: &EvalChannel) -> Result<Self, OpenError> {
+        Self::open(node, channel, None)
+    }
+
+    fn open(node: &IpcNode, channel: &EvalChannel, actor_id: Option<u32>) -> Result<Self, OpenError> {
         let service = eval_request_service(node, channel)?;
         let name = service.name().to_string();
         let subscriber = service
@@ -435,7 +446,7 @@ impl EvalRequestSubscriber {
             let sample = self.subscriber.receive().map_err(|source| ReceiveError::Receive { service: self.name.clone(), source })?;
             let Some(sample) = sample else { return Ok(None) };
             let h = *sample.user_header();
-            if h.actor_id != self.actor_id {
+            if self.actor_id.is_some_and(|id| h.actor_id != id) {
                 continue;
             }
             let layout = |source| ReceiveError::Layout { service: self.name.clone(), source };
@@ -458,6 +469,11 @@ pub struct EvalRequest {
 impl EvalRequest {
     pub fn weights(&self) -> &[f32] {
         self.sample.payload()
+    }
+
+    /// The request's header as it was sent (the bridges relay it unchanged).
+    pub fn header(&self) -> &EvalRequestHeader {
+        self.sample.user_header()
     }
 }
 
@@ -493,6 +509,18 @@ impl EvalReportPublisher {
         let mut sample = self.publisher.loan_slice_uninit(records.len()).map_err(|source| SendError::Loan { service: self.name.clone(), source })?;
         *sample.user_header_mut() = EvalReportHeader::new(request_id, self.actor_id, records.len(), r.entropy_sum, r.steps, &r.draws);
         let sample = sample.write_from_slice(&records);
+        sample.send().map_err(|source| SendError::Send { service: self.name.clone(), source })
+    }
+
+    /// Sends a report another actor made (the learner host's bridge relays an actor host's
+    /// reports), its header unchanged.
+    pub fn relay(&mut self, header: &EvalReportHeader, records: &[EvalEpisode]) -> Result<usize, SendError> {
+        if records.len() > self.max {
+            return Err(SendError::Length { service: self.name.clone(), what: "evaluation report", found: records.len(), expected: self.max });
+        }
+        let mut sample = self.publisher.loan_slice_uninit(records.len()).map_err(|source| SendError::Loan { service: self.name.clone(), source })?;
+        *sample.user_header_mut() = *header;
+        let sample = sample.write_from_slice(records);
         sample.send().map_err(|source| SendError::Send { service: self.name.clone(), source })
     }
 }

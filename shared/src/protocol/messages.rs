@@ -308,6 +308,12 @@ impl EvalEpisode {
 }
 
 impl EvalReportHeader {
+    /// A report of no episodes on a request that asked for some: `actor_id` cannot run it
+    /// (an actor host without evaluations), and the learner issues it elsewhere at once.
+    pub fn declined(request_id: u64, actor_id: u32) -> Self {
+        Self::new(request_id, actor_id, 0, 0.0, 0, &Default::default())
+    }
+
     /// The header of a report on `request_id` by `actor_id`; the draws' goals travel in the
     /// episodes' records.
     pub fn new(request_id: u64, actor_id: u32, episodes: usize, entropy_sum: f64, steps: u64, draws: &crate::env::DrawLog) -> Self {
