@@ -288,7 +288,9 @@ fn an_actor_with_another_layout_is_refused_clearly() {
     // A process of the same user can read the secret from an actor's environment (the threat
     // model says so); with it, the other layout is what refuses it.
     let secret = run_secret(actor_pids(&dir)[0]);
-    let out = Command::new(root().join("target/release/actor"))
+    // The actor binary of the same build as the learner (cargo puts both in one folder).
+    let actor = Path::new(env!("CARGO_BIN_EXE_learner")).with_file_name("actor");
+    let out = Command::new(actor)
         .args(["--config", other.to_str().unwrap(), "--run-id", &id, "--actor-id", "7"])
         .env(navrl::protocol::secret::RUN_SECRET_ENV, &secret)
         .output()

@@ -93,6 +93,8 @@ pub struct Evals {
     avoid: std::collections::BTreeSet<u32>,
     /// Actor hosts' actors that declined a request: never given another.
     declining: std::collections::BTreeSet<u32>,
+    /// Local actors heard from since they (re)started.
+    heard: std::collections::BTreeSet<u32>,
 }
 
 impl Evals {
@@ -110,6 +112,7 @@ impl Evals {
             answered: BTreeMap::new(),
             avoid: Default::default(),
             declining: Default::default(),
+            heard: Default::default(),
         }
     }
 
@@ -147,11 +150,11 @@ impl Evals {
     pub fn issue(&mut self, publisher: &mut EvalRequestPublisher) -> Result<(), SendError> {
         let waiting: Vec<Job> = self.jobs.iter().filter(|(_, p)| p.issued.is_none() && p.tried.len() < MAX_ATTEMPTS as usize).map(|(j, _)| *j).collect();
         for job in waiting {
-            if self.outstanding() >= self.queue || self.actors.is_empty() {
+            if self.outstanding() >= self.queue {
                 break;
             }
             let n = self.actors.len();
-            let pick = self.pick(&self.jobs[&job].tried);
+            let Some(pick) = self.pick(&self.jobs[&job].tried) else { break };
             self.next_actor = (pick + 1) % n;
             let actor = self.actors[pick];
             let request_id = self.next_request;
@@ -178,13 +181,24 @@ impl Evals {
     }
 
     /// The position of the actor a job goes to next, counting on from the last one given a
-    /// job: one it has not tried and not avoided, else one not avoided, else one not tried.
-    fn pick(&self, tried: &[u32]) -> usize {
+    /// job, among those that can take one (see [`Evals::heard`]): one it has not tried and not
+    /// avoided, else one not avoided, else one not tried, else any; `None` when none can.
+    fn pick(&self, tried: &[u32]) -> Option<usize> {
         let n = self.actors.len();
-        let order = || (0..n).map(|k| (self.next_actor + k) % n);
+        let order = || (0..n).map(|k| (self.next_actor + k) % n).filter(|&i| i >= self.local || self.heard.contains(&self.actors[i]));
         let fresh = |i: &usize| !tried.contains(&self.actors[*i]);
         let free = |i: &usize| !self.avoid.contains(&self.actors[*i]);
-        order().find(|i| fresh(i) && free(i)).or_else(|| order().find(free)).or_else(|| order().find(fresh)).unwrap_or(self.next_actor % n)
+        order().find(|i| fresh(i) && free(i)).or_else(|| order().find(free)).or_else(|| order().find(fresh)).or_else(|| order().next())
+    }
+
+    /// A local actor sent a trajectory: it is running and subscribed to the requests, which
+    /// keep no history, so only from now on may it be given one (a request published before
+    /// an actor subscribed would be lost and cost its whole timeout). Actor hosts' actors are
+    /// given requests only while heard from ([`Evals::set_remote`]).
+    pub fn heard(&mut self, actor: u32) {
+        if !self.heard.contains(&actor) {
+            self.heard.insert(actor);
+        }
     }
 
     /// Takes in a report: the job it answers, if that job is still open (a second answer of a
@@ -240,8 +254,10 @@ impl Evals {
         }
     }
 
-    /// `actor` was restarted: what it was running is issued again (to another actor first).
+    /// `actor` was restarted: what it was running is issued again (to another actor first),
+    /// and it gets none until it is heard again.
     pub fn restarted(&mut self, actor: u32) {
+        self.heard.remove(&actor);
         for (job, p) in self.jobs.iter_mut() {
             if p.issued.is_some_and(|(a, _)| a == actor) {
                 tracing::warn!(?job, actor, "the actor evaluating died; issuing the evaluation again");
@@ -421,16 +437,30 @@ mod tests {
     #[test]
     fn requests_go_round_robin_to_untried_actors_and_avoid_stragglers() {
         let mut e = Evals::new([0, 1, 2], 12, 2);
-        assert_eq!(e.pick(&[]), 0);
-        assert_eq!(e.pick(&[0]), 1);
+        [0, 1, 2].into_iter().for_each(|a| e.heard(a));
+        assert_eq!(e.pick(&[]), Some(0));
+        assert_eq!(e.pick(&[0]), Some(1));
         e.avoid(1, true);
-        assert_eq!(e.pick(&[0]), 2, "1 is a straggler");
-        assert_eq!(e.pick(&[0, 2]), 0, "tried, but not a straggler");
+        assert_eq!(e.pick(&[0]), Some(2), "1 is a straggler");
+        assert_eq!(e.pick(&[0, 2]), Some(0), "tried, but not a straggler");
         e.avoid(0, true);
         e.avoid(2, true);
-        assert_eq!(e.pick(&[0]), 1, "every actor avoided: one not tried");
+        assert_eq!(e.pick(&[0]), Some(1), "every actor avoided: one not tried");
         e.avoid(1, false);
         e.next_actor = 2;
-        assert_eq!(e.pick(&[]), 1);
+        assert_eq!(e.pick(&[]), Some(1));
+    }
+
+    #[test]
+    fn a_local_actor_gets_requests_only_once_heard_since_it_started() {
+        let mut e = Evals::new([0, 1], 12, 2);
+        assert_eq!(e.pick(&[]), None, "no actor has spoken yet: nothing is issued");
+        e.heard(1);
+        assert_eq!(e.pick(&[]), Some(1));
+        e.heard(0);
+        e.restarted(1);
+        assert_eq!(e.pick(&[0]), Some(0), "1 restarted and is not heard yet: 0, tried or not");
+        e.set_remote([100]);
+        assert_eq!(e.pick(&[0]), Some(2), "an actor host's actor listed is one heard lately");
     }
 }

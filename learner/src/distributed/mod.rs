@@ -159,6 +159,8 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
                         round.arrived(m.actor_id, m.policy_version);
                         if m.actor_id >= a.actors {
                             remote_heard.insert(m.actor_id, Instant::now());
+                        } else if let Some(o) = on_actors.as_mut() {
+                            o.evals.heard(m.actor_id);
                         }
                         watch.heard(m.actor_id, &mut round);
                         trainer.ingest(&t);
