@@ -16,7 +16,11 @@
 //! - Otherwise acting overlaps learning: the slower of the two sets the pace, and never faster
 //!   than the host's cores can do both (acting's CPU seconds plus the learner's, one core per
 //!   libtorch thread, over the cores).
-//! - Evaluation and the rest (checkpoints, replay inserts) run in the learner, as measured.
+//! - Evaluation runs in the learner, as measured, unless it runs on the actors
+//!   (`distributed.eval_on_actors`): then the periodic evaluations are actor work beside the
+//!   acting (on the local and the remote actor cores, while the learner trains), and only the
+//!   final tests come after training, one split per actor at a time.
+//! - The rest (checkpoints, replay inserts) runs in the learner, as measured.
 //! - A GPU learner's update takes its FLOPs at the GPU's FLOP/s (a lower bound: these layers
 //!   are small, and launches and copies are not counted), and frees the CPU cores for actors
 //!   but one, which drives the GPU.
@@ -62,6 +66,8 @@ pub struct Machine {
     /// actors' shares are fewer (`trajectories_per_version` x actors), which means more
     /// iterations, so more updates, per episode.
     pub onpolicy_batch: f64,
+    /// Evaluations run on the actor processes (`distributed.eval_on_actors`, with actors).
+    pub eval_on_actors: bool,
 }
 
 /// What a protocol of some length costs, seconds.
@@ -79,6 +85,9 @@ pub struct Prediction {
 pub struct Protocol {
     pub train_episodes: f64,
     pub eval_episodes: f64,
+    /// Of `eval_episodes`: the final tests, in `test_splits` splits of equal size.
+    pub test_episodes: f64,
+    pub test_splits: f64,
 }
 
 pub fn predict(c: &Costs, m: &Machine, p: &Protocol) -> Prediction {
@@ -99,14 +108,27 @@ pub fn predict(c: &Costs, m: &Machine, p: &Protocol) -> Prediction {
         let remote_rate = (m.remote_cores * per_core).min(if c.bytes_per_episode > 0.0 { m.link_bytes_per_s / c.bytes_per_episode } else { f64::INFINITY });
         p.train_episodes / (local * per_core + remote_rate)
     };
-    let evaluation = p.eval_episodes * c.eval_per_episode;
+    let on_actors = m.eval_on_actors && m.actors > 0;
+    let (acting, evaluation, local_acting_work) = if on_actors {
+        // Periodic evaluations are actor work (the core-seconds measured in the learner), on
+        // every actor core; the tests follow training, a split per actor at a time.
+        let host_cores = if m.gpu_flops.is_some() { (m.cores - 1.0).max(1.0) } else { m.cores };
+        let local = (m.actors as f64).min(host_cores);
+        let tests = p.test_episodes * c.eval_per_episode;
+        let periodic = (p.eval_episodes - p.test_episodes).max(0.0) * c.eval_per_episode;
+        let with_evals = acting.max((acting_work + periodic) / (local + m.remote_cores));
+        let rounds = (p.test_splits / (m.actors as f64 + m.remote_cores)).ceil();
+        let local_share = local / (local + m.remote_cores);
+        (with_evals, rounds * tests / p.test_splits.max(1.0), (acting_work + periodic) * local_share)
+    } else {
+        (acting, p.eval_episodes * c.eval_per_episode, acting_work.min(acting * (m.actors as f64).min(m.cores)))
+    };
     let other = p.train_episodes * c.other_per_episode;
     let cpu_learner_takes_every_core = m.gpu_flops.is_none() && m.learner_threads as f64 >= m.cores;
     let train = if m.actors == 0 || m.shares_ahead == 0 || cpu_learner_takes_every_core {
         acting + learning
     } else {
         let learner_cores = if m.gpu_flops.is_some() { 1.0 } else { m.learner_threads as f64 };
-        let local_acting_work = acting_work.min(acting * (m.actors as f64).min(m.cores));
         acting.max(learning).max((local_acting_work + learning * learner_cores) / m.cores)
     };
     Prediction { acting, learning, evaluation, other, total: train + evaluation + other }
@@ -131,8 +153,9 @@ mod tests {
         bytes_per_episode: 100_000.0,
         flops_per_update: 4e9,
     };
-    const P: Protocol = Protocol { train_episodes: 1000.0, eval_episodes: 500.0 };
-    const LOCAL: Machine = Machine { cores: 2.0, actors: 0, remote_cores: 0.0, link_bytes_per_s: 0.0, learner_threads: 2, shares_ahead: 0, gpu_flops: None, onpolicy_batch: 4.0 };
+    const P: Protocol = Protocol { train_episodes: 1000.0, eval_episodes: 500.0, test_episodes: 200.0, test_splits: 2.0 };
+    const LOCAL: Machine =
+        Machine { cores: 2.0, actors: 0, remote_cores: 0.0, link_bytes_per_s: 0.0, learner_threads: 2, shares_ahead: 0, gpu_flops: None, onpolicy_batch: 4.0, eval_on_actors: false };
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() < 1e-9
@@ -165,6 +188,24 @@ mod tests {
         // One actor with a share of 2 halves the on-policy batch: twice the updates.
         let one = predict(&C, &Machine { actors: 1, onpolicy_batch: 2.0, ..LOCAL }, &P);
         assert!(close(one.learning, 80.0) && close(one.acting, 80.0), "{one:?}");
+    }
+
+    #[test]
+    fn evaluations_on_the_actors_are_actor_work_and_only_the_tests_follow_training() {
+        // 300 periodic episodes (6 s) join the 80 s of acting; 200 test episodes in 2 splits.
+        // 4 actors on 6 cores, 1 learner thread, 1 share ahead: acting (80 + 6) / 4 = 21.5 s,
+        // learning 40 s, cores: (86 + 40) / 6 = 21 s; the tests, one split per actor at once:
+        // 100 episodes, 2 s. Total max(21.5, 40, 21) + 2 + 1.
+        let m = Machine { cores: 6.0, actors: 4, shares_ahead: 1, learner_threads: 1, eval_on_actors: true, ..LOCAL };
+        let p = predict(&C, &m, &P);
+        assert!(close(p.acting, 21.5) && close(p.evaluation, 2.0) && close(p.total, 43.0), "{p:?}");
+        // In the learner, the 10 s of evaluation come after: 40 + 10 + 1.
+        assert!(close(predict(&C, &Machine { eval_on_actors: false, ..m }, &P).total, 51.0));
+        // One actor runs both splits one after the other: 4 s of tests.
+        let one = predict(&C, &Machine { actors: 1, ..m }, &P);
+        assert!(close(one.evaluation, 4.0) && close(one.acting, 86.0), "{one:?}");
+        // The single-process mode keeps its evaluation whatever the flag says.
+        assert!(close(predict(&C, &Machine { eval_on_actors: true, ..LOCAL }, &P).total, 131.0));
     }
 
     #[test]

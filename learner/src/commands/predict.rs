@@ -27,6 +27,11 @@ struct RunFacts {
     actors: u32,
     train_episodes: f64,
     eval_episodes: f64,
+    /// Of `eval_episodes`: the final tests' episodes per split, and the splits.
+    test_episodes: f64,
+    test_splits: f64,
+    /// Whether its actors ran its evaluations (their profiles count some).
+    eval_on_actors: bool,
     env_steps: f64,
     updates: f64,
     wall: f64,
@@ -60,6 +65,9 @@ fn read_run(dir: &Path) -> Result<RunFacts> {
         actors: actor_profiles(dir)?,
         train_episodes,
         eval_episodes,
+        test_episodes: tests,
+        test_splits: splits as f64,
+        eval_on_actors: actor_evaluations(dir)? > 0,
         env_steps: number(&s, "env_steps", &summary_path)?,
         updates: number(&s, "learner_updates", &summary_path)?,
         wall: number(&s, "wall_seconds", &summary_path)?,
@@ -81,6 +89,17 @@ fn actor_profiles(dir: &Path) -> Result<u32> {
     Ok(entries.flatten().filter(|e| e.file_name().to_string_lossy().starts_with("profile-actor-")).count() as u32)
 }
 
+/// Evaluations the actors of a distributed run ran (`measures.evaluations` of their
+/// profiles; runs from before evaluation on the actors have none).
+fn actor_evaluations(dir: &Path) -> Result<u64> {
+    let entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    let mut n = 0;
+    for e in entries.flatten().filter(|e| e.file_name().to_string_lossy().starts_with("profile-actor-")) {
+        n += read_json(&e.path())?["measures"]["evaluations"].as_u64().unwrap_or(0);
+    }
+    Ok(n)
+}
+
 impl RunFacts {
     fn seconds(&self, names: &[&str]) -> f64 {
         names.iter().map(|n| self.stages.get(*n).copied().unwrap_or(0.0)).sum()
@@ -92,7 +111,7 @@ impl RunFacts {
     }
 
     fn protocol(&self) -> Protocol {
-        Protocol { train_episodes: self.train_episodes, eval_episodes: self.eval_episodes }
+        Protocol { train_episodes: self.train_episodes, eval_episodes: self.eval_episodes, test_episodes: self.test_episodes * self.test_splits, test_splits: self.test_splits }
     }
 
     /// The machine this run ran on: this host's cores, the run's own settings.
@@ -109,6 +128,7 @@ impl RunFacts {
             shares_ahead: self.split().shares_ahead,
             gpu_flops: None,
             onpolicy_batch: onpolicy_batch(&self.cfg, self.actors),
+            eval_on_actors: self.eval_on_actors,
         }
     }
 }
@@ -208,11 +228,27 @@ pub fn run(args: &PredictArgs) -> Result<()> {
     }
 
     // The full protocol of the calibration's configuration on machines this one is not.
-    let tests = cal.eval_episodes - periodic_eval_episodes(&cal.cfg, cal.train_episodes);
-    let full = Protocol { train_episodes: args.episodes as f64, eval_episodes: periodic_eval_episodes(&cal.cfg, args.episodes as f64) + tests };
+    let tests = cal.test_episodes * cal.test_splits;
+    let full = Protocol {
+        train_episodes: args.episodes as f64,
+        eval_episodes: periodic_eval_episodes(&cal.cfg, args.episodes as f64) + tests,
+        test_episodes: tests,
+        test_splits: cal.test_splits,
+    };
     let threads = cal.cfg.learner.threads.max(1);
     let batch = onpolicy_batch(&cal.cfg, 0);
-    let base = Machine { cores, actors: 0, remote_cores: 0.0, link_bytes_per_s: 0.0, learner_threads: threads, shares_ahead: 0, gpu_flops: None, onpolicy_batch: batch };
+    // Machines with actors evaluate as the calibration's configuration says (on the actors by default).
+    let base = Machine {
+        cores,
+        actors: 0,
+        remote_cores: 0.0,
+        link_bytes_per_s: 0.0,
+        learner_threads: threads,
+        shares_ahead: 0,
+        gpu_flops: None,
+        onpolicy_batch: batch,
+        eval_on_actors: cal.cfg.distributed.eval_on_actors,
+    };
     let gpu = args.gpu_tflops * 1e12;
     let mut rows: Vec<(String, Prediction)> = vec![
         (format!("this host ({cores} cores), single-process"), predict(&costs, &base, &full)),
@@ -222,6 +258,9 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         let host = Machine { cores: n as f64 + threads as f64, actors: n, shares_ahead: 1, ..base };
         rows.push((format!("{} cores: {n} actors + the learner's {threads}, shares_ahead 1", n + threads), predict(&costs, &host, &full)));
     }
+    let host = Machine { cores: 16.0 + threads as f64, actors: 16, shares_ahead: 1, eval_on_actors: !base.eval_on_actors, ..base };
+    let where_ = if host.eval_on_actors { "on the actors" } else { "in the learner" };
+    rows.push((format!("{} cores as above, evaluation {where_}", 16 + threads), predict(&costs, &host, &full)));
     for n in [4u32, 16] {
         let host = Machine { cores: n as f64 + 1.0, actors: n, shares_ahead: 1, gpu_flops: Some(gpu), ..base };
         rows.push((format!("GPU learner ({} TFLOP/s) + {n} actor cores", args.gpu_tflops), predict(&costs, &host, &full)));
