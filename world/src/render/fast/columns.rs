@@ -146,7 +146,7 @@ pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool,
                     x += 1;
                 }
             }
-            clock.add_sky(started);
+            clock.add(|t| &mut t.sky_ms, started);
         }
         if y >= ground_rows {
             let started = clock.now();
@@ -172,7 +172,7 @@ pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool,
                     x += 1;
                 }
             }
-            clock.add_ground(started);
+            clock.add(|t| &mut t.ground_ms, started);
         }
     }
 }

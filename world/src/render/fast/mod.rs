@@ -171,7 +171,7 @@ impl FastRenderer {
         let town = Town { roads: &r.roads, scene: &r.scene, slots: &r.slots, seed: r.seed };
         let view = View::new(town, lens, &camera, &light, condition);
         let sensor = Sensor::of(condition);
-        clock.add_setup(started);
+        clock.add(|t| &mut t.setup_ms, started);
         #[cfg(target_arch = "x86_64")]
         if wide {
             // SAFETY: the CPU has AVX2 (checked at run time just above).
@@ -213,16 +213,16 @@ fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s
     let w = view.lens.width as usize;
     let started = clock.now();
     let shadows = columns::walls_and_spans(view, s);
-    clock.add_columns(started);
+    clock.add(|t| &mut t.columns_ms, started);
     columns::sky_and_ground(view, rows, shadows, s, clock);
     let started = clock.now();
     columns::cars_and_trees(view, s);
-    clock.add_objects(started);
+    clock.add(|t| &mut t.objects_ms, started);
     let started = clock.now();
     for (y, (v, px)) in s.value.chunks_exact(w).zip(out.chunks_exact_mut(w)).enumerate() {
         sensor::row(sensor, y as u32, v, px);
     }
-    clock.add_sensor(started);
+    clock.add(|t| &mut t.sensor_ms, started);
 }
 
 /// [`passes_inline`] for the baseline x86-64 (SSE2).
@@ -255,22 +255,23 @@ pub struct PassTimes {
 }
 
 impl PassTimes {
+    /// Each pass's field, in the order of the passes.
+    pub const PASSES: [fn(&mut PassTimes) -> &mut f64; 6] =
+        [|t| &mut t.setup_ms, |t| &mut t.columns_ms, |t| &mut t.sky_ms, |t| &mut t.ground_ms, |t| &mut t.objects_ms, |t| &mut t.sensor_ms];
+
     pub fn total_ms(&self) -> f64 {
-        self.setup_ms + self.columns_ms + self.sky_ms + self.ground_ms + self.objects_ms + self.sensor_ms
+        let mut t = *self;
+        Self::PASSES.iter().map(|field| *field(&mut t)).sum()
     }
 }
 
-/// Where the passes report their time. The untimed renderer's clock is a unit type whose
-/// methods are empty, so its passes compile to the code without any timing.
+/// Where the passes report their time, into one field of [`PassTimes`]. The untimed
+/// renderer's clock is a unit type whose `add` is empty, so its passes compile to the code
+/// without any timing.
 pub(crate) trait Clock {
     type Mark: Copy;
     fn now(&self) -> Self::Mark;
-    fn add_setup(&mut self, _since: Self::Mark) {}
-    fn add_columns(&mut self, _since: Self::Mark) {}
-    fn add_sky(&mut self, _since: Self::Mark) {}
-    fn add_ground(&mut self, _since: Self::Mark) {}
-    fn add_objects(&mut self, _since: Self::Mark) {}
-    fn add_sensor(&mut self, _since: Self::Mark) {}
+    fn add(&mut self, _pass: fn(&mut PassTimes) -> &mut f64, _since: Self::Mark) {}
 }
 
 pub(crate) struct Untimed;
@@ -286,32 +287,13 @@ struct Timed {
     times: PassTimes,
 }
 
-fn ms_since(t: std::time::Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
-}
-
 impl Clock for Timed {
     type Mark = std::time::Instant;
     fn now(&self) -> std::time::Instant {
         std::time::Instant::now()
     }
-    fn add_setup(&mut self, since: std::time::Instant) {
-        self.times.setup_ms += ms_since(since);
-    }
-    fn add_columns(&mut self, since: std::time::Instant) {
-        self.times.columns_ms += ms_since(since);
-    }
-    fn add_sky(&mut self, since: std::time::Instant) {
-        self.times.sky_ms += ms_since(since);
-    }
-    fn add_ground(&mut self, since: std::time::Instant) {
-        self.times.ground_ms += ms_since(since);
-    }
-    fn add_objects(&mut self, since: std::time::Instant) {
-        self.times.objects_ms += ms_since(since);
-    }
-    fn add_sensor(&mut self, since: std::time::Instant) {
-        self.times.sensor_ms += ms_since(since);
+    fn add(&mut self, pass: fn(&mut PassTimes) -> &mut f64, since: std::time::Instant) {
+        *pass(&mut self.times) += since.elapsed().as_secs_f64() * 1e3;
     }
 }
 
