@@ -60,7 +60,8 @@ pub struct BenchRow {
     pub fast: Spread,
     /// Median reference time over median fast time.
     pub speedup: f64,
-    /// Views whose two pictures were not byte-identical (0 expected).
+    /// Views whose fast pictures (the timed one and the one split by pass) were not both
+    /// byte-identical to the reference's (0 expected).
     pub differing_views: usize,
     /// The fast renderer's median milliseconds in each pass (from its timed renders).
     pub passes: PassTimes,
@@ -134,22 +135,18 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
                 let (r, img) = time_reference();
                 (r, f, img)
             };
-            differing += usize::from(img.as_raw() != &out);
+            let untimed_differs = img.as_raw() != &out;
             passes.push(fast.render_timed(pose, &condition, &mut out));
-            differing += usize::from(img.as_raw() != &out);
+            differing += usize::from(untimed_differs || img.as_raw() != &out);
             reference_ms.push(r);
             fast_ms.push(f);
         }
         let (reference, fast) = (Spread::of(reference_ms), Spread::of(fast_ms));
-        let median = |f: fn(&PassTimes) -> f64| Spread::of(passes.iter().map(f).collect()).median_ms;
-        let passes = PassTimes {
-            setup_ms: median(|p| p.setup_ms),
-            columns_ms: median(|p| p.columns_ms),
-            sky_ms: median(|p| p.sky_ms),
-            ground_ms: median(|p| p.ground_ms),
-            objects_ms: median(|p| p.objects_ms),
-            sensor_ms: median(|p| p.sensor_ms),
-        };
+        let mut median = PassTimes::default();
+        for field in PassTimes::PASSES {
+            *field(&mut median) = Spread::of(passes.iter_mut().map(|p| *field(p)).collect()).median_ms;
+        }
+        let passes = median;
         rows.push(BenchRow {
             conditions: kind.map_or("reference", Family::name).to_string(),
             views: opts.views.max(1),
