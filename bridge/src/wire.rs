@@ -41,7 +41,7 @@ pub enum WireError {
 
 /// Raw bytes of a `repr(C)` header without padding.
 fn header_bytes<H: Copy>(h: &H) -> &[u8] {
-    // SAFETY: both header types are repr(C) with explicit padding fields (their size is
+    // SAFETY: every header type here is repr(C) with explicit padding fields (their sizes are
     // asserted in `navrl::protocol`), so every byte is initialised.
     unsafe { core::slice::from_raw_parts((h as *const H).cast::<u8>(), size_of::<H>()) }
 }
@@ -116,13 +116,19 @@ pub fn expand_trajectory(msg: &[u8], h: &TrajectoryHeader, shape: &TrajectorySha
     }
 }
 
+/// A header's bytes followed by a body's: weights (f32) or evaluation records.
+fn header_and_body<H: Copy, T: Copy>(header: &H, body: &[T]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(size_of::<H>() + size_of_val(body));
+    out.extend_from_slice(header_bytes(header));
+    // SAFETY: used for f32 and `EvalEpisode` (repr(C), explicit padding), so every byte is
+    // initialised; a u8 view has no alignment requirement.
+    out.extend_from_slice(unsafe { core::slice::from_raw_parts(body.as_ptr().cast::<u8>(), size_of_val(body)) });
+    out
+}
+
 /// Encodes a weights sample read from shared memory.
 pub fn encode_weights(header: &WeightsHeader, flat: &[f32]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(size_of::<WeightsHeader>() + size_of_val(flat));
-    out.extend_from_slice(header_bytes(header));
-    // SAFETY: f32 has no padding and any alignment-1 view of it is valid.
-    out.extend_from_slice(unsafe { core::slice::from_raw_parts(flat.as_ptr().cast::<u8>(), size_of_val(flat)) });
-    out
+    header_and_body(header, flat)
 }
 
 /// Reads and checks a weights message; returns the header and the parameter bytes.
@@ -136,18 +142,9 @@ pub fn decode_weights(msg: &[u8]) -> Result<(WeightsHeader, &[u8]), WireError> {
     Ok((h, body))
 }
 
-fn as_bytes<T: Copy>(v: &[T]) -> &[u8] {
-    // SAFETY: used for f32 and `EvalEpisode` (repr(C), explicit padding), so every byte is
-    // initialised; a u8 view has no alignment requirement.
-    unsafe { core::slice::from_raw_parts(v.as_ptr().cast::<u8>(), size_of_val(v)) }
-}
-
 /// Encodes an evaluation request: its header as the learner sent it, then its weights.
 pub fn encode_eval_request(header: &EvalRequestHeader, weights: &[f32]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(size_of::<EvalRequestHeader>() + size_of_val(weights));
-    out.extend_from_slice(header_bytes(header));
-    out.extend_from_slice(as_bytes(weights));
-    out
+    header_and_body(header, weights)
 }
 
 /// Reads and checks an evaluation request of `weights_len` parameters: its spec and weights.
@@ -167,19 +164,19 @@ pub fn decode_eval_request(msg: &[u8], weights_len: usize) -> Result<(EvalSpec, 
 
 /// Encodes an evaluation report: its header as the actor sent it, then its records.
 pub fn encode_eval_report(header: &EvalReportHeader, records: &[EvalEpisode]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(size_of::<EvalReportHeader>() + size_of_val(records));
-    out.extend_from_slice(header_bytes(header));
-    out.extend_from_slice(as_bytes(records));
-    out
+    header_and_body(header, records)
 }
 
 /// Reads and checks an evaluation report of at most `max_episodes` records: its header and
 /// records, every record's outcome a known one.
 pub fn decode_eval_report(msg: &[u8], max_episodes: usize) -> Result<(EvalReportHeader, Vec<EvalEpisode>), WireError> {
     let h: EvalReportHeader = read_header(msg, "evaluation report")?;
-    let n = (h.episodes as usize).min(max_episodes);
+    let n = h.episodes as usize;
+    if n > max_episodes {
+        return Err(WireError::Length { what: "evaluation report's records", found: n, expected: max_episodes });
+    }
     let expected = size_of::<EvalReportHeader>() + n * size_of::<EvalEpisode>();
-    if msg.len() != expected || h.episodes as usize > max_episodes {
+    if msg.len() != expected {
         return Err(WireError::Length { what: "evaluation report", found: msg.len(), expected });
     }
     let layout = |source| WireError::Layout { what: "evaluation report", source };
