@@ -217,8 +217,11 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
     let scope = protocol::secret::scope(&run_id, &secret);
     let ports = ActorHostPorts::new(&node, &channels::trajectory_channel(&cfg, &scope), &channels::weights_channel(&cfg, &scope, weights_len))?;
 
+    // The bench's and the tests' sources run no evaluations: the host says so (its token), and
+    // the learner's host declines requests for its actors at once.
+    let evaluates = cfg.distributed.eval_on_actors && !a.synthetic && !a.hostile;
     let eval_ch = channels::eval_channel(&cfg, &scope, weights_len);
-    let mut evals = if cfg.distributed.eval_on_actors && !a.synthetic && !a.hostile {
+    let mut evals = if evaluates {
         Some((EvalRequestPublisher::new(&node, &eval_ch)?, EvalReportSubscriber::new(&node, &eval_ch)?))
     } else {
         None
@@ -226,9 +229,6 @@ pub fn run(a: &ActorsArgs) -> Result<()> {
 
     let kt = key(&run_id, &format!("trajectories/{host_tag}"));
     let (kw, ke, kl) = (key(&run_id, "weights"), key(&run_id, "end"), key(&run_id, "learner"));
-    // The bench's and the tests' sources run no evaluations: the host says so, and the
-    // learner's host declines requests for its actors at once.
-    let evaluates = cfg.distributed.eval_on_actors && !a.synthetic && !a.hostile;
     let kh = link::host_token(&run_id, &host_tag, offset, n, evaluates);
     let derr = |what: &'static str, k: &str| {
         let k = k.to_owned();

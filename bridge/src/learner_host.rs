@@ -145,6 +145,23 @@ impl Hosts {
     }
 }
 
+/// A subscriber to `key` whose samples wait in a bounded queue: when the learner's host falls
+/// behind, Zenoh's reliable TCP flow control slows the actor hosts' bridges, whose own iceoryx2
+/// inboxes then overwrite the oldest. (A channel of our own rather than Zenoh's FifoChannel:
+/// dropping its receiver at shutdown releases a callback blocked on a full queue quietly, so
+/// the session can close.)
+fn queued_subscriber(session: &zenoh::Session, key: &str) -> Result<(zenoh::pubsub::Subscriber<()>, std::sync::mpsc::Receiver<zenoh::sample::Sample>), LinkError> {
+    let (tx, rx) = std::sync::mpsc::sync_channel::<zenoh::sample::Sample>(16);
+    let subscriber = session
+        .declare_subscriber(key)
+        .callback(move |s| {
+            let _ = tx.send(s);
+        })
+        .wait()
+        .map_err(declare_err("subscriber", key))?;
+    Ok((subscriber, rx))
+}
+
 /// Relays the learner's requests for actor hosts' actors to their hosts, and the hosts'
 /// reports to the learner. Failures on the link are logged and left to the learner's timeout.
 #[allow(clippy::too_many_arguments)]
@@ -262,27 +279,9 @@ pub fn run(a: &LearnerArgs) -> Result<()> {
         key(&a.run_id, "end"),
         key(&a.run_id, "actors/**"),
     );
-    // A bounded queue: when the learner's host falls behind, Zenoh's reliable TCP flow control
-    // slows the actor hosts' bridges, whose own iceoryx2 inboxes then overwrite the oldest.
-    // (A channel of our own rather than Zenoh's FifoChannel: dropping its receiver at shutdown
-    // releases a callback blocked on a full queue quietly, so the session can close.)
-    let (traj_tx, traj_rx) = std::sync::mpsc::sync_channel::<zenoh::sample::Sample>(16);
-    let (report_tx, report_rx) = std::sync::mpsc::sync_channel::<zenoh::sample::Sample>(16);
     let kr = key(&a.run_id, "eval-reports/*");
-    let reports = session
-        .declare_subscriber(&kr)
-        .callback(move |s| {
-            let _ = report_tx.send(s);
-        })
-        .wait()
-        .map_err(declare_err("subscriber", &kr))?;
-    let trajectories = session
-        .declare_subscriber(&kt)
-        .callback(move |s| {
-            let _ = traj_tx.send(s);
-        })
-        .wait()
-        .map_err(declare_err("subscriber", &kt))?;
+    let (reports, report_rx) = queued_subscriber(&session, &kr)?;
+    let (trajectories, traj_rx) = queued_subscriber(&session, &kt)?;
     let mut weights = WeightsSender::start(session.declare_publisher(kw.clone()).congestion_control(CongestionControl::Block).wait().map_err(declare_err("publisher", &kw))?);
     let config = session.declare_queryable(&kc).wait().map_err(declare_err("queryable", &kc))?;
     let host_tokens = session.liveliness().declare_subscriber(&ka).history(true).wait().map_err(declare_err("liveliness subscriber", &ka))?;
