@@ -196,9 +196,7 @@ impl Evals {
     /// an actor subscribed would be lost and cost its whole timeout). Actor hosts' actors are
     /// given requests only while heard from ([`Evals::set_remote`]).
     pub fn heard(&mut self, actor: u32) {
-        if !self.heard.contains(&actor) {
-            self.heard.insert(actor);
-        }
+        self.heard.insert(actor);
     }
 
     /// Takes in a report: the job it answers, if that job is still open (a second answer of a
@@ -286,21 +284,22 @@ impl Evals {
     }
 }
 
-/// Metrics rows waiting for their evaluation, written in order of their points.
+/// Metrics rows waiting for their evaluation, written in order of their points; each keeps
+/// the work of its evaluation, for a checkpoint's `evals.bin`, until it is written.
 #[derive(Default)]
 pub struct RowQueue {
-    rows: BTreeMap<u64, (RowStats, Option<EvalSummary>)>,
+    rows: BTreeMap<u64, (RowStats, Work, Option<EvalSummary>)>,
 }
 
 impl RowQueue {
-    pub fn push(&mut self, row: RowStats) {
-        self.rows.insert(row.at, (row, None));
+    pub fn push(&mut self, row: RowStats, work: Work) {
+        self.rows.insert(row.at, (row, work, None));
     }
 
     /// The evaluation of point `at` is in.
     pub fn done(&mut self, at: u64, r: EvalSummary) {
         if let Some(e) = self.rows.get_mut(&at) {
-            e.1 = Some(r);
+            e.2 = Some(r);
         }
     }
 
@@ -308,23 +307,18 @@ impl RowQueue {
     pub fn ready(&mut self) -> Vec<(RowStats, EvalSummary)> {
         let mut out = Vec::new();
         while let Some(e) = self.rows.first_entry() {
-            if e.get().1.is_none() {
+            if e.get().2.is_none() {
                 break;
             }
-            let (row, r) = e.remove();
+            let (row, _, r) = e.remove();
             out.push((row, r.expect("checked")));
         }
         out
     }
 
-    /// The rows not written yet, oldest point first.
-    pub fn rows(&self) -> impl Iterator<Item = &RowStats> {
-        self.rows.values().map(|(row, _)| row)
-    }
-
-    /// The oldest point not written yet.
-    pub fn oldest(&self) -> Option<u64> {
-        self.rows.keys().next().copied()
+    /// The rows not written yet with their evaluations' work, oldest point first.
+    pub fn rows(&self) -> impl Iterator<Item = (&RowStats, &Work)> {
+        self.rows.values().map(|(row, work, _)| (row, work))
     }
 
     pub fn is_empty(&self) -> bool {
@@ -343,24 +337,25 @@ mod tests {
     #[test]
     fn rows_are_written_in_order_of_their_points_whichever_finishes_first() {
         let mut q = RowQueue::default();
+        let oldest = |q: &RowQueue| q.rows().next().map(|(row, _)| row.at);
         for at in [100, 200, 300] {
-            q.push(RowStats::for_test(at));
+            q.push(RowStats::for_test(at), work(50));
         }
         // Evaluation 200 and 300 finish before 100: nothing is written yet.
         q.done(300, summary(0.3));
         q.done(200, summary(0.2));
         assert!(q.ready().is_empty());
-        assert_eq!(q.oldest(), Some(100));
+        assert_eq!(oldest(&q), Some(100));
         q.done(100, summary(0.1));
         let rows: Vec<(u64, f64)> = q.ready().into_iter().map(|(row, r)| (row.at, r.success_rate)).collect();
         assert_eq!(rows, [(100, 0.1), (200, 0.2), (300, 0.3)]);
-        assert!(q.is_empty() && q.oldest().is_none());
+        assert!(q.is_empty() && oldest(&q).is_none());
         // A later point waits only for the ones before it.
-        q.push(RowStats::for_test(400));
-        q.push(RowStats::for_test(500));
+        q.push(RowStats::for_test(400), work(50));
+        q.push(RowStats::for_test(500), work(50));
         q.done(400, summary(0.4));
         assert_eq!(q.ready().len(), 1);
-        assert_eq!(q.oldest(), Some(500));
+        assert_eq!(oldest(&q), Some(500));
     }
 
     #[test]

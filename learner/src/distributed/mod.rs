@@ -109,7 +109,6 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             reports: EvalReportSubscriber::new(&node, &ch)?,
             evals: Evals::new(0..a.actors, cfg.env.max_episode_steps, ch.queue),
             rows: RowQueue::default(),
-            works: std::collections::BTreeMap::new(),
             tests: std::collections::BTreeMap::new(),
         })
     } else {
@@ -316,8 +315,6 @@ struct OnActors {
     reports: EvalReportSubscriber,
     evals: Evals,
     rows: RowQueue,
-    /// The work of each row still in `rows`, kept for a checkpoint's `evals.bin`.
-    works: std::collections::BTreeMap<u64, Work>,
     tests: std::collections::BTreeMap<u8, navrl::eval::EvalSummary>,
 }
 
@@ -325,15 +322,13 @@ impl OnActors {
     /// A metrics row to be written once `work`, its evaluation, is in.
     fn track(&mut self, row: crate::train::RowStats, work: Work) {
         self.evals.add(Job::Row(row.at), work.clone());
-        self.works.insert(row.at, work);
-        self.rows.push(row);
+        self.rows.push(row, work);
     }
 
     /// `evals.bin`'s bytes: every row not written yet, with its evaluation's work; `None`
     /// when there is none.
     fn pending_bytes(&self) -> Option<Vec<u8>> {
-        let rows: Vec<pending::PendingRow> =
-            self.rows.rows().filter_map(|r| Some(pending::PendingRow { row: r.clone(), work: self.works.get(&r.at)?.clone() })).collect();
+        let rows: Vec<pending::PendingRow> = self.rows.rows().map(|(row, work)| pending::PendingRow { row: row.clone(), work: work.clone() }).collect();
         (!rows.is_empty()).then(|| pending::encode(&rows))
     }
 
@@ -382,7 +377,6 @@ impl OnActors {
         }
         self.evals.issue(&mut self.requests)?;
         for (row, r) in self.rows.ready() {
-            self.works.remove(&row.at);
             trainer.write_row(row, &r)?;
         }
         for k in 0..actors {
