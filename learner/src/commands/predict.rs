@@ -60,14 +60,15 @@ fn read_run(dir: &Path) -> Result<RunFacts> {
     let tests = number(&s, "test_episodes", &summary_path)?;
     let splits = 1 + ["test_unseen_conditions", "test_unseen_goals"].iter().filter(|k| !s[**k].is_null()).count();
     let eval_episodes = periodic_eval_episodes(&cfg, train_episodes) + tests * splits as f64;
+    let actors = actor_profiles(dir)?;
     Ok(RunFacts {
         dir: dir.to_path_buf(),
-        actors: actor_profiles(dir)?,
+        actors: actors.len() as u32,
         train_episodes,
         eval_episodes,
         test_episodes: tests,
         test_splits: splits as f64,
-        eval_on_actors: actor_evaluations(dir)? > 0,
+        eval_on_actors: actor_evaluations(&actors)? > 0,
         env_steps: number(&s, "env_steps", &summary_path)?,
         updates: number(&s, "learner_updates", &summary_path)?,
         wall: number(&s, "wall_seconds", &summary_path)?,
@@ -82,20 +83,19 @@ fn periodic_eval_episodes(cfg: &Config, train_episodes: f64) -> f64 {
     (train_episodes as u64 / p.eval_every.max(1)) as f64 * p.eval_episodes as f64
 }
 
-/// Actor processes of a distributed run: each wrote `profile-actor-N.json`; none in the
+/// The `profile-actor-N.json` of a distributed run's actor processes (one each); none in the
 /// single-process mode.
-fn actor_profiles(dir: &Path) -> Result<u32> {
+fn actor_profiles(dir: &Path) -> Result<Vec<PathBuf>> {
     let entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
-    Ok(entries.flatten().filter(|e| e.file_name().to_string_lossy().starts_with("profile-actor-")).count() as u32)
+    Ok(entries.flatten().filter(|e| e.file_name().to_string_lossy().starts_with("profile-actor-")).map(|e| e.path()).collect())
 }
 
 /// Evaluations the actors of a distributed run ran (`measures.evaluations` of their
 /// profiles; runs from before evaluation on the actors have none).
-fn actor_evaluations(dir: &Path) -> Result<u64> {
-    let entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+fn actor_evaluations(profiles: &[PathBuf]) -> Result<u64> {
     let mut n = 0;
-    for e in entries.flatten().filter(|e| e.file_name().to_string_lossy().starts_with("profile-actor-")) {
-        n += read_json(&e.path())?["measures"]["evaluations"].as_u64().unwrap_or(0);
+    for p in profiles {
+        n += read_json(p)?["measures"]["evaluations"].as_u64().unwrap_or(0);
     }
     Ok(n)
 }
