@@ -32,6 +32,7 @@ ENV_KWARGS: dict[str, tuple[str, str]] = {
     "render_seed": ("render.seed", "int"),
     "fov_deg": ("render.fov_deg", "float"),
     "camera_height_m": ("render.camera_height_m", "float"),
+    "ground": ("render.ground", "str"),
     "success": ("protocol.success", "str"),
     "success_below_actions": ("protocol.success_below_actions", "int"),
     "success_slack": ("protocol.success_slack", "int"),
@@ -41,6 +42,7 @@ ENV_KWARGS: dict[str, tuple[str, str]] = {
 _CHOICES = {
     "appearance": ("fixed", "variants", "per_visit"),
     "goal_condition": ("reference", "random"),
+    "ground": ("exact", "interpolated"),
     "success": ("below_actions", "shortest_plus"),
 }
 

@@ -4,25 +4,62 @@
 //!
 //! `cargo run -p world --release --example bench_render -- [--quick] [--views N] [--map SPEC]`;
 //! `NAVRL_RENDER_SSE2=1` times the fast renderer's baseline SSE2 path instead of AVX2.
+//! `--only reference|exact|interpolated` renders the views with that renderer alone and times
+//! nothing, for a profiler (`perf record`).
 
+use navworld::map::Map;
 use navworld::render::bench::{self, BenchOptions};
+use navworld::render::{Condition, Family, FastRenderer, GroundShading};
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let mut opts = BenchOptions::full();
+    let mut only = None;
     while let Some(a) = args.next() {
         let mut value = || args.next().unwrap_or_else(|| panic!("{a} needs a value"));
         match a.as_str() {
             "--quick" => opts.views = BenchOptions::quick().views,
             "--views" => opts.views = value().parse().expect("--views: an integer"),
             "--map" => opts.map = value(),
-            other => panic!("unknown argument {other} (expected --quick, --views N, --map SPEC)"),
+            "--only" => only = Some(value()),
+            other => panic!("unknown argument {other} (expected --quick, --views N, --map SPEC, --only RENDERER)"),
         }
+    }
+    if let Some(which) = only {
+        render_only(&opts, &which);
+        return;
     }
     let report = bench::run(&opts).unwrap_or_else(|e| panic!("{e}"));
     print!("{report}");
     if report.rows.iter().any(|r| r.differing_views > 0) {
         eprintln!("the two renderers disagreed on some views");
         std::process::exit(1);
+    }
+}
+
+/// Renders `opts.views` drawn views per family with one renderer, untimed.
+fn render_only(opts: &BenchOptions, which: &str) {
+    let map = Map::load(&opts.map).unwrap_or_else(|e| panic!("{e}"));
+    let geometry = map.geometry.as_ref().expect("the map has road geometry");
+    let poses: Vec<_> = map.nodes.iter().filter_map(|n| n.pose).collect();
+    let ground = match which {
+        "interpolated" => GroundShading::Interpolated,
+        "exact" | "reference" => GroundShading::Exact,
+        other => panic!("--only {other}: expected reference, exact or interpolated"),
+    };
+    let fast = FastRenderer::new(geometry, &opts.settings).with_ground(ground);
+    let (w, h) = fast.size();
+    let mut out = vec![0u8; (w * h) as usize];
+    for f in Family::ALL {
+        for i in 0..opts.views {
+            let c = Condition::draw(0xBE7C_0000 + i as u64, &[f]);
+            let pose = &poses[i % poses.len()];
+            if which == "reference" {
+                std::hint::black_box(fast.reference().render(pose, &c));
+            } else {
+                fast.render_into(pose, &c, &mut out);
+                std::hint::black_box(&out);
+            }
+        }
     }
 }

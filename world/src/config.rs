@@ -212,6 +212,10 @@ pub struct RenderConfig {
     pub seed: u64,
     pub fov_deg: f32,
     pub camera_height_m: f32,
+    /// How drawn conditions' ground is shaded; a run folder written before the key existed
+    /// was exact.
+    #[serde(default)]
+    pub ground: crate::render::GroundShading,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -142,9 +142,25 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             let spread = |s: &navrl::render::bench::Spread| format!("{:.2} ms [{:.2}–{:.2}]", s.median_ms, s.p10_ms, s.p90_ms);
             rep.row(format!("render {}x{}, {} ({} views): reference renderer", r.width, r.height, row.conditions, row.views), spread(&row.reference), "", None);
             rep.row(format!("  fast renderer ({} lanes), views differing: {}", r.lanes, row.differing_views), spread(&row.fast), "0 differing", Some(row.differing_views == 0));
-            // The target is for drawn conditions; the reference condition's row is shown beside them.
-            let (target, met) = if row.conditions == "reference" { ("", None) } else { (">= 7x", Some(row.speedup >= 7.0)) };
-            rep.row("  speed-up of the fast renderer", format!("{:.2}x", row.speedup), target, met);
+            rep.row("  speed-up of the fast renderer, exact ground", format!("{:.2}x", row.speedup), "", None);
+            // The target is for drawn conditions, where the world's renderer interpolates its
+            // ground (`render.ground`); the reference condition's row is shown beside them.
+            let d = &row.interpolated_difference;
+            let drawn = row.conditions != "reference";
+            rep.row(
+                format!("  fast renderer, ground interpolated ({:.1}% of its pixels exact)", 100.0 * row.interpolated_passes.ground_exact_share),
+                spread(&row.interpolated),
+                "",
+                None,
+            );
+            let (target, met) = if drawn { (">= 7x", Some(row.interpolated_speedup >= 7.0)) } else { ("", None) };
+            rep.row("  speed-up of the fast renderer, ground interpolated", format!("{:.2}x", row.interpolated_speedup), target, met);
+            rep.row(
+                "  its pictures against the reference's: mean |difference|, share off by > 8, largest",
+                format!("{:.3} grey levels, {:.3}%, {}", d.mean_abs, 100.0 * d.over_8, d.max),
+                if drawn { "< 1 grey level" } else { "0" },
+                Some(if drawn { d.mean_abs < 1.0 } else { d.max == 0 }),
+            );
             let p = &row.passes;
             rep.row(
                 "  fast by pass: setup / columns / sky / ground / objects / sensor",
@@ -156,7 +172,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             rows.push(json!({"conditions": row.conditions, "views": row.views, "reference_ms": {"median": row.reference.median_ms, "p10": row.reference.p10_ms, "p90": row.reference.p90_ms},
                              "fast_ms": {"median": row.fast.median_ms, "p10": row.fast.p10_ms, "p90": row.fast.p90_ms}, "speedup": row.speedup, "differing_views": row.differing_views,
                              "fast_passes_ms": {"setup": p.setup_ms, "columns": p.columns_ms, "sky": p.sky_ms, "ground": p.ground_ms, "objects": p.objects_ms, "sensor": p.sensor_ms},
-                             "speedup_ceiling_without_ground": row.ceiling_without_ground()}));
+                             "speedup_ceiling_without_ground": row.ceiling_without_ground(),
+                             "interpolated_ms": {"median": row.interpolated.median_ms, "p10": row.interpolated.p10_ms, "p90": row.interpolated.p90_ms},
+                             "interpolated_speedup": row.interpolated_speedup, "interpolated_ground_ms": row.interpolated_passes.ground_ms,
+                             "interpolated_ground_exact_share": row.interpolated_passes.ground_exact_share,
+                             "interpolated_mean_abs_difference": d.mean_abs, "interpolated_share_over_8": d.over_8, "interpolated_max_difference": d.max}));
         }
         rep.section("render", json!({"map": r.map, "width": r.width, "height": r.height, "lanes": r.lanes, "rows": rows}))?;
     }

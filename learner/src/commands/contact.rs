@@ -6,7 +6,7 @@ use anyhow::{bail, Result};
 use image::{GrayImage, Rgb, RgbImage};
 use navrl::env::World;
 use navrl::map::ViewSource;
-use navrl::render::{font, Condition, FastRenderer, RenderSettings};
+use navrl::render::{font, Condition, FastRenderer, GroundShading, RenderSettings};
 
 /// Tiles per row of a sheet.
 pub const COLUMNS: u32 = 3;
@@ -26,10 +26,12 @@ pub fn seed(id: u32, k: u32) -> u64 {
     u64::from(id) * SEEDS_PER_NODE + u64::from(k)
 }
 
-/// One sheet per chosen node (node ids `nodes`, or every node), as (node id, sheet).
+/// One sheet per chosen node (node ids `nodes`, or every node), as (node id, sheet), its drawn
+/// conditions' ground shaded as `ground` says.
 pub fn sheets(
     world: &World,
     settings: &RenderSettings,
+    ground: GroundShading,
     conditions: u32,
     nodes: Option<&[u32]>,
 ) -> Result<Vec<(u32, RgbImage)>> {
@@ -44,7 +46,7 @@ pub fn sheets(
     let Some(geometry) = map.geometry.as_ref() else {
         bail!("--conditions: {} has no road geometry to render conditions from", map.source);
     };
-    let renderer = FastRenderer::new(geometry, settings);
+    let renderer = FastRenderer::new(geometry, settings).with_ground(ground);
     let mut out = Vec::with_capacity(chosen.len());
     for i in chosen {
         let node = &map.nodes[i];

@@ -34,7 +34,7 @@ pub fn run(args: &RenderMapArgs) -> Result<()> {
     let mut sheets = 0;
     if args.conditions > 0 {
         let started = std::time::Instant::now();
-        for (id, sheet) in contact::sheets(&world, &render_settings(&cfg.world()), args.conditions, args.nodes.as_deref())? {
+        for (id, sheet) in contact::sheets(&world, &render_settings(&cfg.world()), cfg.render.ground, args.conditions, args.nodes.as_deref())? {
             let encoded = png(&image::DynamicImage::ImageRgb8(sheet))?;
             files.push((PathBuf::from(format!("contact/node{id:03}.png")), encoded));
             sheets += 1;

@@ -16,7 +16,7 @@ use super::super::ground::{
 };
 use super::super::roads::{Roads, Seg};
 use super::super::view::{FAR_GROUND_M, MIRROR_BLUR_ROWS, MIRROR_TINT};
-use super::lanes::{detail, max, smoothstep, to_i32, value_noise, Filter, F, L};
+use super::lanes::{detail, exp_approx, max, smoothstep, to_i32, value_noise, Filter, F, L};
 use super::tables::Row;
 use crate::map::geometry::Vec2;
 
@@ -66,83 +66,122 @@ struct Cover {
 /// Shades the ground pixels of row `y` in columns `xs`, with fog, shadows and mirror.
 #[inline(always)]
 pub(crate) fn run(g: &Ground, row: &Row, y: usize, xs: std::ops::Range<usize>, b: &mut Buffers) {
-    let w = g.width;
     if !row.ground {
-        for x in xs {
-            b.value[y * w + x] = g.fog_colour;
-            b.depth[y * w + x] = FAR_GROUND_M;
-        }
+        beyond(g, y, xs, b);
         return;
     }
-    let t = row.t;
-    let eu = g.right.scale(row.t_focal);
-    let eu_len = eu.length();
     let mut x0 = xs.start;
     while x0 < xs.end {
         let lanes = (xs.end - x0).min(L);
         // Lanes past the run's end repeat its last column; their results are dropped.
-        let col = |i: usize| x0 + i.min(lanes - 1);
-        let (mut gx, mut gy, mut evx, mut evy, mut ev_len) = ([0.0f32; L], [0.0f32; L], [0.0f32; L], [0.0f32; L], [0.0f32; L]);
-        for i in 0..L {
-            let x = col(i);
-            let (dx, dy) = (b.dx[x], b.dy[x]);
-            gx[i] = g.pos.x + dx * t;
-            gy[i] = g.pos.y + dy * t;
-            evx[i] = dx * row.t_row;
-            evy[i] = dy * row.t_row;
-            ev_len[i] = (evx[i] * evx[i] + evy[i] * evy[i]).sqrt();
+        let cols: [usize; L] = std::array::from_fn(|i| x0 + i.min(lanes - 1));
+        let (value, gloss) = surfaces(g, row, &cols, b.dx, b.dy);
+        finish(g, row, y, &cols, lanes, &value, &gloss, false, b);
+        x0 += lanes;
+    }
+}
+
+/// Ground pixels of a row that sees no ground nearer than the far limit: fog.
+#[inline(always)]
+pub(crate) fn beyond(g: &Ground, y: usize, xs: std::ops::Range<usize>, b: &mut Buffers) {
+    for x in xs {
+        b.value[y * g.width + x] = g.fog_colour;
+        b.depth[y * g.width + x] = FAR_GROUND_M;
+    }
+}
+
+/// The ground's brightness before light, and its gloss, at the pixels of a row in columns
+/// `cols` (lanes may repeat a column): road coverage and ground noise, `ground::shade`.
+#[inline(always)]
+pub(crate) fn surfaces(g: &Ground, row: &Row, cols: &[usize; L], dx: &[f32], dy: &[f32]) -> (F, F) {
+    let t = row.t;
+    let eu = g.right.scale(row.t_focal);
+    let eu_len = eu.length();
+    let (mut gx, mut gy, mut evx, mut evy, mut ev_len) = ([0.0f32; L], [0.0f32; L], [0.0f32; L], [0.0f32; L], [0.0f32; L]);
+    for i in 0..L {
+        let x = cols[i];
+        let (dx, dy) = (dx[x], dy[x]);
+        gx[i] = g.pos.x + dx * t;
+        gy[i] = g.pos.y + dy * t;
+        evx[i] = dx * row.t_row;
+        evy[i] = dy * row.t_row;
+        ev_len[i] = (evx[i] * evx[i] + evy[i] * evy[i]).sqrt();
+    }
+    let cells = cells(g.roads, &gx, &gy);
+    let mut cover = Cover::default();
+    let mut done = 0u32;
+    for i in 0..L {
+        if done >> i & 1 != 0 {
+            continue;
         }
-        let cells = cells(g.roads, &gx, &gy);
-        let mut cover = Cover::default();
-        let mut done = 0u32;
+        let c = cells[i];
+        let mut members = [false; L];
+        for j in i..L {
+            if cells[j] == c {
+                members[j] = true;
+                done |= 1 << j;
+            }
+        }
+        if c != NO_CELL {
+            let grid = &g.roads.grid;
+            let ids = &grid.items[grid.starts[c as usize] as usize..grid.starts[c as usize + 1] as usize];
+            let ids = &ids[..ids.len().min(MAX_NEAR)];
+            segments(g.roads, ids, &members, &gx, &gy, eu, eu_len, &evx, &evy, &ev_len, &mut cover);
+        }
+    }
+    surface(g, &gx, &gy, eu_len, &ev_len, &cover)
+}
+
+/// Light, shadows, the wet mirror and fog on the surfaces of the pixels of row `y` in columns
+/// `cols[..lanes]`, stored with the row's depth. `fast_fog` takes the fog's exponential from
+/// [`exp_approx`] instead of libm (other bytes, now and then).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn finish(
+    g: &Ground,
+    row: &Row,
+    y: usize,
+    cols: &[usize; L],
+    lanes: usize,
+    value: &F,
+    gloss: &F,
+    fast_fog: bool,
+    b: &mut Buffers,
+) {
+    let w = g.width;
+    let t = row.t;
+    let (mut v, mut keep) = ([0.0f32; L], [0.0f32; L]);
+    for i in 0..L {
+        v[i] = value[i] * g.level;
+        keep[i] = -(t * b.k[cols[i]]) / g.fog_distance;
+    }
+    if g.shadows {
         for i in 0..lanes {
-            if done >> i & 1 != 0 {
-                continue;
-            }
-            let c = cells[i];
-            let mut members = [false; L];
-            for j in i..lanes {
-                if cells[j] == c {
-                    members[j] = true;
-                    done |= 1 << j;
-                }
-            }
-            if c != NO_CELL {
-                let grid = &g.roads.grid;
-                let ids = &grid.items[grid.starts[c as usize] as usize..grid.starts[c as usize + 1] as usize];
-                let ids = &ids[..ids.len().min(MAX_NEAR)];
-                segments(g.roads, ids, &members, &gx, &gy, eu, eu_len, &evx, &evy, &ev_len, &mut cover);
+            if b.shaded[cols[i]] {
+                v[i] *= b.shadow[y * w + cols[i]];
             }
         }
-        let (value, gloss) = surface(g, &gx, &gy, eu_len, &ev_len, &cover);
-        let (mut v, mut keep) = ([0.0f32; L], [0.0f32; L]);
-        for i in 0..L {
-            v[i] = value[i] * g.level;
-            keep[i] = -(t * b.k[col(i)]) / g.fog_distance;
-        }
-        if g.shadows {
-            for i in 0..lanes {
-                if b.shaded[x0 + i] {
-                    v[i] *= b.shadow[y * w + x0 + i];
-                }
+    }
+    if g.wetness > 0.0 {
+        for i in 0..lanes {
+            if gloss[i] > 0.0 {
+                v[i] = mirror(g, row, cols[i], v[i], gloss[i], b);
             }
         }
-        if g.wetness > 0.0 {
-            for i in 0..lanes {
-                if gloss[i] > 0.0 {
-                    v[i] = mirror(g, row, x0 + i, v[i], gloss[i], b);
-                }
-            }
+    }
+    if fast_fog {
+        for k in keep.iter_mut() {
+            *k = exp_approx(*k);
         }
+    } else {
         for k in keep.iter_mut().take(lanes) {
             *k = k.exp();
         }
-        let fc = g.fog_colour;
-        for i in 0..lanes {
-            b.value[y * w + x0 + i] = fc + (v[i] - fc) * keep[i];
-            b.depth[y * w + x0 + i] = t;
-        }
-        x0 += lanes;
+    }
+    let fc = g.fog_colour;
+    for i in 0..lanes {
+        b.value[y * w + cols[i]] = fc + (v[i] - fc) * keep[i];
+        b.depth[y * w + cols[i]] = t;
     }
 }
 

@@ -49,6 +49,26 @@ pub(crate) fn floor(x: f32) -> f32 {
     }
 }
 
+/// `e^x`, approximately (Cephes' `expf`: a degree-5 polynomial on `[-ln 2 / 2, ln 2 / 2]` and
+/// an exponent built from bits, within about 2 ulp of libm's), branch-free so that a lane loop of
+/// it vectorises; libm's `expf` is one scalar call per lane. Only for pixels whose bytes may
+/// differ from the reference's (the interpolated ground's fog). Inputs are clamped to
+/// `[-87, 88]`, where the result is a normal float.
+#[inline(always)]
+pub(crate) fn exp_approx(x: f32) -> f32 {
+    let x = max(min(x, 88.0), -87.0);
+    let n = floor(x * std::f32::consts::LOG2_E + 0.5);
+    let r = x - n * 0.693_359_4 + n * 2.121_944_4e-4;
+    let mut p = 1.987_569_1e-4;
+    p = p * r + 1.398_2e-3;
+    p = p * r + 8.333_452e-3;
+    p = p * r + 4.166_579_6e-2;
+    p = p * r + 0.166_666_65;
+    p = p * r + 0.5;
+    let y = p * r * r + r + 1.0;
+    y * f32::from_bits(((to_i32(n) + 127) as u32) << 23)
+}
+
 /// `noise::max` (plain comparison, NaN goes to `b`).
 #[inline(always)]
 pub(crate) fn max(a: f32, b: f32) -> f32 {

@@ -28,6 +28,7 @@ mod ground;
 mod lanes;
 mod sensor;
 mod sky;
+mod sparse;
 mod tables;
 mod walls;
 
@@ -62,6 +63,20 @@ pub fn render_views(geom: &RoadGeometry, poses: &[CameraPose], s: &RenderSetting
 pub struct FastRenderer {
     reference: Renderer,
     rows: Vec<tables::Row>,
+    ground: GroundShading,
+}
+
+/// How [`FastRenderer`] shades the ground under drawn conditions (the reference condition's
+/// ground is always exact, so the fixed world's pictures never change).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GroundShading {
+    /// Every ground pixel by the reference's arithmetic: the reference renderer's bytes.
+    #[default]
+    Exact,
+    /// About a third of the ground pixels exact, the rest interpolated between exact neighbours
+    /// that agree (`sparse.rs`): other bytes for drawn conditions, measured in `bench render`.
+    Interpolated,
 }
 
 /// Working memory of one view, kept between views (per thread) so a view allocates no buffers.
@@ -81,6 +96,10 @@ pub(crate) struct Scratch {
     sky_end: Vec<u32>,
     ground_from: Vec<u32>,
     shaded: Vec<bool>,
+    /// The sparse ground's surfaces (brightness before light, gloss) and its list of columns.
+    surf: Vec<f32>,
+    gloss: Vec<f32>,
+    list: Vec<usize>,
     /// One column's values, for walls and for cars and trees.
     col_value: Vec<f32>,
     col_depth: Vec<f32>,
@@ -95,6 +114,8 @@ impl Scratch {
         self.value.resize(n, 0.0);
         self.depth.resize(n, 0.0);
         self.shadow.resize(n, 1.0);
+        self.surf.resize(n, 0.0);
+        self.gloss.resize(n, 0.0);
         for v in [&mut self.dx, &mut self.dy, &mut self.k, &mut self.glow] {
             v.resize(w, 0.0);
         }
@@ -114,7 +135,18 @@ impl FastRenderer {
     pub fn new(geom: &RoadGeometry, s: &RenderSettings) -> FastRenderer {
         let reference = Renderer::new(geom, s);
         let rows = tables::rows(&reference.lens);
-        FastRenderer { reference, rows }
+        FastRenderer { reference, rows, ground: GroundShading::Exact }
+    }
+
+    /// The same renderer with its ground under drawn conditions shaded as `ground` says.
+    pub fn with_ground(mut self, ground: GroundShading) -> FastRenderer {
+        self.ground = ground;
+        self
+    }
+
+    /// How the ground is shaded under drawn conditions.
+    pub fn ground(&self) -> GroundShading {
+        self.ground
     }
 
     /// The reference renderer of the same town (for comparisons and benchmarks).
@@ -151,7 +183,7 @@ impl FastRenderer {
 
     /// [`Self::render_into`], timing each pass of the view (for `bench render`): the same bytes.
     pub fn render_timed(&self, pose: &CameraPose, condition: &Condition, out: &mut [u8]) -> PassTimes {
-        let mut clock = Timed::default();
+        let mut clock = Timed { times: PassTimes { ground_exact_share: 1.0, ..PassTimes::default() } };
         SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, out, wide_lanes(), &mut clock));
         clock.times
     }
@@ -171,14 +203,15 @@ impl FastRenderer {
         let town = Town { roads: &r.roads, scene: &r.scene, slots: &r.slots, seed: r.seed };
         let view = View::new(town, lens, &camera, &light, condition);
         let sensor = Sensor::of(condition);
+        let sparse = self.ground == GroundShading::Interpolated && *condition != Condition::reference();
         clock.add(|t| &mut t.setup_ms, started);
         #[cfg(target_arch = "x86_64")]
         if wide {
             // SAFETY: the CPU has AVX2 (checked at run time just above).
-            unsafe { passes_avx2(&view, &self.rows, &sensor, s, out, clock) };
+            unsafe { passes_avx2(&view, &self.rows, &sensor, sparse, s, out, clock) };
             return;
         }
-        passes(&view, &self.rows, &sensor, s, out, clock);
+        passes(&view, &self.rows, &sensor, sparse, s, out, clock);
     }
 }
 
@@ -209,12 +242,12 @@ pub fn lanes_name() -> &'static str {
 
 /// Every pass of one view, from the rays to the bytes.
 #[inline(always)]
-fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
+fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: bool, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
     let w = view.lens.width as usize;
     let started = clock.now();
     let shadows = columns::walls_and_spans(view, s);
     clock.add(|t| &mut t.columns_ms, started);
-    columns::sky_and_ground(view, rows, shadows, s, clock);
+    columns::sky_and_ground(view, rows, shadows, sparse, s, clock);
     let started = clock.now();
     columns::cars_and_trees(view, s);
     clock.add(|t| &mut t.objects_ms, started);
@@ -226,15 +259,15 @@ fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s
 }
 
 /// [`passes_inline`] for the baseline x86-64 (SSE2).
-fn passes<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
-    passes_inline(view, rows, sensor, s, out, clock)
+fn passes<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: bool, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
+    passes_inline(view, rows, sensor, sparse, s, out, clock)
 }
 
 /// [`passes_inline`] compiled for AVX2, chosen at run time; the binary still runs on any x86-64.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn passes_avx2<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
-    passes_inline(view, rows, sensor, s, out, clock)
+fn passes_avx2<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: bool, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
+    passes_inline(view, rows, sensor, sparse, s, out, clock)
 }
 
 /// Milliseconds one view spent in each pass of [`FastRenderer`] (`bench render`'s breakdown).
@@ -252,6 +285,9 @@ pub struct PassTimes {
     pub objects_ms: f64,
     /// The sensor: exposure, noise and the bytes.
     pub sensor_ms: f64,
+    /// Not a time: the share of the ground pixels nearer than the far limit that were shaded
+    /// exactly (1 with [`GroundShading::Exact`] or under the reference condition).
+    pub ground_exact_share: f64,
 }
 
 impl PassTimes {
@@ -272,6 +308,8 @@ pub(crate) trait Clock {
     type Mark: Copy;
     fn now(&self) -> Self::Mark;
     fn add(&mut self, _pass: fn(&mut PassTimes) -> &mut f64, _since: Self::Mark) {}
+    /// The interpolated ground shaded `exact` of its `pixels` exactly.
+    fn ground_pixels(&mut self, _exact: usize, _pixels: usize) {}
 }
 
 pub(crate) struct Untimed;
@@ -282,7 +320,6 @@ impl Clock for Untimed {
     fn now(&self) {}
 }
 
-#[derive(Default)]
 struct Timed {
     times: PassTimes,
 }
@@ -294,6 +331,9 @@ impl Clock for Timed {
     }
     fn add(&mut self, pass: fn(&mut PassTimes) -> &mut f64, since: std::time::Instant) {
         *pass(&mut self.times) += since.elapsed().as_secs_f64() * 1e3;
+    }
+    fn ground_pixels(&mut self, exact: usize, pixels: usize) {
+        self.times.ground_exact_share = exact as f64 / pixels.max(1) as f64;
     }
 }
 

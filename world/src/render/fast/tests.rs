@@ -114,3 +114,53 @@ fn render_into_fills_a_caller_buffer_and_repeats_itself() {
     r.render_into(&poses[3], &c, &mut again);
     assert_eq!(buf, again);
 }
+
+#[test]
+fn the_interpolated_ground_keeps_the_reference_condition_and_stays_close_under_drawn_ones() {
+    use super::GroundShading;
+    let map = Map::load("builtin:town02").expect("map loads");
+    let geometry = map.geometry.as_ref().expect("geometry");
+    let poses: Vec<CameraPose> = map.nodes.iter().filter_map(|n| n.pose).collect();
+    let r = FastRenderer::new(geometry, &RenderSettings::default()).with_ground(GroundShading::Interpolated);
+    assert_eq!(r.ground(), GroundShading::Interpolated);
+    // The fixed world's pictures never change.
+    for (i, p) in poses.iter().enumerate().step_by(3) {
+        same(&r.reference().render(p, &Condition::reference()), &r.render(p, &Condition::reference()), &format!("pose {i}"));
+    }
+    let (mut abs, mut over_8, mut pixels, mut differing) = (0u64, 0u64, 0u64, 0usize);
+    for (i, p) in poses.iter().enumerate() {
+        let c = Condition::draw(0x5EED_0000 + i as u64, &[Family::ALL[i % Family::ALL.len()]]);
+        let got = r.render(p, &c);
+        // Deterministic, and the same on the baseline path (the same lane-wise operations).
+        assert_eq!(got, r.render(p, &c), "pose {i} twice");
+        assert_eq!(got, r.render_baseline(p, &c), "pose {i} on the SSE2 path");
+        let want = r.reference().render(p, &c);
+        differing += usize::from(got != want);
+        for (&a, &b) in want.as_raw().iter().zip(got.as_raw()) {
+            let d = a.abs_diff(b);
+            abs += u64::from(d);
+            over_8 += u64::from(d > 8);
+        }
+        pixels += want.as_raw().len() as u64;
+    }
+    let (mean, share) = (abs as f64 / pixels as f64, over_8 as f64 / pixels as f64);
+    println!("interpolated ground over {} drawn views: mean |d| {mean:.4}, > 8: {:.4}%", poses.len(), 100.0 * share);
+    // Other bytes (it does interpolate), within the bound the issue of other bytes allows
+    // (1 grey level on average; bench render measures about 0.1 to 0.2) and with few pixels far off.
+    assert!(differing > poses.len() / 2, "only {differing} of {} views differ: is the ground interpolated?", poses.len());
+    assert!(mean < 0.5, "mean absolute difference {mean} grey levels");
+    assert!(share < 0.01, "{share} of the pixels off by more than 8");
+}
+
+#[test]
+fn the_lane_wise_exponential_is_within_a_few_ulp_of_libm() {
+    let mut worst = 0.0f32;
+    for i in 0..=200_000 {
+        let x = -87.0 + 87.0 * i as f32 / 200_000.0;
+        let (want, got) = (x.exp(), super::lanes::exp_approx(x));
+        worst = worst.max(((got - want) / want).abs());
+    }
+    assert!(worst < 4.0 * f32::EPSILON, "relative error {worst}");
+    assert_eq!(super::lanes::exp_approx(0.0), 1.0);
+    assert!(super::lanes::exp_approx(-1000.0) > 0.0 && super::lanes::exp_approx(-1000.0) < 1e-37);
+}

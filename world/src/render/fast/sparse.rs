@@ -1,0 +1,169 @@
+//! The ground shaded exactly at a fraction of its pixels and interpolated at the rest, where
+//! exact neighbours say that is safe ([`GroundShading::Interpolated`](super::GroundShading)).
+//!
+//! Ground brightness before light varies slowly almost everywhere: asphalt, sidewalk and verge
+//! carry a smooth value noise with features half a metre across or larger, and a pixel covers a
+//! centimetre near the camera and a few decimetres far off. Its edges (lane paint, curbs, road
+//! borders, dash ends) are where it jumps. So the pass works coarse to fine, like an adaptive
+//! subdivision: every [`SPACING`]-th pixel of every `SPACING`-th row (counted from the bottom
+//! row) is shaded exactly; then, halving the distance each time, first along those rows and then
+//! between them, a pixel midway between two finished ones is their mean when the two agree
+//! within [`TOLERANCE`] (in brightness and in gloss), and is shaded exactly when they do not.
+//! Light, shadows, the wet mirror and fog then go on every pixel as on the exact path (the fog's
+//! exponential from a lane-wise polynomial), so shadow edges and reflections stay sharp.
+//!
+//! What this changes, measured over 1000 drawn views by `bench render`, is in
+//! docs/performance.md. A feature that lies entirely between two agreeing pixels (a painted line
+//! or a sidewalk seam narrower than the spacing, far away) is lost: that is where the few pixels
+//! off by more than 8 grey levels are.
+
+use super::ground::{self, Buffers, Ground};
+use super::lanes::L;
+use super::tables::Row;
+
+/// Largest difference in brightness before light (0 to 1) or gloss between the two exact
+/// neighbours of a pixel for it to be their mean: 4 grey levels at full light, above what the
+/// ground noise changes over [`SPACING`] pixels near the camera, far below any edge of paint,
+/// curb or road.
+pub(crate) const TOLERANCE: f32 = 4.0 / 255.0;
+
+/// The per-view surfaces the sparse pass keeps besides the picture's buffers.
+pub(crate) struct Surfaces<'s> {
+    /// Brightness before light and gloss of every ground pixel, row-major.
+    pub value: &'s mut [f32],
+    pub gloss: &'s mut [f32],
+    /// Columns waiting to be shaded exactly.
+    pub list: &'s mut Vec<usize>,
+    /// Ground pixels shaded exactly, and all ground pixels nearer than the far limit.
+    pub exact: usize,
+    pub pixels: usize,
+}
+
+/// Exact pixels are this many columns and rows apart, before refinement.
+pub(crate) const SPACING: usize = 4;
+
+/// Shades every ground pixel of rows `first..height`, as [`ground::run`] would row by row but
+/// with the interior of smooth regions interpolated.
+pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &mut Surfaces) {
+    let (w, h) = (g.width, g.height);
+    let level = |y: usize| h - 1 - y;
+    // The coarse rows: the bottom row and every SPACING-th row above it, each shaded at every
+    // SPACING-th column of its runs and at their last columns, then refined column-wise.
+    for y in (first..h).rev().step_by(SPACING) {
+        let row = &rows[y];
+        if !row.ground {
+            continue;
+        }
+        s.list.clear();
+        for (a, end) in spans(b.ground_from, y, w) {
+            s.list.extend((a..end).step_by(SPACING));
+            if (end - 1 - a) % SPACING != 0 {
+                s.list.push(end - 1);
+            }
+        }
+        shade(g, row, y, b, s);
+        let mut step = SPACING / 2;
+        while step > 0 {
+            s.list.clear();
+            for (a, end) in spans(b.ground_from, y, w) {
+                for x in (a + step..end).step_by(2 * step) {
+                    let (l, r) = (y * w + x - step, y * w + x + step);
+                    if x + step < end && agree(s, l, r) {
+                        s.value[y * w + x] = 0.5 * (s.value[l] + s.value[r]);
+                        s.gloss[y * w + x] = 0.5 * (s.gloss[l] + s.gloss[r]);
+                    } else if x != end - 1 {
+                        s.list.push(x);
+                    }
+                }
+            }
+            shade(g, row, y, b, s);
+            step /= 2;
+        }
+    }
+    // The rows between, halving the distance each time, from the rows `step` above and below
+    // (already complete; the bottom row is never one of these).
+    let mut step = SPACING / 2;
+    while step > 0 {
+        for y in (first..h).rev().filter(|&y| level(y) % (2 * step) == step) {
+            let row = &rows[y];
+            if !row.ground {
+                continue;
+            }
+            s.list.clear();
+            let above_is_ground = y >= first + step && rows[y - step].ground;
+            for (a, end) in spans(b.ground_from, y, w) {
+                for x in a..end {
+                    // `y - step` is at or below the column's first ground row, so it does not wrap.
+                    let above = above_is_ground && y >= b.ground_from[x] as usize + step;
+                    let (u, d) = (y.wrapping_sub(step) * w + x, (y + step) * w + x);
+                    if above && agree(s, u, d) {
+                        s.value[y * w + x] = 0.5 * (s.value[u] + s.value[d]);
+                        s.gloss[y * w + x] = 0.5 * (s.gloss[u] + s.gloss[d]);
+                    } else {
+                        s.list.push(x);
+                    }
+                }
+            }
+            shade(g, row, y, b, s);
+        }
+        step /= 2;
+    }
+    for (y, row) in rows.iter().enumerate().take(h).skip(first) {
+        for (a, end) in spans(b.ground_from, y, w) {
+            if !row.ground {
+                ground::beyond(g, y, a..end, b);
+                continue;
+            }
+            s.pixels += end - a;
+            let mut x0 = a;
+            while x0 < end {
+                let lanes = (end - x0).min(L);
+                let cols: [usize; L] = std::array::from_fn(|i| x0 + i.min(lanes - 1));
+                let value = std::array::from_fn(|i| s.value[y * w + cols[i]]);
+                let gloss = std::array::from_fn(|i| s.gloss[y * w + cols[i]]);
+                ground::finish(g, row, y, &cols, lanes, &value, &gloss, true, b);
+                x0 += lanes;
+            }
+        }
+    }
+}
+
+/// Whether the pixels at `i` and `j` agree closely enough for a pixel between them to be their
+/// mean.
+#[inline(always)]
+fn agree(s: &Surfaces, i: usize, j: usize) -> bool {
+    (s.value[i] - s.value[j]).abs() <= TOLERANCE && (s.gloss[i] - s.gloss[j]).abs() <= TOLERANCE
+}
+
+/// Shades the columns of `s.list` in row `y` exactly, into the surfaces.
+fn shade(g: &Ground, row: &Row, y: usize, b: &Buffers, s: &mut Surfaces) {
+    let w = g.width;
+    s.exact += s.list.len();
+    for chunk in s.list.chunks(L) {
+        let lanes = chunk.len();
+        let cols: [usize; L] = std::array::from_fn(|i| chunk[i.min(lanes - 1)]);
+        let (value, gloss) = ground::surfaces(g, row, &cols, b.dx, b.dy);
+        for i in 0..lanes {
+            s.value[y * w + cols[i]] = value[i];
+            s.gloss[y * w + cols[i]] = gloss[i];
+        }
+    }
+}
+
+/// The runs of columns whose pixel in row `y` is ground, left to right.
+fn spans(ground_from: &[u32], y: usize, w: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let mut x = 0;
+    std::iter::from_fn(move || {
+        while x < w && (y as u32) < ground_from[x] {
+            x += 1;
+        }
+        if x == w {
+            return None;
+        }
+        let a = x;
+        while x < w && (y as u32) >= ground_from[x] {
+            x += 1;
+        }
+        Some((a, x))
+    })
+}
