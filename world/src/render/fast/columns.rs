@@ -208,11 +208,29 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
     for x in 0..w {
         let d = Vec2::new(s.dx[x], s.dy[x]);
         let k = s.k[x];
-        let car_shows = view.cars.iter().any(|car| {
+        // The rows the cars of this column draw (and read the depth of): those of each part's
+        // side and top, exactly as `View::car` works them out.
+        let (mut car_from, mut car_to) = (h, 0usize);
+        for car in &view.cars {
             let rel = car.centre.sub(view.pos);
             let reach = car.half().length();
-            !((d.cross(rel) / k).abs() > reach || rel.dot(d) / k < -reach)
-        });
+            if (d.cross(rel) / k).abs() > reach || rel.dot(d) / k < -reach {
+                continue;
+            }
+            for part in car.parts() {
+                let Some(hit) = part.cross(view.pos, d) else { continue };
+                let mut add = |r: std::ops::Range<usize>| {
+                    if !r.is_empty() {
+                        car_from = car_from.min(r.start);
+                        car_to = car_to.max(r.end);
+                    }
+                };
+                add(lens.rows(lens.row_of(part.z1, hit.t_in), lens.row_of(part.z0, hit.t_in)));
+                if part.z1 < lens.camera_height {
+                    add(lens.rows(lens.row_of(part.z1, hit.t_out), lens.row_of(part.z1, hit.t_in)));
+                }
+            }
+        }
         // The rows the trees of this column can touch: a tree at forward depth `t` draws
         // (and reads the depth of) rows between its crown's top and its foot only.
         let (mut from, mut to) = (h as f32, 0.0f32);
@@ -225,14 +243,17 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
                 to = to.max(lens.row_of(0.0, t));
             }
         }
-        if !car_shows && !(from < to) {
-            continue;
-        }
-        // Cars: the whole column. Trees: their rows, with a margin far above rounding.
-        let rows = if car_shows {
-            0..h
-        } else {
+        let trees = if from < to {
+            // With a margin far above rounding.
             ((from - 2.0).floor().max(0.0) as usize).min(h)..((to + 2.0).ceil().max(0.0) as usize).min(h)
+        } else {
+            0..0
+        };
+        let rows = match (car_from < car_to, !trees.is_empty()) {
+            (false, false) => continue,
+            (true, false) => car_from..car_to,
+            (false, true) => trees,
+            (true, true) => car_from.min(trees.start)..car_to.max(trees.end),
         };
         for y in rows.clone() {
             s.col_value[y] = s.value[y * w + x];

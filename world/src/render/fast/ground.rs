@@ -185,6 +185,58 @@ pub(crate) fn finish(
     }
 }
 
+/// [`finish`] with [`exp_approx`] on the pixels of row `y` in columns `xs`, whose surfaces are
+/// in the row-major `value` and `gloss`: whole groups of [`L`] neighbouring columns read and
+/// write their buffers as slices, which the compiler vectorises (the interpolated ground).
+#[inline(always)]
+pub(crate) fn finish_span(g: &Ground, row: &Row, y: usize, xs: std::ops::Range<usize>, value: &[f32], gloss: &[f32], b: &mut Buffers) {
+    let w = g.width;
+    let t = row.t;
+    let fc = g.fog_colour;
+    let mut x0 = xs.start;
+    while x0 + L <= xs.end {
+        let at = y * w + x0;
+        // Fixed-size views of the group's slices: one bounds check each, and loops the
+        // compiler turns into packed operations.
+        let group = |s: &[f32], from: usize| -> F { s[from..from + L].try_into().expect("L values") };
+        let (surf, k) = (group(value, at), group(b.k, x0));
+        let (mut v, mut keep) = ([0.0f32; L], [0.0f32; L]);
+        for i in 0..L {
+            v[i] = surf[i] * g.level;
+            keep[i] = exp_approx(-(t * k[i]) / g.fog_distance);
+        }
+        if g.shadows {
+            let shadow = group(b.shadow, at);
+            let shaded: &[bool; L] = b.shaded[x0..x0 + L].try_into().expect("L flags");
+            for i in 0..L {
+                // A factor of 1 leaves an unshaded pixel exactly as it is.
+                v[i] *= if shaded[i] { shadow[i] } else { 1.0 };
+            }
+        }
+        if g.wetness > 0.0 {
+            let gl = group(gloss, at);
+            for i in 0..L {
+                if gl[i] > 0.0 {
+                    v[i] = mirror(g, row, x0 + i, v[i], gl[i], b);
+                }
+            }
+        }
+        let out: &mut [f32; L] = (&mut b.value[at..at + L]).try_into().expect("L values");
+        for i in 0..L {
+            out[i] = fc + (v[i] - fc) * keep[i];
+        }
+        b.depth[at..at + L].fill(t);
+        x0 += L;
+    }
+    if x0 < xs.end {
+        let lanes = xs.end - x0;
+        let cols: [usize; L] = std::array::from_fn(|i| x0 + i.min(lanes - 1));
+        let v = std::array::from_fn(|i| value[y * w + cols[i]]);
+        let gl = std::array::from_fn(|i| gloss[y * w + cols[i]]);
+        finish(g, row, y, &cols, lanes, &v, &gl, true, b);
+    }
+}
+
 /// Each lane's grid cell, as `Grid::at` finds it.
 #[inline(always)]
 fn cells(roads: &Roads, gx: &F, gy: &F) -> [u32; L] {

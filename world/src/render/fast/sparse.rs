@@ -43,7 +43,9 @@ pub(crate) struct Surfaces<'s> {
 pub(crate) const SPACING: usize = 4;
 
 /// Shades every ground pixel of rows `first..height`, as [`ground::run`] would row by row but
-/// with the interior of smooth regions interpolated.
+/// with the interior of smooth regions interpolated. Inlined, like every pass, so that it is
+/// compiled for the AVX2 copy of the passes too.
+#[inline(always)]
 pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &mut Surfaces) {
     let (w, h) = (g.width, g.height);
     let level = |y: usize| h - 1 - y;
@@ -115,15 +117,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
                 continue;
             }
             s.pixels += end - a;
-            let mut x0 = a;
-            while x0 < end {
-                let lanes = (end - x0).min(L);
-                let cols: [usize; L] = std::array::from_fn(|i| x0 + i.min(lanes - 1));
-                let value = std::array::from_fn(|i| s.value[y * w + cols[i]]);
-                let gloss = std::array::from_fn(|i| s.gloss[y * w + cols[i]]);
-                ground::finish(g, row, y, &cols, lanes, &value, &gloss, true, b);
-                x0 += lanes;
-            }
+            ground::finish_span(g, row, y, a..end, s.value, s.gloss, b);
         }
     }
 }
@@ -136,6 +130,7 @@ fn agree(s: &Surfaces, i: usize, j: usize) -> bool {
 }
 
 /// Shades the columns of `s.list` in row `y` exactly, into the surfaces.
+#[inline(always)]
 fn shade(g: &Ground, row: &Row, y: usize, b: &Buffers, s: &mut Surfaces) {
     let w = g.width;
     s.exact += s.list.len();
