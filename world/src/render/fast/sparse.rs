@@ -21,10 +21,11 @@ use super::ground::{self, Buffers, Ground};
 use super::lanes::L;
 use super::tables::Row;
 
-/// Largest difference in brightness before light (0 to 1) or gloss between the two exact
-/// neighbours of a pixel for it to be their mean: 4 grey levels at full light, above what the
-/// ground noise changes over [`SPACING`] pixels near the camera, far below any edge of paint,
-/// curb or road.
+/// Largest difference between the two neighbours of a pixel for it to be their mean, in the
+/// finished picture's brightness (0 to 1): 4 grey levels, above what the ground noise changes
+/// over [`SPACING`] pixels near the camera at full light, far below any edge of paint, curb or
+/// road. Before light and fog, a row's tolerance is this divided by what they leave of a
+/// difference there ([`row_tolerance`]).
 pub(crate) const TOLERANCE: f32 = 4.0 / 255.0;
 
 /// The per-view surfaces the sparse pass keeps besides the picture's buffers.
@@ -56,6 +57,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
         if !row.ground {
             continue;
         }
+        let tol = row_tolerance(g, row);
         s.list.clear();
         for (a, end) in spans(b.ground_from, y, w) {
             s.list.extend((a..end).step_by(SPACING));
@@ -70,7 +72,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
             for (a, end) in spans(b.ground_from, y, w) {
                 for x in (a + step..end).step_by(2 * step) {
                     let (l, r) = (y * w + x - step, y * w + x + step);
-                    if x + step < end && agree(s, l, r) {
+                    if x + step < end && agree(s, l, r, tol) {
                         s.value[y * w + x] = 0.5 * (s.value[l] + s.value[r]);
                         s.gloss[y * w + x] = 0.5 * (s.gloss[l] + s.gloss[r]);
                     } else if x != end - 1 {
@@ -91,6 +93,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
             if !row.ground {
                 continue;
             }
+            let tol = row_tolerance(g, row);
             s.list.clear();
             let above_is_ground = y >= first + step && rows[y - step].ground;
             for (a, end) in spans(b.ground_from, y, w) {
@@ -98,7 +101,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
                     // `y - step` is at or below the column's first ground row, so it does not wrap.
                     let above = above_is_ground && y >= b.ground_from[x] as usize + step;
                     let (u, d) = (y.wrapping_sub(step) * w + x, (y + step) * w + x);
-                    if above && agree(s, u, d) {
+                    if above && agree(s, u, d, tol) {
                         s.value[y * w + x] = 0.5 * (s.value[u] + s.value[d]);
                         s.gloss[y * w + x] = 0.5 * (s.gloss[u] + s.gloss[d]);
                     } else {
@@ -122,11 +125,19 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
     }
 }
 
-/// Whether the pixels at `i` and `j` agree closely enough for a pixel between them to be their
+/// Whether the pixels at `i` and `j` agree within `tol` for a pixel between them to be their
 /// mean.
 #[inline(always)]
-fn agree(s: &Surfaces, i: usize, j: usize) -> bool {
-    (s.value[i] - s.value[j]).abs() <= TOLERANCE && (s.gloss[i] - s.gloss[j]).abs() <= TOLERANCE
+fn agree(s: &Surfaces, i: usize, j: usize, tol: f32) -> bool {
+    (s.value[i] - s.value[j]).abs() <= tol && (s.gloss[i] - s.gloss[j]).abs() <= tol
+}
+
+/// [`TOLERANCE`] before light and fog in row `row`: divided by the light's level and by the
+/// most of a difference the fog leaves at the row's depth (straight ahead, where the ray is
+/// shortest), at most 1 (a row the fog hides is interpolated wherever it can be).
+fn row_tolerance(g: &Ground, row: &Row) -> f32 {
+    let keep = (-row.t / g.fog_distance).exp();
+    TOLERANCE / (g.level * keep).max(TOLERANCE)
 }
 
 /// Shades the columns of `s.list` in row `y` exactly, into the surfaces.
