@@ -95,6 +95,7 @@ def test_evaluate_scores_a_shortest_path_policy_as_successful():
         ({"held_out_families": ["snow"]}, ValueError, "held_out_families: `snow` is not a condition family"),
         ({"held_out_families": "fog"}, TypeError, "held_out_families: expected a list of strings"),
         ({"fov_deg": 200.0}, ValueError, "fov_deg: must be between 1 and 179"),
+        ({"ground": "fast"}, ValueError, "ground: expected one of 'exact', 'interpolated'"),
         ({"map": "generate:1x9"}, ValueError, "map"),
         ({"map": "/nonexistent/map.toml"}, ValueError, "map"),
         ({"map": 3}, TypeError, "map: expected a string"),
