@@ -163,11 +163,7 @@ pub(crate) fn finish(
         }
     }
     if g.wetness > 0.0 {
-        for i in 0..lanes {
-            if gloss[i] > 0.0 {
-                v[i] = mirror(g, row, cols[i], v[i], gloss[i], b);
-            }
-        }
+        mirror_lanes(g, row, cols, &mut v, gloss, b);
     }
     if fast_fog {
         for k in keep.iter_mut() {
@@ -214,12 +210,8 @@ pub(crate) fn finish_span(g: &Ground, row: &Row, y: usize, xs: std::ops::Range<u
             }
         }
         if g.wetness > 0.0 {
-            let gl = group(gloss, at);
-            for i in 0..L {
-                if gl[i] > 0.0 {
-                    v[i] = mirror(g, row, x0 + i, v[i], gl[i], b);
-                }
-            }
+            let cols: [usize; L] = std::array::from_fn(|i| x0 + i);
+            mirror_lanes(g, row, &cols, &mut v, &group(gloss, at), b);
         }
         let out: &mut [f32; L] = (&mut b.value[at..at + L]).try_into().expect("L values");
         for i in 0..L {
@@ -456,24 +448,43 @@ fn surface(g: &Ground, gx: &F, gy: &F, eu_len: f32, ev_len: &F, k: &Cover) -> (F
     (value, gloss)
 }
 
-/// `View::mirror` for the pixel of row `row` in column `x`, reading the rows above the ground
-/// (walls and sky, all drawn by now) from the row-major buffers.
-fn mirror(g: &Ground, row: &Row, x: usize, v: f32, gloss: f32, b: &Buffers) -> f32 {
+/// `View::mirror` for the pixels of row `row` in columns `cols` whose gloss is positive (the
+/// others keep `v`), lane-wise: reading the rows above the ground (walls and sky, all drawn by
+/// now) from the row-major buffers, with the same operations per lane as the reference.
+#[inline(always)]
+fn mirror_lanes(g: &Ground, row: &Row, cols: &[usize; L], v: &mut F, gloss: &F, b: &Buffers) {
     let w = g.width;
-    let mirror_below = b.ground_from[x] as usize;
     let mirrored = row.mirrored;
-    let last = mirror_below.min(g.height).saturating_sub(1);
-    let at = |row: f32| (row.max(0.0) as usize).min(last);
-    let seen_depth = b.depth[at(mirrored) * w + x];
-    let row_seen = if seen_depth.is_finite() { mirrored + g.mirror_scale / seen_depth } else { mirrored };
-    let first = at(row_seen);
-    let rows = first..(first + MIRROR_BLUR_ROWS).min(last + 1);
-    let n = rows.len().max(1) as f32;
-    let mut seen = [0.0f32; MIRROR_BLUR_ROWS];
-    let m = rows.len();
-    for (s, r) in seen.iter_mut().zip(rows) {
-        *s = b.value[r * w + x];
+    let mut last = [0usize; L];
+    let mut first = [0usize; L];
+    for i in 0..L {
+        last[i] = (b.ground_from[cols[i]] as usize).min(g.height).saturating_sub(1);
     }
-    let image = seen[..m].iter().sum::<f32>() / n * MIRROR_TINT;
-    v + (image - v) * gloss * row.reflectance
+    // `(row.max(0.0) as usize).min(last)`: below 2^31 the truncation is `to_i32`'s, above it
+    // (or saturated) the minimum is `last` either way.
+    let at = |r: f32, last: usize| (to_i32(r.max(0.0)) as u32 as usize).min(last);
+    let mut seen_depth = [0.0f32; L];
+    for i in 0..L {
+        seen_depth[i] = b.depth[at(mirrored, last[i]) * w + cols[i]];
+    }
+    for i in 0..L {
+        let seen = if seen_depth[i].is_finite() { mirrored + g.mirror_scale / seen_depth[i] } else { mirrored };
+        first[i] = at(seen, last[i]);
+    }
+    let mut image = [0.0f32; L];
+    for i in 0..L {
+        let rows = (first[i] + MIRROR_BLUR_ROWS).min(last[i] + 1) - first[i];
+        // The reference's sum starts from -0.0, to which adding the first value gives it.
+        let mut sum = b.value[first[i] * w + cols[i]];
+        for j in 1..MIRROR_BLUR_ROWS {
+            if j < rows {
+                sum += b.value[(first[i] + j) * w + cols[i]];
+            }
+        }
+        image[i] = sum / rows as f32 * MIRROR_TINT;
+    }
+    for i in 0..L {
+        let mirrored_v = v[i] + (image[i] - v[i]) * gloss[i] * row.reflectance;
+        v[i] = if gloss[i] > 0.0 { mirrored_v } else { v[i] };
+    }
 }
