@@ -26,7 +26,7 @@ use crate::map::geometry::{CameraPose, RoadGeometry, Vec2};
 pub(super) const NEAR_CLIP_M: f32 = 0.1;
 /// Ground beyond this is plain fog.
 pub(super) const FAR_GROUND_M: f32 = 3000.0;
-pub(super) const TRUNK_RADIUS_M: f32 = 0.18;
+const TRUNK_RADIUS_M: f32 = 0.18;
 /// Horizon row as a fraction of the image height (slightly above the middle).
 const HORIZON: f32 = 0.47;
 /// Shadows falling further than this from the camera are not looked for (they are small and
@@ -129,7 +129,7 @@ impl Lens {
     }
 
     /// Height in metres seen at image row centre `yc` on something at forward depth `depth`.
-    pub(super) fn z_at(&self, yc: f32, depth: f32) -> f32 {
+    fn z_at(&self, yc: f32, depth: f32) -> f32 {
         self.camera_height - (yc - self.horizon) * depth / self.focal
     }
 }
@@ -452,6 +452,8 @@ impl<'a> View<'a> {
         } else {
             0..0
         };
+        // The crown's distance along the ray is the same in every row of the column.
+        let fog = self.light.fog(along);
         for y in crown.chain(trunk) {
             if depth[y] > t {
                 let z = lens.z_at(y as f32 + 0.5, t);
@@ -460,7 +462,7 @@ impl<'a> View<'a> {
                 } else {
                     shading::crown(tree, e, z, footprint, sun_side, self.light.level)
                 };
-                value[y] = self.light.fog(along).apply(c);
+                value[y] = fog.apply(c);
                 depth[y] = t;
             }
         }

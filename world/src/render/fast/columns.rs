@@ -6,9 +6,8 @@
 //! (the wet mirror), which are done before it, and cars and trees read the finished ground,
 //! walls and sky of their column, as in the reference.
 
-use super::super::scene::Tree;
-use super::super::shading::{self, GLOW_POWER, TRUNK};
-use super::super::view::{enter, Hit, View, CONTACT_SHADOW, FAR_GROUND_M, TRUNK_RADIUS_M};
+use super::super::shading::GLOW_POWER;
+use super::super::view::{enter, Hit, View, CONTACT_SHADOW, FAR_GROUND_M};
 use super::ground::{self, Buffers, Ground};
 use super::tables::Row;
 use super::{cull, sky, sparse, walls, Clock, Scratch};
@@ -151,27 +150,9 @@ pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool,
         }
         if y >= ground_rows && !sparse {
             let started = clock.now();
-            let mut x = 0;
-            while x < w {
-                if (y as u32) >= s.ground_from[x] {
-                    let start = x;
-                    while x < w && (y as u32) >= s.ground_from[x] {
-                        x += 1;
-                    }
-                    let mut b = Buffers {
-                        dx: &s.dx,
-                        dy: &s.dy,
-                        k: &s.k,
-                        ground_from: &s.ground_from,
-                        shaded: &s.shaded,
-                        shadow: &s.shadow,
-                        value: &mut s.value,
-                        depth: &mut s.depth,
-                    };
-                    ground::run(&g, row, y, start..x, &mut b);
-                } else {
-                    x += 1;
-                }
+            let (mut b, _) = ground_buffers(s);
+            for (start, end) in ground::spans(b.ground_from, y, w) {
+                ground::run(&g, row, y, start..end, &mut b);
             }
             clock.add(|t| &mut t.ground_ms, started);
         }
@@ -179,21 +160,26 @@ pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool,
     if sparse {
         // After the whole sky: the wet mirror reads the rows above the ground.
         let started = clock.now();
-        let mut b = Buffers {
-            dx: &s.dx,
-            dy: &s.dy,
-            k: &s.k,
-            ground_from: &s.ground_from,
-            shaded: &s.shaded,
-            shadow: &s.shadow,
-            value: &mut s.value,
-            depth: &mut s.depth,
-        };
-        let mut surfaces = sparse::Surfaces { value: &mut s.surf, gloss: &mut s.gloss, list: &mut s.list, exact: 0, pixels: 0 };
+        let (mut b, mut surfaces) = ground_buffers(s);
         sparse::run(&g, rows, ground_rows.min(h), &mut b, &mut surfaces);
         clock.add(|t| &mut t.ground_ms, started);
         clock.ground_pixels(surfaces.exact, surfaces.pixels);
     }
+}
+
+/// The view's buffers the ground pass reads and writes, and the sparse pass's own.
+fn ground_buffers(s: &mut Scratch) -> (Buffers<'_>, sparse::Surfaces<'_>) {
+    let b = Buffers {
+        dx: &s.dx,
+        dy: &s.dy,
+        k: &s.k,
+        ground_from: &s.ground_from,
+        shaded: &s.shaded,
+        shadow: &s.shadow,
+        value: &mut s.value,
+        depth: &mut s.depth,
+    };
+    (b, sparse::Surfaces { value: &mut s.surf, gloss: &mut s.gloss, list: &mut s.list, exact: 0, pixels: 0 })
 }
 
 /// Last pass: parked cars and trees, by the reference's own code, on the columns where any of
@@ -265,45 +251,11 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
         }
         let sun_side = view.light.tree_sun_side * Vec2::new(-d.y, d.x).scale(1.0 / k).dot(view.light.sun);
         for tree in &view.trees {
-            tree_column(view, tree, d, k, sun_side, value, depth);
+            view.tree(tree, d, k, sun_side, value, depth);
         }
         for y in rows {
             s.value[y * w + x] = s.col_value[y];
             s.depth[y * w + x] = s.col_depth[y];
-        }
-    }
-}
-
-/// `View::tree` with the fog worked out once per column instead of once per pixel: the crown's
-/// distance along the ray is the same in every row of a column, so so is its fog.
-fn tree_column(view: &View, tree: &Tree, d: Vec2, k: f32, sun_side: f32, value: &mut [f32], depth: &mut [f32]) {
-    let lens = view.lens;
-    let rel = tree.pos.sub(view.pos);
-    let along = rel.dot(d) / k;
-    let e = d.cross(rel) / k;
-    if along < 0.3 || e.abs() >= tree.radius {
-        return;
-    }
-    let t = along / k;
-    let half = (tree.radius * tree.radius - e * e).sqrt();
-    let footprint = t / lens.focal;
-    let crown = lens.rows(lens.row_of(tree.crown_z + half, t), lens.row_of(tree.crown_z - half, t));
-    let trunk = if e.abs() < TRUNK_RADIUS_M {
-        lens.rows(lens.row_of(tree.crown_z - 0.5 * tree.radius, t), lens.row_of(0.0, t))
-    } else {
-        0..0
-    };
-    let fog = view.light.fog(along);
-    for y in crown.chain(trunk) {
-        if depth[y] > t {
-            let z = lens.z_at(y as f32 + 0.5, t);
-            let c = if z < tree.crown_z - half {
-                TRUNK * view.light.level
-            } else {
-                shading::crown(tree, e, z, footprint, sun_side, view.light.level)
-            };
-            value[y] = fog.apply(c);
-            depth[y] = t;
         }
     }
 }

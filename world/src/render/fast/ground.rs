@@ -81,6 +81,25 @@ pub(crate) fn run(g: &Ground, row: &Row, y: usize, xs: std::ops::Range<usize>, b
     }
 }
 
+/// The runs of columns whose pixel in row `y` is ground, left to right.
+#[inline(always)]
+pub(crate) fn spans(ground_from: &[u32], y: usize, w: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let mut x = 0;
+    std::iter::from_fn(move || {
+        while x < w && (y as u32) < ground_from[x] {
+            x += 1;
+        }
+        if x == w {
+            return None;
+        }
+        let a = x;
+        while x < w && (y as u32) >= ground_from[x] {
+            x += 1;
+        }
+        Some((a, x))
+    })
+}
+
 /// Ground pixels of a row that sees no ground nearer than the far limit: fog.
 #[inline(always)]
 pub(crate) fn beyond(g: &Ground, y: usize, xs: std::ops::Range<usize>, b: &mut Buffers) {

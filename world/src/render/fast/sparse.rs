@@ -17,7 +17,7 @@
 //! or a sidewalk seam narrower than the spacing, far away) is lost: that is where the few pixels
 //! off by more than 8 grey levels are.
 
-use super::ground::{self, Buffers, Ground};
+use super::ground::{self, spans, Buffers, Ground};
 use super::lanes::L;
 use super::tables::Row;
 
@@ -154,22 +154,4 @@ fn shade(g: &Ground, row: &Row, y: usize, b: &Buffers, s: &mut Surfaces) {
             s.gloss[y * w + cols[i]] = gloss[i];
         }
     }
-}
-
-/// The runs of columns whose pixel in row `y` is ground, left to right.
-fn spans(ground_from: &[u32], y: usize, w: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
-    let mut x = 0;
-    std::iter::from_fn(move || {
-        while x < w && (y as u32) < ground_from[x] {
-            x += 1;
-        }
-        if x == w {
-            return None;
-        }
-        let a = x;
-        while x < w && (y as u32) >= ground_from[x] {
-            x += 1;
-        }
-        Some((a, x))
-    })
 }
