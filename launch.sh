@@ -7,6 +7,7 @@
 #   ./launch.sh sweep [--grid FILE] [--seeds N] [--parallel P] [--out DIR] [--config FILE]... [--set k=v]...
 #   ./launch.sh report DIR
 #   ./launch.sh eval --checkpoint PATH [--map FILE] [--episodes N] [--out DIR]
+#   ./launch.sh curves DIR... [--episodes N] [--threads N]
 #   ./launch.sh bench [transport|compute|scaling|system|remote|render|protocol|all]... [--out DIR]
 #   ./launch.sh predict --calibrate RUN_DIR [--check RUN_DIR]... [--episodes N]
 # Actors on other machines, over Zenoh (docs/multi-host.md, docs/security.md):
@@ -53,8 +54,8 @@ case "$role" in
 esac
 # tests/readme.rs maps README command lines the same way; keep the two in step.
 case "${1:-}" in
-  train|render-map|town|sweep|report|eval|bench|predict|help) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
+  train|render-map|town|sweep|report|eval|curves|bench|predict|help) cmd=$1; shift; exec "$bin" "$cmd" "$@" ;;
   certs) shift; exec target/release/navrl-bridge certs "$@" ;;
   ""|-*) exec "$bin" train "$@" ;;
-  *) echo "launch.sh: unknown command '$1' (commands: render-map, town, sweep, report, eval, bench, predict, certs; or training flags such as --local, --config FILE; ./launch.sh --help lists them)" >&2; exit 2 ;;
+  *) echo "launch.sh: unknown command '$1' (commands: render-map, town, sweep, report, eval, curves, bench, predict, certs; or training flags such as --local, --config FILE; ./launch.sh --help lists them)" >&2; exit 2 ;;
 esac

@@ -145,3 +145,57 @@ fn predict_reproduces_its_calibration_run_and_refuses_what_it_cannot_read() {
     assert_eq!(o.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains(&format!("{} is not a finished run folder", missing.display())) && !stderr.contains("panicked"), "{stderr}");
 }
+
+/// `curves` plays every checkpoint on every split of the run's final test: its last point is
+/// the run's own test on each split, a second call measures nothing new, and the report draws
+/// the splits. A folder that is not a run is refused by name.
+#[test]
+fn curves_follow_every_split_and_end_at_the_runs_own_test() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let r = run.to_str().unwrap();
+    let tiny = root().join("tests/fixtures/configs/tiny.toml");
+    let planner = root().join("world/maps/example/two_blocks_planner.txt");
+    #[rustfmt::skip]
+    ok(&[
+        "train", "--local", "--quiet", "--out", r, "--config", tiny.to_str().unwrap(), "--map", planner.to_str().unwrap(),
+        "--set", "env.appearance=variants", "--set", "env.variants=2", "--set", "env.goal_condition=random",
+        "--set", "env.held_out_goals=0.25", "--set", "protocol.train_episodes=200", "--set", "protocol.test_episodes=20",
+    ]);
+    let checkpoints = std::fs::read_dir(run.join("checkpoints")).unwrap().filter_map(|e| e.ok()).filter(|e| e.path().join("model.safetensors").is_file()).count();
+    assert!(checkpoints >= 2, "periodic checkpoints and the final one: {checkpoints}");
+
+    let said = ok(&["curves", r]);
+    assert_eq!(said.lines().filter(|l| l.contains(" episode ")).count(), checkpoints, "a line per checkpoint:\n{said}");
+    let text = std::fs::read_to_string(run.join("curves.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 3 * checkpoints, "three splits at every checkpoint:\n{text}");
+    let last: u64 = rows.iter().map(|f| f[0].parse::<u64>().unwrap()).max().unwrap();
+    let s = json(&run.join("summary.json"));
+    for (split, success, chance) in [
+        ("seen", &s["test_success_rate"], &s["test_chance_success_rate"]),
+        ("unseen_conditions", &s["test_unseen_conditions"]["success_rate"], &s["test_unseen_conditions"]["chance_success_rate"]),
+        ("unseen_goals", &s["test_unseen_goals"]["success_rate"], &s["test_unseen_goals"]["chance_success_rate"]),
+    ] {
+        let row = rows.iter().find(|f| f[0].parse::<u64>().unwrap() == last && f[1] == split).unwrap_or_else(|| panic!("{split} at {last}:\n{text}"));
+        assert_eq!(row[2], "20", "the test's episode count");
+        assert_eq!(row[3].parse::<f64>().ok(), success.as_f64(), "{split}: the last checkpoint is the run's own test");
+        assert_eq!(row[4].parse::<f64>().ok(), chance.as_f64(), "{split}: the same episodes, the same chance");
+        // Chance is the same at every checkpoint: the episodes are the test's each time.
+        assert!(rows.iter().filter(|f| f[1] == split).all(|f| f[4] == row[4]), "{split}:\n{text}");
+    }
+
+    let again = ok(&["curves", r]);
+    assert!(!again.contains(" episode "), "nothing new to measure:\n{again}");
+    assert_eq!(std::fs::read_to_string(run.join("curves.csv")).unwrap(), text);
+
+    ok(&["report", r]);
+    let report = std::fs::read_to_string(run.join("REPORT.md")).unwrap();
+    assert!(report.contains("## Test success by split") && report.contains("figures/splits_gated_attention-epsilon_categorical-tr.png"), "{report}");
+    image::open(run.join("figures/splits_gated_attention-epsilon_categorical-tr.png")).unwrap();
+
+    let nowhere = tmp.path().join("nowhere");
+    let out = learner(&["curves", nowhere.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("nowhere: no such run or sweep folder") && !err.contains("panicked"), "{err}");
+}

@@ -29,6 +29,9 @@ pub enum Command {
     Report(ReportArgs),
     /// Evaluate a trained agent (run folder or checkpoint) on the test protocol, on any map.
     Eval(EvalArgs),
+    /// Learning curves of every test split (seen, unseen conditions, unseen goals) from a run's
+    /// checkpoints, into its curves.csv (the report plots them).
+    Curves(CurvesArgs),
     /// Measure transport, learner speed, scaling and the whole system; print ratios and write
     /// bench.json.
     Bench(BenchArgs),
@@ -248,6 +251,20 @@ pub struct EvalArgs {
     /// Folder for eval.json and routes/ (default: <run folder>/eval).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct CurvesArgs {
+    /// Run folders, or sweep folders (every run under runs/).
+    #[arg(value_name = "DIR", required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Test episodes per split and checkpoint (default: the run's protocol.test_episodes,
+    /// with the test's seed, so the last point is the run's own final test).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub episodes: Option<u32>,
+    /// libtorch threads (default: the run's learner.threads, the bits of its final test).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub threads: Option<u32>,
 }
 
 #[derive(Debug, Args)]

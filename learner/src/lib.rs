@@ -28,6 +28,7 @@ pub fn run(cli: cli::Cli) -> Result<()> {
         cli::Command::Sweep(args) => commands::sweep::run(&args),
         cli::Command::Report(args) => commands::report::run(&args),
         cli::Command::Eval(args) => commands::eval::run(&args),
+        cli::Command::Curves(args) => commands::curves::run(&args),
         cli::Command::Bench(args) => bench::run(&args),
         cli::Command::Predict(args) => commands::predict::run(&args),
         cli::Command::BenchPeer { what, address, trials } => bench::transport::peer(&what, &address, trials),

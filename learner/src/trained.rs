@@ -79,3 +79,27 @@ pub fn test_settings(cfg: &Config, episodes: Option<u32>) -> EvalSettings {
         threads: cfg.protocol.eval_threads(),
     }
 }
+
+/// The splits a run's final test plays, in order: training's conditions and goals, then
+/// unseen conditions (a world whose pictures vary) and unseen goals (when goals are held out).
+pub fn test_splits(world: &navrl::env::World) -> Vec<navrl::env::Split> {
+    use navrl::env::Split;
+    let mut v = vec![Split::TRAIN];
+    if world.appearance.mode != navrl::config::AppearanceMode::Fixed {
+        v.push(Split::UNSEEN_CONDITIONS);
+    }
+    if world.holds_out_goals() {
+        v.push(Split::UNSEEN_GOALS);
+    }
+    v
+}
+
+/// A split's name on the command line, in `curves.csv` and in `eval.json`.
+pub fn split_name(split: navrl::env::Split) -> &'static str {
+    use navrl::env::Split;
+    match split {
+        s if s == Split::UNSEEN_CONDITIONS => "unseen_conditions",
+        s if s == Split::UNSEEN_GOALS => "unseen_goals",
+        _ => "seen",
+    }
+}

@@ -79,11 +79,7 @@ fn with_sets(run: &Config, sets: &[String]) -> Result<Config> {
 }
 
 fn split_named(name: &str) -> Split {
-    match name {
-        "unseen_conditions" => Split::UNSEEN_CONDITIONS,
-        "unseen_goals" => Split::UNSEEN_GOALS,
-        _ => Split::TRAIN,
-    }
+    [Split::UNSEEN_CONDITIONS, Split::UNSEEN_GOALS].into_iter().find(|&s| crate::trained::split_name(s) == name).unwrap_or(Split::TRAIN)
 }
 
 pub fn run(args: &EvalArgs) -> Result<()> {

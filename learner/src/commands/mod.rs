@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod contact;
+pub mod curves;
 pub mod eval;
 pub mod predict;
 pub mod render_map;

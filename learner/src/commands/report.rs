@@ -109,6 +109,7 @@ pub fn write(dir: &Path) -> Result<Written> {
         }
         report.push('\n');
         report.push_str(&curve_figures(g, &table, h, &mut files)?);
+        report.push_str(&split_figures(g, h, &mut files)?);
         // Routes need the map again; a map that moved since training costs the routes, not the report.
         match route_figures(g, h, &mut files) {
             Ok(md) => report.push_str(&md),
@@ -248,6 +249,63 @@ fn curve_figures(g: &Group, table: &Table, h: &str, files: &mut Files) -> Result
     let stem = format!("best_success{}", g.suffix);
     add_chart(files, &stem, &chart("Best settings: evaluation success".into(), "evaluation success (%)", series, Some((0.0, 100.0)), SeriesLabelPosition::LowerRight))?;
     md.push_str(&embed(&stem, "best settings, evaluation success"));
+    Ok(md)
+}
+
+/// Each split's colour in the split figures.
+fn split_color(split: &str) -> RGBColor {
+    match split {
+        "unseen_conditions" => RGBColor(31, 119, 180),
+        "unseen_goals" => RGBColor(255, 127, 14),
+        _ => RGBColor(44, 160, 44),
+    }
+}
+
+fn split_title(split: &str) -> &'static str {
+    match split {
+        "unseen_conditions" => "unseen conditions",
+        "unseen_goals" => "unseen goals",
+        _ => "training's conditions and goals",
+    }
+}
+
+/// Test success of every split at each checkpoint (`curves.csv`), one figure per setting that
+/// has them: the runs' mean with a ±std band, and dashed the random policy on the same episodes.
+fn split_figures(g: &Group, h: &str, files: &mut Files) -> Result<String> {
+    let mut settings: Vec<Setting> = Vec::new();
+    for r in g.runs.iter().filter(|r| !r.curves.is_empty()) {
+        if !settings.contains(&r.setting) {
+            settings.push(r.setting);
+        }
+    }
+    if settings.is_empty() {
+        return Ok(String::new());
+    }
+    settings.sort_by_key(|s| s.order());
+    let mut md = format!(
+        "{h} Test success by split\n\nEach checkpoint played on the final test's episodes of every split (`./launch.sh curves DIR`), \
+         mean over seeds with a ±std band; dashed: a uniformly random policy on the same episodes.\n\n"
+    );
+    for s in &settings {
+        let runs: Vec<&&Run> = g.runs.iter().filter(|r| r.setting == *s && !r.curves.is_empty()).collect();
+        let mut series = Vec::new();
+        for split in ["seen", "unseen_conditions", "unseen_goals"] {
+            let of = |f: fn(&crate::report::curves::CurveRow) -> f64| -> Vec<CurvePoint> {
+                let per_run: Vec<Vec<(u64, f64)>> = runs.iter().map(|r| r.curves.iter().filter(|c| c.split == split).map(|c| (c.episode, 100.0 * f(c))).collect()).collect();
+                mean_curve(&per_run)
+            };
+            let points = of(|c| c.success_rate);
+            if points.is_empty() {
+                continue;
+            }
+            series.push(Series { label: split_title(split).to_string(), color: split_color(split), dashed: false, points });
+            series.push(Series { label: format!("chance, {}", split_title(split)), color: split_color(split), dashed: true, points: of(|c| c.chance_success_rate) });
+        }
+        let stem = format!("splits_{}{}", s.slug(), g.suffix);
+        let title = format!("{} {}: test success by split (n={})", fusion_title(s.fusion), column_title(s.exploration, s.trust_region), runs.len());
+        add_chart(files, &stem, &chart(title.clone(), "test success (%)", series, Some((0.0, 100.0)), SeriesLabelPosition::UpperLeft))?;
+        md.push_str(&embed(&stem, &title));
+    }
     Ok(md)
 }
 

@@ -101,6 +101,8 @@ pub struct Run {
     /// `None` while the run has not finished.
     pub summary: Option<RunSummary>,
     pub rows: Vec<EvalRow>,
+    /// `curves.csv`: every test split at each checkpoint (`curves`); empty until measured.
+    pub curves: Vec<super::curves::CurveRow>,
 }
 
 impl Run {
@@ -127,7 +129,8 @@ impl Run {
             Err(e) => return Err(e).with_context(|| format!("reading {}", metrics_path.display())),
         };
         let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| dir.display().to_string());
-        Ok(Run { dir: dir.to_path_buf(), name, config, setting, summary, rows })
+        let curves = super::curves::read(dir)?;
+        Ok(Run { dir: dir.to_path_buf(), name, config, setting, summary, rows, curves })
     }
 
     /// The last evaluation's mean return (the "final evaluation return" of the tables).
@@ -283,7 +286,7 @@ mod tests {
     fn appearance_and_rule_fall_back_to_the_config() {
         let config = Config::default_config();
         let setting = Setting { fusion: config.model.fusion, exploration: config.exploration.exploration, trust_region: config.learner.trust_region };
-        let mut run = Run { dir: "x".into(), name: "x".into(), config, setting, summary: Some(RunSummary::default()), rows: vec![] };
+        let mut run = Run { dir: "x".into(), name: "x".into(), config, setting, summary: Some(RunSummary::default()), rows: vec![], curves: vec![] };
         assert_eq!((run.appearance().as_str(), run.success_rule().as_str()), ("fixed", "goal in fewer than 10 actions"));
         run.summary = Some(RunSummary { appearance: Some("variants".into()), success_rule: Some("goal within shortest path + 2 actions".into()), ..Default::default() });
         assert_eq!((run.appearance().as_str(), run.success_rule().as_str()), ("variants", "goal within shortest path + 2 actions"));

@@ -479,6 +479,7 @@ pub(crate) mod tests {
             setting: Setting { fusion, exploration, trust_region },
             summary: success.map(|s| RunSummary { test_success_rate: s, test_mean_return: 0.0, train_episodes: 300, wall_seconds: 60.0 * s, ..Default::default() }),
             rows: vec![EvalRow { episode: 100, eval_return: -5.0, eval_success: 0.0, policy_entropy: 1.0, memory: None }, EvalRow { episode: 200, eval_return: final_return, eval_success: 0.5, policy_entropy: 0.5, memory: None }],
+            curves: vec![],
         }
     }
 

@@ -19,7 +19,7 @@ use rand_distr::{Distribution, Poisson};
 use serde::Serialize;
 use tch::Device;
 
-use navrl::config::{AppearanceMode, Config};
+use navrl::config::Config;
 use navrl::env::{EnvSettings, Split, World};
 use navrl::eval::{evaluate, EvalResult, EvalSettings, EvalSummary};
 use navrl::trajectory::TrajectoryView;
@@ -722,14 +722,7 @@ impl Trainer {
     /// The final tests' splits: training's, then unseen conditions (a world whose pictures
     /// vary) and unseen goals (when goals are held out), each with its salt.
     pub fn final_test_splits(&self) -> Vec<Split> {
-        let mut v = vec![Split::TRAIN];
-        if self.world.appearance.mode != AppearanceMode::Fixed {
-            v.push(Split::UNSEEN_CONDITIONS);
-        }
-        if self.world.holds_out_goals() {
-            v.push(Split::UNSEEN_GOALS);
-        }
-        v
+        crate::trained::test_splits(&self.world)
     }
 
     /// The final test episodes, the last checkpoint and `summary.json`.
