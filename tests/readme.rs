@@ -227,7 +227,7 @@ enum Target {
 }
 
 /// The commands launch.sh passes on to the learner; anything else that is not a flag is refused.
-const LEARNER_COMMANDS: [&str; 9] = ["train", "render-map", "town", "sweep", "report", "eval", "bench", "predict", "help"];
+const LEARNER_COMMANDS: [&str; 10] = ["train", "render-map", "town", "sweep", "report", "eval", "curves", "bench", "predict", "help"];
 
 /// launch.sh's argument handling: `--role` and `--listen` taken out anywhere, then the command.
 fn map_launch(args: &[String]) -> Result<Target, String> {
