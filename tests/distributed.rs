@@ -98,6 +98,11 @@ fn metric_rows(dir: &Path) -> usize {
     std::fs::read_to_string(dir.join("metrics.csv")).map(|s| s.lines().count().saturating_sub(1)).unwrap_or(0)
 }
 
+/// How long an interrupted learner may take to stop its actors, write its checkpoint and exit:
+/// what is tested is that it exits, not how fast, and a loaded 2-core machine takes several
+/// times an idle one's few seconds.
+const STOP_TIMEOUT: Duration = Duration::from_secs(60);
+
 fn wait_exit(child: &mut Child, timeout: Duration) -> std::process::ExitStatus {
     let t = Instant::now();
     loop {
@@ -192,7 +197,7 @@ fn sigint_stops_every_process_with_a_checkpoint_and_no_residue() {
     wait_for("a first evaluation", Duration::from_secs(120), || metric_rows(&dir) >= 1);
     let actors = actor_pids(&dir);
     signal(learner.id(), libc::SIGINT);
-    let status = wait_exit(&mut learner, Duration::from_secs(15));
+    let status = wait_exit(&mut learner, STOP_TIMEOUT);
     assert_eq!(status.code(), Some(130), "an interrupted run exits with 130");
     assert!(dir.join("checkpoints/latest").is_file(), "a final checkpoint");
     for pid in actors {
@@ -217,7 +222,7 @@ fn a_killed_actor_is_replaced_and_training_goes_on() {
     wait_for("training to continue", Duration::from_secs(120), || metric_rows(&dir) >= rows + 2);
     assert!(learner.try_wait().unwrap().is_none(), "the learner keeps running");
     signal(learner.id(), libc::SIGINT);
-    assert_eq!(wait_exit(&mut learner, Duration::from_secs(15)).code(), Some(130));
+    assert_eq!(wait_exit(&mut learner, STOP_TIMEOUT).code(), Some(130));
     assert!(last_value(&dir, "perf/actor_restarts") >= 1.0, "the restart is counted");
     assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
 }
@@ -269,7 +274,7 @@ fn a_hung_actor_is_a_straggler_then_replaced_and_training_goes_on_meanwhile() {
     wait_for("training to go on", Duration::from_secs(120), || metric_rows(&dir) >= rows + 2);
     assert!(learner.try_wait().unwrap().is_none(), "the learner keeps running");
     signal(learner.id(), libc::SIGINT);
-    assert_eq!(wait_exit(&mut learner, Duration::from_secs(15)).code(), Some(130));
+    assert_eq!(wait_exit(&mut learner, STOP_TIMEOUT).code(), Some(130));
     assert!(last_value(&dir, "perf/stragglers") >= 1.0, "the straggler is counted");
     assert!(last_value(&dir, "perf/actor_restarts") >= 1.0, "the replacement is counted");
     assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
@@ -296,7 +301,7 @@ fn an_actor_with_another_layout_is_refused_clearly() {
         .output()
         .unwrap();
     signal(learner.id(), libc::SIGINT);
-    wait_exit(&mut learner, Duration::from_secs(15));
+    wait_exit(&mut learner, STOP_TIMEOUT);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("trajectories") && stderr.to_lowercase().contains("layout"), "{stderr}");
@@ -383,7 +388,7 @@ fn the_run_id_from_ps_does_not_open_the_runs_services() {
         assert_eq!(mode & 0o077, 0, "{} is open to group or others: {mode:o}", f.display());
     }
     signal(learner.id(), libc::SIGINT);
-    assert_eq!(wait_exit(&mut learner, Duration::from_secs(15)).code(), Some(130));
+    assert_eq!(wait_exit(&mut learner, STOP_TIMEOUT).code(), Some(130));
 }
 
 #[test]
