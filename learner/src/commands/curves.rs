@@ -21,28 +21,8 @@ use navrl::eval::{evaluate, EvalSettings};
 
 use crate::cli::CurvesArgs;
 use crate::report::curves::{format, read, CurveRow};
+use crate::report::runs::run_folders;
 use crate::trained::{split_name, test_settings, test_splits, TrainedAgent};
-
-/// A sweep folder's runs (`runs/*` with a `config.toml`), or the folder itself as one run.
-fn run_dirs(dir: &Path) -> Result<Vec<PathBuf>> {
-    if !dir.is_dir() {
-        bail!("{}: no such run or sweep folder", dir.display());
-    }
-    let runs = dir.join("runs");
-    if runs.is_dir() {
-        let mut v: Vec<PathBuf> = std::fs::read_dir(&runs)
-            .with_context(|| format!("listing {}", runs.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.join("config.toml").is_file())
-            .collect();
-        v.sort();
-        return Ok(v);
-    }
-    if !dir.join("config.toml").is_file() {
-        bail!("{}: neither a sweep folder (with runs/) nor a run folder (with config.toml)", dir.display());
-    }
-    Ok(vec![dir.to_path_buf()])
-}
 
 /// The run's checkpoints that hold weights, by protocol point.
 fn checkpoints(run: &Path) -> Result<Vec<(u64, PathBuf)>> {
@@ -65,7 +45,10 @@ fn checkpoints(run: &Path) -> Result<Vec<(u64, PathBuf)>> {
 pub fn run(args: &CurvesArgs) -> Result<()> {
     let mut runs = Vec::new();
     for d in &args.dirs {
-        runs.extend(run_dirs(d)?);
+        if !d.is_dir() {
+            bail!("{}: no such run or sweep folder", d.display());
+        }
+        runs.extend(run_folders(d)?);
     }
     for run in &runs {
         one_run(run, args)?;

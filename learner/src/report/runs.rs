@@ -179,6 +179,16 @@ pub fn parse_metrics(text: &str) -> Result<Vec<EvalRow>> {
 /// The run folders of `dir`: its `runs/*` when it is a sweep folder, else `dir` itself when it
 /// is a run folder. Sorted by name so the report does not depend on directory order.
 pub fn discover(dir: &Path) -> Result<Vec<Run>> {
+    let dirs = run_folders(dir)?;
+    if dirs.is_empty() {
+        bail!("{}: no run folders (with config.toml) in it yet", dir.join("runs").display());
+    }
+    dirs.iter().map(|d| Run::load(d)).collect()
+}
+
+/// The run folders of `dir`: a sweep folder's `runs/*` that hold a `config.toml` (none yet is
+/// an empty list), in name order, or `dir` itself when it is a run folder.
+pub fn run_folders(dir: &Path) -> Result<Vec<PathBuf>> {
     let runs_dir = dir.join("runs");
     if runs_dir.is_dir() {
         let mut dirs = Vec::new();
@@ -190,13 +200,10 @@ pub fn discover(dir: &Path) -> Result<Vec<Run>> {
             }
         }
         dirs.sort();
-        if dirs.is_empty() {
-            bail!("{}: no run folders (with config.toml) in it yet", runs_dir.display());
-        }
-        return dirs.iter().map(|d| Run::load(d)).collect();
+        return Ok(dirs);
     }
     if dir.join("config.toml").is_file() {
-        return Ok(vec![Run::load(dir)?]);
+        return Ok(vec![dir.to_path_buf()]);
     }
     bail!("{}: neither a sweep folder (with runs/) nor a run folder (with config.toml)", dir.display())
 }
