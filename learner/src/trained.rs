@@ -94,12 +94,17 @@ pub fn test_splits(world: &navrl::env::World) -> Vec<navrl::env::Split> {
     v
 }
 
-/// A split's name on the command line, in `curves.csv` and in `eval.json`.
+/// The test splits by the names the command line, `curves.csv` and `eval.json` use, in the
+/// order of the final test.
+pub const SPLITS: [(&str, navrl::env::Split); 3] =
+    [("seen", navrl::env::Split::TRAIN), ("unseen_conditions", navrl::env::Split::UNSEEN_CONDITIONS), ("unseen_goals", navrl::env::Split::UNSEEN_GOALS)];
+
+/// A split's name in [`SPLITS`].
 pub fn split_name(split: navrl::env::Split) -> &'static str {
-    use navrl::env::Split;
-    match split {
-        s if s == Split::UNSEEN_CONDITIONS => "unseen_conditions",
-        s if s == Split::UNSEEN_GOALS => "unseen_goals",
-        _ => "seen",
-    }
+    SPLITS.iter().find(|(_, s)| *s == split).map_or("seen", |(name, _)| name)
+}
+
+/// The split of a name in [`SPLITS`].
+pub fn split_named(name: &str) -> Option<navrl::env::Split> {
+    SPLITS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s)
 }

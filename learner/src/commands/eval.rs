@@ -78,10 +78,6 @@ fn with_sets(run: &Config, sets: &[String]) -> Result<Config> {
     Ok(l.finish()?)
 }
 
-fn split_named(name: &str) -> Split {
-    [Split::UNSEEN_CONDITIONS, Split::UNSEEN_GOALS].into_iter().find(|&s| crate::trained::split_name(s) == name).unwrap_or(Split::TRAIN)
-}
-
 pub fn run(args: &EvalArgs) -> Result<()> {
     let agent = TrainedAgent::load(&args.checkpoint)?;
     let mut cfg = with_sets(&agent.config, &args.sets)?;
@@ -99,7 +95,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         // Without held-out goals every goal was a training goal: the test would be the seen one.
         bail!("--split unseen_goals: {} holds no goals out of training (env.held_out_goals = {}); train with env.held_out_goals > 0, or test with --split seen", agent.checkpoint.display(), cfg.env.held_out_goals);
     }
-    let settings = EvalSettings { split: split_named(&args.split), ..test_settings(&cfg, args.episodes) };
+    // clap admits only the names of SPLITS.
+    let settings = EvalSettings { split: crate::trained::split_named(&args.split).unwrap_or(Split::TRAIN), ..test_settings(&cfg, args.episodes) };
     let r = evaluate(&agent.model.net, &world, EnvSettings::from_config(&cfg.world()), settings, agent.device);
     let chance = navrl::env::chance::random_policy(&world, EnvSettings::from_config(&cfg.world()), settings.seed, settings.episodes, settings.split);
 

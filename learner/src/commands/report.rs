@@ -289,7 +289,7 @@ fn split_figures(g: &Group, h: &str, files: &mut Files) -> Result<String> {
     for s in &settings {
         let runs: Vec<&&Run> = g.runs.iter().filter(|r| r.setting == *s && !r.curves.is_empty()).collect();
         let mut series = Vec::new();
-        for split in ["seen", "unseen_conditions", "unseen_goals"] {
+        for (split, _) in crate::trained::SPLITS {
             let of = |f: fn(&crate::report::curves::CurveRow) -> f64| -> Vec<CurvePoint> {
                 let per_run: Vec<Vec<(u64, f64)>> = runs.iter().map(|r| r.curves.iter().filter(|c| c.split == split).map(|c| (c.episode, 100.0 * f(c))).collect()).collect();
                 mean_curve(&per_run)

@@ -49,7 +49,7 @@ pub fn parse(text: &str, file: &Path) -> Result<Vec<CurveRow>> {
         }
         let num = |k: usize| -> Result<f64> { f[k].parse::<f64>().with_context(|| format!("{}: line {n}, field {}: `{}` is not a number", file.display(), k + 1, f[k])) };
         let int = |k: usize| -> Result<u64> { f[k].parse::<u64>().with_context(|| format!("{}: line {n}, field {}: `{}` is not a whole number", file.display(), k + 1, f[k])) };
-        if !["seen", "unseen_conditions", "unseen_goals"].contains(&f[1]) {
+        if crate::trained::split_named(f[1]).is_none() {
             bail!("{}: line {n}: split `{}` is not seen, unseen_conditions or unseen_goals", file.display(), f[1]);
         }
         let episodes = u32::try_from(int(2)?).with_context(|| format!("{}: line {n}: episodes out of range", file.display()))?;
