@@ -131,6 +131,11 @@ impl RowSpans {
         self.spans.is_empty()
     }
 
+    /// The spans, `(from, to)`; sorted and disjoint after [`RowSpans::merge`].
+    pub fn spans(&self) -> &[(f32, f32)] {
+        &self.spans
+    }
+
     pub fn push(&mut self, from: f32, to: f32) {
         if to > from {
             self.spans.push((from, to));

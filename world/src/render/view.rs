@@ -39,7 +39,7 @@ const CONTACT_MARGIN_M: f32 = 0.25;
 /// A parked car's shadow is thrown by a box this tall (the cabin is narrower than the body).
 const CAR_SHADOW_HEIGHT_M: f32 = 1.3;
 /// Shadow spans starting nearer than this are clipped here (the row of depth 0 is infinite).
-const NEAREST_SHADOW_M: f32 = 1e-3;
+pub(super) const NEAREST_SHADOW_M: f32 = 1e-3;
 /// Reflectance of a wet road seen straight down; it rises to 1 at grazing angles (Schlick).
 /// Above still water's 0.02: ripples and the film on rough asphalt send more light back.
 pub(super) const WATER_REFLECTANCE: f32 = 0.08;

@@ -7,10 +7,10 @@
 //! walls and sky of their column, as in the reference.
 
 use super::super::shading::GLOW_POWER;
-use super::super::view::{enter, Hit, View, CONTACT_SHADOW, FAR_GROUND_M};
+use super::super::view::{enter, Hit, View, FAR_GROUND_M};
 use super::ground::{self, Buffers, Ground};
 use super::tables::Row;
-use super::{cull, sky, sparse, walls, Clock, Scratch};
+use super::{cull, shadows, sky, sparse, walls, Clock, Scratch};
 use crate::map::geometry::Vec2;
 
 /// First pass: each column's ray, its walls (into `value`/`depth`), the end of its sky, the
@@ -24,6 +24,8 @@ pub(crate) fn walls_and_spans(view: &View, s: &mut Scratch) -> bool {
         view.buildings.iter().map(|b| cull::columns(b, view.pos, view.fwd, view.right, lens.focal, lens.width)),
         w,
     );
+    s.casters.build(view);
+    shadows::clear(view, &mut s.shadow);
     let mut hits: Vec<Hit> = Vec::new();
     let mut any_shaded = false;
     for x in 0..w {
@@ -59,16 +61,13 @@ pub(crate) fn walls_and_spans(view: &View, s: &mut Scratch) -> bool {
         s.glow[x] =
             if look.glow > 0.0 && toward_sun > 0.0 { look.glow * toward_sun.powi(GLOW_POWER) } else { 0.0 };
         let ground_to = hits.first().map_or(FAR_GROUND_M, |h| h.depth);
-        let shaded = view.shadow_spans(d, ground_to, &mut s.sun, &mut s.contact);
+        let shaded = shadows::spans(view, &s.casters, x, d, ground_to, &mut s.sun, &mut s.contact);
         let ground_rows = lens.rows(ground_from.max(lens.horizon), f32::INFINITY);
         s.ground_from[x] = ground_rows.start as u32;
         s.shaded[x] = shaded;
         if shaded {
             any_shaded = true;
-            for y in ground_rows {
-                s.shadow[y * w + x] = (1.0 - view.shadows.sun_depth * s.sun.coverage(y as f32))
-                    * (1.0 - CONTACT_SHADOW * s.contact.coverage(y as f32));
-            }
+            shadows::factors(view.shadows.sun_depth, &mut s.sun, &mut s.contact, ground_rows, x, w, &mut s.shadow);
         }
     }
     any_shaded
@@ -191,6 +190,9 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
     }
     let lens = view.lens;
     let (w, h) = (lens.width as usize, lens.height as usize);
+    // Each column tests only the trees whose crown its line of sight can pass through (the
+    // test `View::tree` makes first), in the reference's order.
+    s.trees.build(view.trees.iter().map(|t| cull::circle_columns(t.pos, t.radius, view.pos, view.fwd, view.right, lens.focal, lens.width)), w);
     for x in 0..w {
         let d = Vec2::new(s.dx[x], s.dy[x]);
         let k = s.k[x];
@@ -220,7 +222,8 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
         // The rows the trees of this column can touch: a tree at forward depth `t` draws
         // (and reads the depth of) rows between its crown's top and its foot only.
         let (mut from, mut to) = (h as f32, 0.0f32);
-        for tree in &view.trees {
+        let trees_here = s.trees.of(x);
+        for tree in trees_here.iter().map(|&i| view.trees[i as usize]) {
             let rel = tree.pos.sub(view.pos);
             let (along, e) = (rel.dot(d) / k, d.cross(rel) / k);
             if !(along < 0.3 || e.abs() >= tree.radius) {
@@ -250,7 +253,7 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
             view.car(car, d, k, value, depth);
         }
         let sun_side = view.light.tree_sun_side * Vec2::new(-d.y, d.x).scale(1.0 / k).dot(view.light.sun);
-        for tree in &view.trees {
+        for tree in trees_here.iter().map(|&i| view.trees[i as usize]) {
             view.tree(tree, d, k, sun_side, value, depth);
         }
         for y in rows {

@@ -102,3 +102,90 @@ impl ColumnLists {
         &self.items[self.starts[x] as usize..self.starts[x + 1] as usize]
     }
 }
+
+/// Columns added on both sides of a circle's projected range.
+const CIRCLE_MARGIN_COLUMNS: f64 = 2.0;
+
+/// The inclusive range of image columns whose rays, as lines through the camera, pass within
+/// `r` of `centre` in front of it, or `None` when none does: the shadow casters and the tree
+/// crowns a column must test. A circle the camera is nearly inside, or anything degenerate,
+/// keeps every column.
+///
+/// Why a line's cone in front is enough: every test this culls for (`Caster::span`,
+/// `Blob::span`, `View::tree`) first drops an item whose centre lies farther than `r` from the
+/// column's line, and then one whose centre lies more than `r` behind the camera along the ray
+/// (the shadow spans' `near`, the tree's `along < 0.3`). A line through a circle in its backward
+/// cone has its centre at least `sqrt(dist² - r²)` behind, more than `r` once `dist > 2r`.
+pub(crate) fn circle_columns(centre: Vec2, r: f32, pos: Vec2, fwd: Vec2, right: Vec2, focal: f32, width: u32) -> Option<(u32, u32)> {
+    use std::f64::consts::FRAC_PI_2;
+    let all = Some((0, width.saturating_sub(1)));
+    let rel = centre.sub(pos);
+    let (ahead, aside) = (f64::from(rel.dot(fwd)), f64::from(rel.dot(right)));
+    let (r, dist) = (f64::from(r), ahead.hypot(aside));
+    if !(dist > 2.0 * r + 0.05) || !r.is_finite() {
+        return all;
+    }
+    // The directions within `alpha` of the centre's, widened by a hair for rounding.
+    let (theta, alpha) = (aside.atan2(ahead), (r / dist).asin() + 1e-4);
+    let (lo, hi) = (theta - alpha, theta + alpha);
+    if lo >= FRAC_PI_2 || hi <= -FRAC_PI_2 {
+        return None;
+    }
+    let u_lo = if lo <= -FRAC_PI_2 + 1e-6 { f64::NEG_INFINITY } else { lo.tan() };
+    let u_hi = if hi >= FRAC_PI_2 - 1e-6 { f64::INFINITY } else { hi.tan() };
+    let half = 0.5 * f64::from(width);
+    let x0 = (u_lo * f64::from(focal) + half - 0.5 - CIRCLE_MARGIN_COLUMNS).floor();
+    let x1 = (u_hi * f64::from(focal) + half - 0.5 + CIRCLE_MARGIN_COLUMNS).ceil();
+    if x0.is_nan() || x1.is_nan() {
+        return all;
+    }
+    if x1 < 0.0 || x0 > f64::from(width) - 1.0 {
+        return None;
+    }
+    Some((x0.max(0.0) as u32, x1.min(f64::from(width) - 1.0) as u32))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every column whose line of sight passes within `r` of a circle's centre, with the centre
+    /// less than `r` behind the camera along the ray (what the culled tests keep), is in the
+    /// circle's range: over circles near, far, beside and behind a camera, small and large.
+    #[test]
+    fn a_circles_columns_hold_every_column_the_tests_keep() {
+        let (width, focal) = (691u32, 300.0f32);
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let (mut kept, mut culled) = (0usize, 0usize);
+        for _ in 0..4000 {
+            let heading = next() * std::f32::consts::TAU;
+            let fwd = Vec2::new(heading.cos(), heading.sin());
+            let right = Vec2::new(-fwd.y, fwd.x);
+            let pos = Vec2::new(100.0 * next() - 50.0, 100.0 * next() - 50.0);
+            let r = if next() < 0.5 { 0.05 + next() } else { 0.5 + 20.0 * next() };
+            let centre = pos.add(Vec2::new(120.0 * next() - 60.0, 120.0 * next() - 60.0));
+            let range = circle_columns(centre, r, pos, fwd, right, focal, width);
+            for x in 0..width {
+                let d = fwd.add(right.scale((x as f32 + 0.5 - 0.5 * width as f32) / focal));
+                let dn = d.normalized();
+                let rel = centre.sub(pos);
+                let keeps = dn.cross(rel).abs() <= r && rel.dot(dn) + r > 0.0;
+                let inside = range.is_some_and(|(a, b)| (a..=b).contains(&x));
+                assert!(!keeps || inside, "column {x} meets the circle at {centre:?} r {r} from {pos:?} heading {heading} but is outside {range:?}");
+                if keeps {
+                    kept += 1;
+                } else if !inside {
+                    culled += 1;
+                }
+            }
+        }
+        // The ranges do cull: most columns that meet no circle are left out.
+        assert!(kept > 10_000 && culled > 1_000_000, "kept {kept}, culled {culled}");
+    }
+}

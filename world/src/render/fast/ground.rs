@@ -491,6 +491,37 @@ fn mirror_lanes(g: &Ground, row: &Row, cols: &[usize; L], v: &mut F, gloss: &F, 
         first[i] = at(seen, last[i]);
     }
     let mut image = [0.0f32; L];
+    // Mostly the lanes are neighbouring columns that mirror the same rows (the sky, or one
+    // wall): then each blurred row is one contiguous load, summed in the same order.
+    let rows0 = (first[0] + MIRROR_BLUR_ROWS).min(last[0] + 1) - first[0];
+    let same_rows = (0..L).all(|i| first[i] == first[0] && (first[i] + MIRROR_BLUR_ROWS).min(last[i] + 1) - first[i] == rows0);
+    if same_rows && cols[L - 1] == cols[0] + (L - 1) {
+        let at = first[0] * w + cols[0];
+        let row = |j: usize| -> F { b.value[at + j * w..at + j * w + L].try_into().expect("L values") };
+        let mut sum = row(0);
+        for j in 1..MIRROR_BLUR_ROWS {
+            if j < rows0 {
+                let next = row(j);
+                for i in 0..L {
+                    sum[i] += next[i];
+                }
+            }
+        }
+        for i in 0..L {
+            image[i] = sum[i] / rows0 as f32 * MIRROR_TINT;
+        }
+    } else {
+        mirror_image(cols, &first, &last, w, b, &mut image);
+    }
+    for i in 0..L {
+        let mirrored_v = v[i] + (image[i] - v[i]) * gloss[i] * row.reflectance;
+        v[i] = if gloss[i] > 0.0 { mirrored_v } else { v[i] };
+    }
+}
+
+/// The blurred mirror image of each lane, one lane at a time.
+#[inline(always)]
+fn mirror_image(cols: &[usize; L], first: &[usize; L], last: &[usize; L], w: usize, b: &Buffers, image: &mut F) {
     for i in 0..L {
         let rows = (first[i] + MIRROR_BLUR_ROWS).min(last[i] + 1) - first[i];
         // The reference's sum starts from -0.0, to which adding the first value gives it.
@@ -501,9 +532,5 @@ fn mirror_lanes(g: &Ground, row: &Row, cols: &[usize; L], v: &mut F, gloss: &F, 
             }
         }
         image[i] = sum / rows as f32 * MIRROR_TINT;
-    }
-    for i in 0..L {
-        let mirrored_v = v[i] + (image[i] - v[i]) * gloss[i] * row.reflectance;
-        v[i] = if gloss[i] > 0.0 { mirrored_v } else { v[i] };
     }
 }

@@ -27,6 +27,7 @@ mod cull;
 mod ground;
 mod lanes;
 mod sensor;
+mod shadows;
 mod sky;
 mod sparse;
 mod tables;
@@ -104,6 +105,8 @@ pub(crate) struct Scratch {
     col_value: Vec<f32>,
     col_depth: Vec<f32>,
     lists: cull::ColumnLists,
+    casters: shadows::CasterLists,
+    trees: cull::ColumnLists,
     sun: RowSpans,
     contact: RowSpans,
 }

@@ -97,14 +97,17 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
             s.list.clear();
             let above_is_ground = y >= first + step && rows[y - step].ground;
             for (a, end) in spans(b.ground_from, y, w) {
+                if !above_is_ground {
+                    s.list.extend(a..end);
+                    continue;
+                }
+                // The means first, over the whole run (packed); where the two neighbours
+                // disagree, or the one above is not ground, the exact shading overwrites them.
+                mean_of_rows(s.value, w, y, step, a..end);
+                mean_of_rows(s.gloss, w, y, step, a..end);
                 for x in a..end {
-                    // `y - step` is at or below the column's first ground row, so it does not wrap.
-                    let above = above_is_ground && y >= b.ground_from[x] as usize + step;
-                    let (u, d) = (y.wrapping_sub(step) * w + x, (y + step) * w + x);
-                    if above && agree(s, u, d, tol) {
-                        s.value[y * w + x] = 0.5 * (s.value[u] + s.value[d]);
-                        s.gloss[y * w + x] = 0.5 * (s.gloss[u] + s.gloss[d]);
-                    } else {
+                    let above = y >= b.ground_from[x] as usize + step;
+                    if !(above && agree(s, (y - step) * w + x, (y + step) * w + x, tol)) {
                         s.list.push(x);
                     }
                 }
@@ -122,6 +125,18 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
             s.pixels += end - a;
             ground::finish_span(g, row, y, a..end, s.value, s.gloss, b);
         }
+    }
+}
+
+/// Row `y` of the row-major `buf` in columns `xs`: the mean of rows `y - step` and `y + step`.
+#[inline(always)]
+fn mean_of_rows(buf: &mut [f32], w: usize, y: usize, step: usize, xs: std::ops::Range<usize>) {
+    let (above, rest) = buf.split_at_mut(y * w);
+    let (row, below) = rest.split_at_mut(w);
+    let up = &above[(y - step) * w + xs.start..(y - step) * w + xs.end];
+    let down = &below[(step - 1) * w + xs.start..(step - 1) * w + xs.end];
+    for ((out, &u), &d) in row[xs].iter_mut().zip(up).zip(down) {
+        *out = 0.5 * (u + d);
     }
 }
 
