@@ -541,23 +541,38 @@ fn an_actor_killed_mid_evaluation_has_its_evaluation_run_elsewhere_and_rows_stay
     let log = tmp.path().join("learner.log");
     let id = run_id("kev");
     let start = starting();
-    // Evaluations long beside training (50 episodes every 20), so a kill often lands in one.
+    // Evaluations long beside training (50 episodes every 20). The learner logs each request
+    // it issues, with its actor; that actor is killed as the line appears, so the kill lands
+    // in its evaluation however fast or loaded the machine is.
     let mut learner = learner_cmd(&dir, &id, 400)
         .args(["--set", "protocol.eval_every=20", "--set", "protocol.eval_episodes=50", "--set", "protocol.test_episodes=20"])
+        .env("RUST_LOG", "warn,learner::distributed::evals=debug")
         .stderr(std::fs::File::create(&log).unwrap())
         .spawn()
         .unwrap();
     wait_for("actors to start", Duration::from_secs(60), || actor_pids(&dir).len() == 2);
     drop(start);
-    let reissued = || std::fs::read_to_string(&log).unwrap_or_default().contains("the actor evaluating died; issuing the evaluation again");
-    let mut kills = 0;
-    while !reissued() && kills < 40 && learner.try_wait().unwrap().is_none() {
-        wait_for("a row", Duration::from_secs(120), || metric_rows(&dir) > 0 || learner.try_wait().unwrap().is_some());
-        if let Some(&victim) = actor_pids(&dir).first() {
-            signal(victim, libc::SIGKILL);
-            kills += 1;
+    let text = || std::fs::read_to_string(&log).unwrap_or_default();
+    let reissued = || text().contains("the actor evaluating died; issuing the evaluation again");
+    let (mut kills, mut seen) = (0, 0);
+    let began = Instant::now();
+    while !reissued() && kills < 5 && learner.try_wait().unwrap().is_none() {
+        assert!(began.elapsed() < Duration::from_secs(300), "no evaluation was issued in 5 minutes");
+        let log_now = text();
+        let issued: Vec<&str> = log_now.lines().filter(|l| l.contains("evaluation issued")).collect();
+        if let Some(line) = issued.get(seen) {
+            seen += 1;
+            let actor: usize = line.split("actor=").nth(1).and_then(|r| r.split(' ').next()).and_then(|a| a.parse().ok()).unwrap_or_else(|| panic!("no actor in {line}"));
+            let pids: Vec<Option<u32>> = std::fs::read(dir.join("actors.json")).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or_default();
+            if let Some(Some(victim)) = pids.get(actor) {
+                signal(*victim, libc::SIGKILL);
+                kills += 1;
+            }
+            // Give the supervisor time to see the death before the next request.
+            std::thread::sleep(Duration::from_millis(500));
+        } else {
+            std::thread::sleep(Duration::from_millis(10));
         }
-        std::thread::sleep(Duration::from_millis(700 + 97 * (kills % 7)));
     }
     assert!(reissued(), "no kill landed in an evaluation in {kills} kills: the test shows nothing");
     let status = wait_exit(&mut learner, Duration::from_secs(300));
