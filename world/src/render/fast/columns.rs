@@ -76,6 +76,9 @@ pub(crate) fn walls_and_spans(view: &View, s: &mut Scratch) -> bool {
 /// `View::wall_rows`: one wall's rows of column `x`.
 #[inline(always)]
 fn wall(view: &View, hit: &Hit, d: Vec2, k: f32, rows: std::ops::Range<usize>, x: usize, s: &mut Scratch) {
+    if rows.is_empty() {
+        return;
+    }
     let lens = view.lens;
     let w = lens.width as usize;
     let n = hit.wall.normal;
@@ -89,9 +92,13 @@ fn wall(view: &View, hit: &Hit, d: Vec2, k: f32, rows: std::ops::Range<usize>, x
     let fog = view.light.fog(hit.depth * k);
     let out = &mut s.col_value[..rows.len()];
     walls::shade_rows(&strip, &fog, hit.depth, lens.camera_height, lens.horizon, lens.focal, rows.clone(), out);
-    for (y, &v) in rows.zip(out.iter()) {
-        s.value[y * w + x] = v;
-        s.depth[y * w + x] = hit.depth;
+    // Down the column: every `w`-th value from row `rows.start` (iterators, no bounds checks).
+    let at = rows.start * w + x;
+    for (px, &v) in s.value[at..].iter_mut().step_by(w).zip(out.iter()) {
+        *px = v;
+    }
+    for px in s.depth[at..].iter_mut().step_by(w).take(rows.len()) {
+        *px = hit.depth;
     }
 }
 
@@ -117,6 +124,7 @@ pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool,
     };
     let sky_rows = s.sky_end.iter().copied().max().unwrap_or(0) as usize;
     let ground_rows = s.ground_from.iter().copied().min().unwrap_or(h as u32) as usize;
+    s.ground_spans.build(&s.ground_from[..w], ground_rows, h);
     for (y, row) in rows.iter().enumerate().take(h) {
         if y < sky_rows {
             let started = clock.now();
@@ -150,7 +158,7 @@ pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool,
         if y >= ground_rows && !sparse {
             let started = clock.now();
             let (mut b, _) = ground_buffers(s);
-            for (start, end) in ground::spans(b.ground_from, y, w) {
+            for (start, end) in ground::spans(b.spans, y) {
                 ground::run(&g, row, y, start..end, &mut b);
             }
             clock.add(|t| &mut t.ground_ms, started);
@@ -173,6 +181,7 @@ fn ground_buffers(s: &mut Scratch) -> (Buffers<'_>, sparse::Surfaces<'_>) {
         dy: &s.dy,
         k: &s.k,
         ground_from: &s.ground_from,
+        spans: &s.ground_spans,
         shaded: &s.shaded,
         shadow: &s.shadow,
         value: &mut s.value,
@@ -244,9 +253,12 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
             (false, true) => trees,
             (true, true) => car_from.min(trees.start)..car_to.max(trees.end),
         };
-        for y in rows.clone() {
-            s.col_value[y] = s.value[y * w + x];
-            s.col_depth[y] = s.depth[y * w + x];
+        let at = rows.start * w + x;
+        for (c, &v) in s.col_value[rows.clone()].iter_mut().zip(s.value[at..].iter().step_by(w)) {
+            *c = v;
+        }
+        for (c, &v) in s.col_depth[rows.clone()].iter_mut().zip(s.depth[at..].iter().step_by(w)) {
+            *c = v;
         }
         let (value, depth) = (&mut s.col_value[..h], &mut s.col_depth[..h]);
         for car in &view.cars {
@@ -256,9 +268,11 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
         for tree in trees_here.iter().map(|&i| view.trees[i as usize]) {
             view.tree(tree, d, k, sun_side, value, depth);
         }
-        for y in rows {
-            s.value[y * w + x] = s.col_value[y];
-            s.depth[y * w + x] = s.col_depth[y];
+        for (px, &c) in s.value[at..].iter_mut().step_by(w).zip(&s.col_value[rows.clone()]) {
+            *px = c;
+        }
+        for (px, &c) in s.depth[at..].iter_mut().step_by(w).zip(&s.col_depth[rows]) {
+            *px = c;
         }
     }
 }

@@ -47,6 +47,7 @@ pub(crate) struct Buffers<'b> {
     pub dy: &'b [f32],
     pub k: &'b [f32],
     pub ground_from: &'b [u32],
+    pub spans: &'b GroundSpans,
     pub shaded: &'b [bool],
     pub shadow: &'b [f32],
     pub value: &'b mut [f32],
@@ -81,23 +82,51 @@ pub(crate) fn run(g: &Ground, row: &Row, y: usize, xs: std::ops::Range<usize>, b
     }
 }
 
+/// Every row's runs of columns whose pixel is ground, found once per view: the passes over the
+/// ground go through a row's runs several times.
+#[derive(Default)]
+pub(crate) struct GroundSpans {
+    items: Vec<(u32, u32)>,
+    /// Row `y`'s runs are `items[starts[y]..starts[y + 1]]`.
+    starts: Vec<u32>,
+}
+
+impl GroundSpans {
+    /// The runs of rows `first..h`, from each column's first ground row (rows above `first`
+    /// have none).
+    pub fn build(&mut self, ground_from: &[u32], first: usize, h: usize) {
+        let w = ground_from.len();
+        self.items.clear();
+        self.starts.clear();
+        self.starts.resize(first.min(h) + 1, 0);
+        for y in first..h {
+            let mut x = 0;
+            loop {
+                while x < w && (y as u32) < ground_from[x] {
+                    x += 1;
+                }
+                if x == w {
+                    break;
+                }
+                let a = x;
+                while x < w && (y as u32) >= ground_from[x] {
+                    x += 1;
+                }
+                self.items.push((a as u32, x as u32));
+            }
+            self.starts.push(self.items.len() as u32);
+        }
+    }
+}
+
 /// The runs of columns whose pixel in row `y` is ground, left to right.
 #[inline(always)]
-pub(crate) fn spans(ground_from: &[u32], y: usize, w: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
-    let mut x = 0;
-    std::iter::from_fn(move || {
-        while x < w && (y as u32) < ground_from[x] {
-            x += 1;
-        }
-        if x == w {
-            return None;
-        }
-        let a = x;
-        while x < w && (y as u32) >= ground_from[x] {
-            x += 1;
-        }
-        Some((a, x))
-    })
+pub(crate) fn spans(table: &GroundSpans, y: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let runs = match (table.starts.get(y), table.starts.get(y + 1)) {
+        (Some(&a), Some(&b)) => &table.items[a as usize..b as usize],
+        _ => &[],
+    };
+    runs.iter().map(|&(a, b)| (a as usize, b as usize))
 }
 
 /// Ground pixels of a row that sees no ground nearer than the far limit: fog.

@@ -106,6 +106,7 @@ pub(crate) struct Scratch {
     col_depth: Vec<f32>,
     lists: cull::ColumnLists,
     casters: shadows::CasterLists,
+    ground_spans: ground::GroundSpans,
     trees: cull::ColumnLists,
     sun: RowSpans,
     contact: RowSpans,

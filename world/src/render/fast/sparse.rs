@@ -59,7 +59,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
         }
         let tol = row_tolerance(g, row);
         s.list.clear();
-        for (a, end) in spans(b.ground_from, y, w) {
+        for (a, end) in spans(b.spans, y) {
             s.list.extend((a..end).step_by(SPACING));
             if (end - 1 - a) % SPACING != 0 {
                 s.list.push(end - 1);
@@ -69,7 +69,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
         let mut step = SPACING / 2;
         while step > 0 {
             s.list.clear();
-            for (a, end) in spans(b.ground_from, y, w) {
+            for (a, end) in spans(b.spans, y) {
                 for x in (a + step..end).step_by(2 * step) {
                     let (l, r) = (y * w + x - step, y * w + x + step);
                     if x + step < end && agree(s, l, r, tol) {
@@ -96,7 +96,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
             let tol = row_tolerance(g, row);
             s.list.clear();
             let above_is_ground = y >= first + step && rows[y - step].ground;
-            for (a, end) in spans(b.ground_from, y, w) {
+            for (a, end) in spans(b.spans, y) {
                 if !above_is_ground {
                     s.list.extend(a..end);
                     continue;
@@ -117,7 +117,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
         step /= 2;
     }
     for (y, row) in rows.iter().enumerate().take(h).skip(first) {
-        for (a, end) in spans(b.ground_from, y, w) {
+        for (a, end) in spans(b.spans, y) {
             if !row.ground {
                 ground::beyond(g, y, a..end, b);
                 continue;

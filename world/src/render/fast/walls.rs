@@ -91,9 +91,9 @@ pub(crate) fn shade_rows(
             (true, true, true) => shade::<true, true, true>(&k, &z),
         };
         let m = (n - done).min(L);
-        for i in 0..m {
-            out[done + i] = fog.colour + (c[i] - fog.colour) * fog.keep;
-        }
+        // All lanes (packed), then the rows that are the strip's.
+        let fogged: F = std::array::from_fn(|i| fog.colour + (c[i] - fog.colour) * fog.keep);
+        out[done..done + m].copy_from_slice(&fogged[..m]);
         done += m;
         y0 += m;
     }
