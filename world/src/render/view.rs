@@ -26,7 +26,7 @@ use crate::map::geometry::{CameraPose, RoadGeometry, Vec2};
 pub(super) const NEAR_CLIP_M: f32 = 0.1;
 /// Ground beyond this is plain fog.
 pub(super) const FAR_GROUND_M: f32 = 3000.0;
-const TRUNK_RADIUS_M: f32 = 0.18;
+pub(super) const TRUNK_RADIUS_M: f32 = 0.18;
 /// Horizon row as a fraction of the image height (slightly above the middle).
 const HORIZON: f32 = 0.47;
 /// Shadows falling further than this from the camera are not looked for (they are small and

@@ -10,7 +10,7 @@ use super::super::shading::GLOW_POWER;
 use super::super::view::{enter, Hit, View, FAR_GROUND_M};
 use super::ground::{self, Buffers, Ground};
 use super::tables::Row;
-use super::{cull, shadows, sky, sparse, walls, Clock, Scratch};
+use super::{cull, shadows, sky, sparse, trees, walls, Clock, Scratch};
 use crate::map::geometry::Vec2;
 
 /// First pass: each column's ray, its walls (into `value`/`depth`), the end of its sky, the
@@ -266,7 +266,7 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
         }
         let sun_side = view.light.tree_sun_side * Vec2::new(-d.y, d.x).scale(1.0 / k).dot(view.light.sun);
         for tree in trees_here.iter().map(|&i| view.trees[i as usize]) {
-            view.tree(tree, d, k, sun_side, value, depth);
+            trees::draw(view, tree, d, k, sun_side, value, depth);
         }
         for (px, &c) in s.value[at..].iter_mut().step_by(w).zip(&s.col_value[rows.clone()]) {
             *px = c;

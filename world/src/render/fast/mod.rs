@@ -31,6 +31,7 @@ mod shadows;
 mod sky;
 mod sparse;
 mod tables;
+mod trees;
 mod walls;
 
 #[cfg(test)]
