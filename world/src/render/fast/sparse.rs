@@ -105,12 +105,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
                 // disagree, or the one above is not ground, the exact shading overwrites them.
                 mean_of_rows(s.value, w, y, step, a..end);
                 mean_of_rows(s.gloss, w, y, step, a..end);
-                for x in a..end {
-                    let above = y >= b.ground_from[x] as usize + step;
-                    if !(above && agree(s, (y - step) * w + x, (y + step) * w + x, tol)) {
-                        s.list.push(x);
-                    }
-                }
+                disagreeing(s, b.ground_from, w, y, step, tol, a..end);
             }
             shade(g, row, y, b, s);
         }
@@ -138,6 +133,27 @@ fn mean_of_rows(buf: &mut [f32], w: usize, y: usize, step: usize, xs: std::ops::
     for ((out, &u), &d) in row[xs].iter_mut().zip(up).zip(down) {
         *out = 0.5 * (u + d);
     }
+}
+
+/// Appends to `s.list` the columns `xs` of row `y` that cannot be the mean of the rows `step`
+/// above and below: the pixel above is not ground, or the two disagree ([`agree`]). Over slices
+/// and without branches, since most pixels agree.
+#[inline(always)]
+fn disagreeing(s: &mut Surfaces, ground_from: &[u32], w: usize, y: usize, step: usize, tol: f32, xs: std::ops::Range<usize>) {
+    let n = xs.len();
+    let (up, down) = ((y - step) * w + xs.start, (y + step) * w + xs.start);
+    let (uv, dv) = (&s.value[up..up + n], &s.value[down..down + n]);
+    let (ug, dg) = (&s.gloss[up..up + n], &s.gloss[down..down + n]);
+    let from = s.list.len();
+    s.list.resize(from + n, 0);
+    let out = &mut s.list[from..];
+    let mut len = 0;
+    for (i, ((((&gf, &u), &d), &gu), &gd)) in ground_from[xs.clone()].iter().zip(uv).zip(dv).zip(ug).zip(dg).enumerate() {
+        let keep = (y >= gf as usize + step) & ((u - d).abs() <= tol) & ((gu - gd).abs() <= tol);
+        out[len] = xs.start + i;
+        len += usize::from(!keep);
+    }
+    s.list.truncate(from + len);
 }
 
 /// Whether the pixels at `i` and `j` agree within `tol` for a pixel between them to be their
