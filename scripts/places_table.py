@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The table across levers of scripts/places-matrix.sh: for each lever folder under OUT and each
 setting, the mean ± sample std over seeds of test success on training's conditions and goals,
-unseen conditions and unseen goals, with a random policy's success on the same episodes.
+unseen conditions and unseen goals, with a random policy's success on the same episodes, and
+each run's wall time and the learner's peak resident memory.
 
     python3 scripts/places_table.py OUT > OUT/LEVERS.md
 """
@@ -41,8 +42,8 @@ def main():
     if not out.is_dir():
         sys.exit(f"places_table.py: {out}: no such folder")
     folders = sorted((p for p in out.iterdir() if (p / "runs").is_dir()), key=lambda p: (LEVERS.index(p.name) if p.name in LEVERS else len(LEVERS), p.name))
-    print("| lever | setting | seeds | training's conditions and goals | unseen conditions | unseen goals | chance (three splits) | wall time per run |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| lever | setting | seeds | training's conditions and goals | unseen conditions | unseen goals | chance (three splits) | wall time per run | peak RSS |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for folder in folders:
         by_setting = {}
         for run in sorted((folder / "runs").iterdir()):
@@ -68,7 +69,8 @@ def main():
                 )
             )
             wall = statistics.mean(r.get("wall_seconds", float("nan")) for r in runs) / 60.0
-            print(f"| {folder.name} | {setting} | {len(runs)} | {spread(seen)} | {spread(cond)} | {spread(goals)} | {chance} | {wall:.0f} min |")
+            rss = statistics.mean(r.get("peak_rss_mb", float("nan")) for r in runs)
+            print(f"| {folder.name} | {setting} | {len(runs)} | {spread(seen)} | {spread(cond)} | {spread(goals)} | {chance} | {wall:.0f} min | {rss:.0f} MB |")
 
 
 if __name__ == "__main__":
