@@ -8,9 +8,10 @@ use tch::{Device, Kind, Tensor};
 use navrl::config::{AugmentConfig, Config, LearnerConfig};
 use navrl::model::batch::{RowMap, ViewBatch, ViewBatchBuilder};
 use navrl::model::{weights, Model, NodeInputs};
+use navrl::render::RenderSettings;
 use navrl::viewstore::ViewStore;
 
-use super::augment::{Strengths, Transform};
+use super::augment::{self, Strengths, Transform};
 use super::invariance::invariance;
 use super::losses::{acer_loss, LossInputs, LossSettings};
 use super::retrace::retrace;
@@ -66,6 +67,8 @@ pub struct Acer {
     pub nonfinite_total: u64,
     nonfinite_streak: u32,
     augment: AugmentConfig,
+    /// The camera the views were rendered with: where the haze finds each row's distance.
+    render: RenderSettings,
     /// Seeds the draws of transforms and same-place pairs with the update count.
     seed: u64,
     /// Updates attempted, skipped ones included: each draws from a stream of its own.
@@ -95,6 +98,7 @@ impl Acer {
             nonfinite_total: 0,
             nonfinite_streak: 0,
             augment: cfg.augment.clone(),
+            render: navrl::env::views::render_settings(&cfg.world()),
             seed: cfg.run.seed,
             attempts: 0,
             places: None,
@@ -140,16 +144,17 @@ impl Acer {
         let drawn: Vec<(Transform, Transform)> = batch.iter().map(|_| (Transform::draw(&s, rng), Transform::draw(&s, rng))).collect();
         let shape = store.shape();
         let (h, w) = (shape.net_height(), shape.net_width());
+        let distances = augment::row_distances(&self.render, shape);
         let mut state_noise = ChaCha8Rng::seed_from_u64(rand::Rng::random(rng));
         let mut goal_noise = ChaCha8Rng::seed_from_u64(rand::Rng::random(rng));
         let (mut state_scratch, mut goal_scratch) = (vec![0.0f32; shape.input_len()], vec![0.0f32; shape.input_len()]);
         let mut state_map = |key: u64, row: &mut [f32]| {
             state_scratch.copy_from_slice(row);
-            drawn[(key >> 32) as usize].0.apply(h, w, &state_scratch, row, &mut state_noise);
+            drawn[(key >> 32) as usize].0.apply(h, w, &distances, &state_scratch, row, &mut state_noise);
         };
         let mut goal_map = |key: u64, row: &mut [f32]| {
             goal_scratch.copy_from_slice(row);
-            drawn[(key >> 32) as usize].1.apply(h, w, &goal_scratch, row, &mut goal_noise);
+            drawn[(key >> 32) as usize].1.apply(h, w, &distances, &goal_scratch, row, &mut goal_noise);
         };
         b.build_mapped(self.device, tag_state.then_some(&mut state_map as RowMap), tag_goal.then_some(&mut goal_map as RowMap))
     }

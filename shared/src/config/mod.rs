@@ -157,6 +157,8 @@ pub struct AugmentConfig {
     pub contrast: f64,
     pub gamma: f64,
     pub noise_std: f64,
+    pub haze_min_m: f64,
+    pub haze_max_m: f64,
     pub apply_to: AugmentTarget,
     pub drac_weight: f64,
     pub same_place_weight: f64,
@@ -167,7 +169,7 @@ pub struct AugmentConfig {
 impl AugmentConfig {
     /// Whether some transform changes the views.
     pub fn transforms(&self) -> bool {
-        self.shift_px > 0 || self.brightness > 0.0 || self.contrast > 0.0 || self.gamma > 0.0 || self.noise_std > 0.0
+        self.shift_px > 0 || self.brightness > 0.0 || self.contrast > 0.0 || self.gamma > 0.0 || self.noise_std > 0.0 || self.haze_min_m > 0.0
     }
 }
 

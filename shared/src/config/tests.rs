@@ -230,6 +230,8 @@ fn augment_keys_are_checked_and_name_themselves() {
         ("[augment]\ncontrast = 1.0", "my.toml: `augment.contrast`: must be in [0, 1)"),
         ("[augment]\ngamma = 3.0", "my.toml: `augment.gamma`: must be between 0 and 2"),
         ("[augment]\nnoise_std = 2.0", "my.toml: `augment.noise_std`: must be between 0 and 1"),
+        ("[augment]\nhaze_min_m = -1.0", "my.toml: `augment.haze_min_m`: must be 0 (off) or a positive number of metres, got -1"),
+        ("[augment]\nhaze_min_m = 50.0\nhaze_max_m = 20.0", "my.toml: `augment.haze_max_m`: must be a number of metres of at least augment.haze_min_m (50), got 20"),
         ("[augment]\ndrac_weight = 0.5", "my.toml: `augment.drac_weight`: is on but no transform is"),
         ("[augment]\nsame_place_weight = 0.5", "my.toml: `augment.same_place_weight`: needs env.appearance = \"variants\""),
         ("[env]\nappearance = \"variants\"\nvariants = 1\n\n[augment]\nsame_place_weight = 0.5", "my.toml: `augment.same_place_weight`: needs env.variants >= 2"),

@@ -79,8 +79,10 @@ pub(super) fn validate(c: &Config) -> Check {
     ensure(a.contrast >= 0.0 && a.contrast < 1.0, "augment.contrast", format!("must be in [0, 1) (a factor of 1 - contrast must stay positive), got {}", a.contrast))?;
     ensure(a.gamma >= 0.0 && a.gamma <= 2.0, "augment.gamma", format!("must be between 0 and 2 (the power is exp(±gamma)), got {}", a.gamma))?;
     ensure(a.noise_std >= 0.0 && a.noise_std <= 1.0, "augment.noise_std", format!("must be between 0 and 1, got {}", a.noise_std))?;
+    ensure(a.haze_min_m == 0.0 || (a.haze_min_m > 0.0 && a.haze_min_m.is_finite()), "augment.haze_min_m", format!("must be 0 (off) or a positive number of metres, got {}", a.haze_min_m))?;
+    ensure(a.haze_min_m == 0.0 || (a.haze_max_m >= a.haze_min_m && a.haze_max_m.is_finite()), "augment.haze_max_m", format!("must be a number of metres of at least augment.haze_min_m ({}), got {}", a.haze_min_m, a.haze_max_m))?;
     ensure(a.drac_weight >= 0.0 && a.drac_weight.is_finite(), "augment.drac_weight", format!("must be a number of at least 0, got {}", a.drac_weight))?;
-    ensure(a.drac_weight == 0.0 || a.transforms(), "augment.drac_weight", "is on but no transform is (augment.shift_px, brightness, contrast, gamma, noise_std are all 0): the regulariser would compare a view with itself")?;
+    ensure(a.drac_weight == 0.0 || a.transforms(), "augment.drac_weight", "is on but no transform is (augment.shift_px, brightness, contrast, gamma, noise_std, haze_min_m are all 0): the regulariser would compare a view with itself")?;
     ensure(a.same_place_weight >= 0.0 && a.same_place_weight.is_finite(), "augment.same_place_weight", format!("must be a number of at least 0, got {}", a.same_place_weight))?;
     ensure(a.same_place_weight == 0.0 || e.appearance == super::AppearanceMode::Variants, "augment.same_place_weight", format!(
         "needs env.appearance = \"variants\" (two stored pictures of a place under training's conditions), got \"{}\"", e.appearance.name()))?;

@@ -50,6 +50,17 @@ pub struct RenderSettings {
     pub seed: u64,
 }
 
+impl RenderSettings {
+    /// Forward distance in metres of the flat road seen at image row centre `row_centre` (a
+    /// pixel row's centre is its index + 0.5), or `None` at and above the horizon: the depth a
+    /// ground pixel of that row is drawn at, and so how much fog it is drawn through.
+    pub fn ground_distance_m(&self, row_centre: f32) -> Option<f32> {
+        let lens = view::Lens::new(self);
+        let below = row_centre - lens.horizon;
+        (below > 0.0).then(|| lens.camera_height * lens.focal / below)
+    }
+}
+
 impl Default for RenderSettings {
     fn default() -> Self {
         Self { width: 691, height: 256, fov_deg: 120.0, camera_height_m: 1.6, seed: 0 }

@@ -187,3 +187,20 @@ fn degenerate_input_gives_valid_images() {
         }
     }
 }
+
+#[test]
+fn the_ground_distance_of_a_row_is_where_the_renderer_draws_the_road() {
+    let s = RenderSettings::default();
+    let lens = super::view::Lens::new(&s);
+    for depth in [2.5f32, 10.0, 40.0, 160.0] {
+        let row = lens.row_of(0.0, depth);
+        let back = s.ground_distance_m(row).expect("the road lies below the horizon");
+        assert!((back - depth).abs() < 1e-3 * depth, "{depth} m -> row {row} -> {back} m");
+    }
+    // The bottom row of the default 256-row view sees the road about 2.4 m ahead (1.6 m camera,
+    // 120 degree lens: focal 199.5 px, horizon at row 120.3).
+    let near = s.ground_distance_m(255.5).unwrap();
+    assert!((near - 1.6 * 199.47 / (255.5 - 120.32)).abs() < 0.01, "{near}");
+    assert_eq!(s.ground_distance_m(120.0), None, "above the horizon");
+    assert_eq!(s.ground_distance_m(0.5), None);
+}
