@@ -12,40 +12,57 @@ use navworld::render::bench::{self, BenchOptions};
 use navworld::render::{Condition, Family, FastRenderer, GroundShading};
 
 fn main() {
+    if let Err(e) = run() {
+        eprintln!("bench_render: {e}");
+        std::process::exit(2);
+    }
+}
+
+fn run() -> Result<(), String> {
     let mut args = std::env::args().skip(1);
     let mut opts = BenchOptions::full();
     let mut only = None;
     while let Some(a) = args.next() {
-        let mut value = || args.next().unwrap_or_else(|| panic!("{a} needs a value"));
+        let mut value = || args.next().ok_or_else(|| format!("{a} needs a value"));
         match a.as_str() {
             "--quick" => opts.views = BenchOptions::quick().views,
-            "--views" => opts.views = value().parse().expect("--views: an integer"),
-            "--map" => opts.map = value(),
-            "--only" => only = Some(value()),
-            other => panic!("unknown argument {other} (expected --quick, --views N, --map SPEC, --only RENDERER)"),
+            "--views" => {
+                let v = value()?;
+                opts.views = v.parse().ok().filter(|&n: &usize| n > 0).ok_or_else(|| format!("--views: expected a positive integer, got '{v}'"))?;
+            }
+            "--map" => opts.map = value()?,
+            "--only" => only = Some(value()?),
+            "-h" | "--help" => {
+                println!("bench_render [--quick] [--views N] [--map SPEC] [--only reference|exact|interpolated]");
+                return Ok(());
+            }
+            other => return Err(format!("unknown argument {other} (expected --quick, --views N, --map SPEC, --only RENDERER)")),
         }
     }
     if let Some(which) = only {
-        render_only(&opts, &which);
-        return;
+        return render_only(&opts, &which);
     }
-    let report = bench::run(&opts).unwrap_or_else(|e| panic!("{e}"));
+    let report = bench::run(&opts).map_err(|e| e.to_string())?;
     print!("{report}");
     if report.rows.iter().any(|r| r.differing_views > 0) {
         eprintln!("the two renderers disagreed on some views");
         std::process::exit(1);
     }
+    Ok(())
 }
 
 /// Renders `opts.views` drawn views per family with one renderer, untimed.
-fn render_only(opts: &BenchOptions, which: &str) {
-    let map = Map::load(&opts.map).unwrap_or_else(|e| panic!("{e}"));
-    let geometry = map.geometry.as_ref().expect("the map has road geometry");
+fn render_only(opts: &BenchOptions, which: &str) -> Result<(), String> {
+    let map = Map::load(&opts.map).map_err(|e| e.to_string())?;
+    let geometry = map.geometry.as_ref().ok_or_else(|| format!("{}: the map has no road geometry to render", opts.map))?;
     let poses: Vec<_> = map.nodes.iter().filter_map(|n| n.pose).collect();
+    if poses.is_empty() {
+        return Err(format!("{}: no node has a camera pose to render", opts.map));
+    }
     let ground = match which {
         "interpolated" => GroundShading::Interpolated,
         "exact" | "reference" => GroundShading::Exact,
-        other => panic!("--only {other}: expected reference, exact or interpolated"),
+        other => return Err(format!("--only {other}: expected reference, exact or interpolated")),
     };
     let fast = FastRenderer::new(geometry, &opts.settings).with_ground(ground);
     let (w, h) = fast.size();
@@ -62,4 +79,5 @@ fn render_only(opts: &BenchOptions, which: &str) {
             }
         }
     }
+    Ok(())
 }
