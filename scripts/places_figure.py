@@ -11,9 +11,8 @@ import csv
 import statistics
 import sys
 from collections import defaultdict
-from pathlib import Path
 
-from places_table import LEVERS
+from places_table import LEVERS, lever_folders
 
 SPLITS = [("seen", "training's conditions and goals"), ("unseen_conditions", "unseen conditions"), ("unseen_goals", "unseen goals")]
 COLOURS = ["#222222", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf"]
@@ -35,12 +34,7 @@ def curves(folder):
 
 
 def main():
-    if len(sys.argv) != 2:
-        sys.exit("usage: places_figure.py OUT (the folder of places-matrix.sh)")
-    out = Path(sys.argv[1])
-    if not out.is_dir():
-        sys.exit(f"places_figure.py: {out}: no such folder")
-    folders = sorted((p for p in out.iterdir() if (p / "runs").is_dir()), key=lambda p: (LEVERS.index(p.name) if p.name in LEVERS else len(LEVERS), p.name))
+    folders = lever_folders("places_figure.py")
     data = [(p.name, *curves(p)) for p in folders]
     data = [d for d in data if d[1]]
     if not data:

@@ -35,13 +35,18 @@ def split(s, key, field):
     return part.get(field) if isinstance(part, dict) else None
 
 
-def main():
+def lever_folders(program):
+    """The lever folders of the matrix folder named on the command line, in LEVERS' order."""
     if len(sys.argv) != 2:
-        sys.exit("usage: places_table.py OUT (the folder of places-matrix.sh)")
+        sys.exit(f"usage: {program} OUT (the folder of places-matrix.sh)")
     out = Path(sys.argv[1])
     if not out.is_dir():
-        sys.exit(f"places_table.py: {out}: no such folder")
-    folders = sorted((p for p in out.iterdir() if (p / "runs").is_dir()), key=lambda p: (LEVERS.index(p.name) if p.name in LEVERS else len(LEVERS), p.name))
+        sys.exit(f"{program}: {out}: no such folder")
+    return sorted((p for p in out.iterdir() if (p / "runs").is_dir()), key=lambda p: (LEVERS.index(p.name) if p.name in LEVERS else len(LEVERS), p.name))
+
+
+def main():
+    folders = lever_folders("places_table.py")
     print("| lever | setting | seeds | training's conditions and goals | unseen conditions | unseen goals | chance (three splits) | wall time per run | peak RSS |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for folder in folders:
