@@ -56,6 +56,19 @@ fn bad_flags_exit_2_with_usage() {
 }
 
 #[test]
+fn bench_against_names_what_it_needs_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("bench");
+    let o = out.to_str().unwrap();
+    let e = fails(&["bench", "render", "--against", "/bin/true", "--out", o]);
+    assert!(e.contains("--against /bin/true: it compares the protocol's pairs; give `protocol --pairs N` with it"), "{e}");
+    let missing = tmp.path().join("no-learner");
+    let e = fails(&["bench", "protocol", "--pairs", "1", "--against", missing.to_str().unwrap(), "--out", o]);
+    assert!(e.contains(&format!("--against {}: no such file (expected a learner binary", missing.display())), "{e}");
+    assert!(!out.exists(), "a refused bench must not create its folder");
+}
+
+#[test]
 fn bad_maps_name_file_and_node_and_write_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("rendered");

@@ -292,6 +292,12 @@ pub struct BenchArgs {
     /// ratio printed; the runs are `<out>/pair<i>-local` and `<out>/pair<i>-2-actor`.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub pairs: u32,
+    /// `protocol --pairs N`: pairs of this binary's single-process run against the
+    /// single-process run of another learner binary (one built from an earlier commit, say),
+    /// with the same config flags, in alternating order, each pair's ratio (its wall time over
+    /// this one's) printed; the runs are `<out>/pair<i>-local` and `<out>/pair<i>-against-local`.
+    #[arg(long, value_name = "LEARNER_BINARY")]
+    pub against: Option<PathBuf>,
     /// Seconds each actor-scaling measurement counts steps for (after 3 s of warm-up).
     #[arg(long, value_name = "S", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     pub window: u64,

@@ -89,9 +89,13 @@ fn us(s: &Stats) -> String {
 pub fn run(args: &BenchArgs) -> Result<()> {
     let cfg = args.config.resolve()?;
     let out = args.out.clone().unwrap_or_else(|| Path::new(&cfg.run.out_root).join("bench"));
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let all = args.what.iter().any(|w| w == "all");
     let want = |w: &str| args.what.iter().any(|x| x == w) || (all && w != "protocol");
+    if let Some(other) = &args.against {
+        anyhow::ensure!(want("protocol") && args.pairs > 0, "--against {}: it compares the protocol's pairs; give `protocol --pairs N` with it", other.display());
+        anyhow::ensure!(other.is_file(), "--against {}: no such file (expected a learner binary, e.g. target/release/learner of another checkout)", other.display());
+    }
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut rep = Report { rows: Vec::new(), json: serde_json::Map::new(), path: out.join("bench.json") };
     rep.json.insert("machine".into(), json!({"cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), "commit": crate::commands::report::commit()}));
     println!("{:<58} {:>26}  {:<16}", "measurement (median [p10–p90])", "measured", "target");
@@ -322,6 +326,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         rep.section("protocol", json!(r))?;
     }
     if want("protocol") && args.pairs > 0 {
+        if let Some(other) = &args.against {
+            return against_pairs(args, &cfg_args, &out, cfg.protocol.train_episodes, other, rep);
+        }
         let mut ratios = Vec::new();
         let mut pairs = Vec::new();
         for i in 0..args.pairs {
@@ -356,6 +363,56 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     println!("wrote {}", rep.path.display());
     Ok(())
+}
+
+/// `protocol --pairs N --against BIN`: this binary's single-process protocol against another
+/// binary's, in alternating order.
+fn against_pairs(args: &BenchArgs, cfg_args: &[String], out: &Path, episodes: u64, other: &Path, mut rep: Report) -> Result<()> {
+    let me = std::env::current_exe().context("locating the learner binary")?;
+    let (mut ratios, mut runs) = (Vec::new(), Vec::new());
+    for i in 0..args.pairs {
+        // Alternating order, so that a drift of the machine hits both binaries alike.
+        let order = if i % 2 == 0 { [true, false] } else { [false, true] };
+        let mut wall = [0.0; 2];
+        for is_other in order {
+            let (exe, tag, who) = if is_other { (other, format!("pair{}-against", i + 1), "the other binary") } else { (me.as_path(), format!("pair{}", i + 1), "this binary") };
+            let r = system::timed_run_of(exe, cfg_args, out, &tag, None, episodes, false)?;
+            wall[!is_other as usize] = r.wall_seconds;
+            rep.row(
+                format!("  pair {}, {who}: wall / test success (splits) / peak RSS", i + 1),
+                format!("{:.0} s / {} / {:.0} MB", r.wall_seconds, split_successes(&r), r.peak_rss_mb),
+                "",
+                None,
+            );
+            runs.push(json!(r));
+        }
+        let ratio = wall[0] / wall[1];
+        rep.row(
+            format!("  pair {} ({} first): other binary / this one", i + 1, if i % 2 == 0 { "the other" } else { "this one" }),
+            format!("{:.0} s / {:.0} s = {ratio:.2}x", wall[0], wall[1]),
+            "",
+            None,
+        );
+        ratios.push(ratio);
+    }
+    let s = stats(&ratios);
+    rep.row("  this binary sooner than the other, median of the pairs", format!("{:.2}x", s.median), ">= 2x (per_visit)", Some(s.median >= 2.0));
+    rep.section("against_pairs", json!({"against": other, "ratios": ratios, "runs": runs}))?;
+    println!("wrote {}", rep.path.display());
+    Ok(())
+}
+
+/// Test success on each split a run's `summary.json` reports, in per cent: training's
+/// conditions and goals, then unseen conditions and unseen goals where the world holds them out.
+fn split_successes(r: &system::SystemRun) -> String {
+    let s = crate::json::read_json(&r.run_dir.join("summary.json")).unwrap_or(Value::Null);
+    let mut parts = vec![format!("{:.0}%", r.test_success_rate * 100.0)];
+    for key in ["test_unseen_conditions", "test_unseen_goals"] {
+        if let Some(v) = s[key]["success_rate"].as_f64() {
+            parts.push(format!("{:.0}%", v * 100.0));
+        }
+    }
+    parts.join(" · ")
 }
 
 /// Weights pick-up against one update, and how the views travelled, for a distributed run.

@@ -173,6 +173,12 @@ fn read_profile(path: &Path) -> Result<BTreeMap<String, (f64, f64)>> {
 /// Trains with `learner train` as a child process: `actors` None is the local mode.
 /// The run's folder is `<dir>/<tag>-<mode>` and its log `<dir>/<tag>-<mode>.log`.
 pub fn timed_run(cfg_args: &[String], dir: &Path, tag: &str, actors: Option<u32>, episodes: u64, trace: bool) -> Result<SystemRun> {
+    let me = std::env::current_exe().context("locating the learner binary")?;
+    timed_run_of(&me, cfg_args, dir, tag, actors, episodes, trace)
+}
+
+/// [`timed_run`] with the learner binary `exe`.
+pub fn timed_run_of(exe: &Path, cfg_args: &[String], dir: &Path, tag: &str, actors: Option<u32>, episodes: u64, trace: bool) -> Result<SystemRun> {
     let mode = match actors {
         None => "local".to_string(),
         Some(n) => format!("{n}-actor"),
@@ -182,8 +188,7 @@ pub fn timed_run(cfg_args: &[String], dir: &Path, tag: &str, actors: Option<u32>
     if run_dir.exists() {
         std::fs::remove_dir_all(&run_dir).with_context(|| format!("clearing {}", run_dir.display()))?;
     }
-    let me = std::env::current_exe().context("locating the learner binary")?;
-    let mut c = Command::new(me);
+    let mut c = Command::new(exe);
     c.arg("train").arg("--quiet").arg("--out").arg(&run_dir).args(cfg_args).arg("--set").arg(format!("protocol.train_episodes={episodes}"));
     match actors {
         None => c.arg("--local"),
@@ -194,7 +199,7 @@ pub fn timed_run(cfg_args: &[String], dir: &Path, tag: &str, actors: Option<u32>
     }
     let log_path = dir.join(format!("{name}.log"));
     let log = std::fs::File::create(&log_path).with_context(|| format!("creating {}", log_path.display()))?;
-    let status = c.stderr(log).stdout(std::process::Stdio::null()).status().context("starting the training run")?;
+    let status = c.stderr(log).stdout(std::process::Stdio::null()).status().with_context(|| format!("starting the training run ({})", exe.display()))?;
     if !status.success() {
         bail!("the {mode} training run failed ({status}); see {}", log_path.display());
     }
