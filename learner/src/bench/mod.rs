@@ -329,32 +329,19 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         if let Some(other) = &args.against {
             return against_pairs(args, &cfg_args, &out, cfg.protocol.train_episodes, other, rep);
         }
-        let mut ratios = Vec::new();
         let mut pairs = Vec::new();
-        for i in 0..args.pairs {
-            // Alternating order, so that a drift of the machine hits both modes alike.
-            let order: [Option<u32>; 2] = if i % 2 == 0 { [None, Some(2)] } else { [Some(2), None] };
-            let mut wall = [0.0; 2];
-            for actors in order {
-                let r = system::timed_run(&cfg_args, &out, &format!("pair{}", i + 1), actors, cfg.protocol.train_episodes, false)?;
-                wall[actors.is_some() as usize] = r.wall_seconds;
-                rep.row(
-                    format!("  pair {}, {}: wall / test success / lag / peak RSS", i + 1, r.mode),
-                    format!("{:.0} s / {:.0}% / {:.2} / {:.0} MB", r.wall_seconds, r.test_success_rate * 100.0, r.policy_lag_mean, r.peak_rss_mb),
-                    "",
-                    None,
-                );
-                pairs.push(json!(r));
-            }
-            let ratio = wall[0] / wall[1];
+        let ratios = alternating_pairs(&mut rep, args.pairs, ["single-process", "distributed"], |rep, i, which| {
+            let r = system::timed_run(&cfg_args, &out, &format!("pair{}", i + 1), [None, Some(2)][which], cfg.protocol.train_episodes, false)?;
             rep.row(
-                format!("  pair {} ({} first): single-process / distributed", i + 1, if i % 2 == 0 { "single-process" } else { "distributed" }),
-                format!("{:.0} s / {:.0} s = {ratio:.2}x", wall[0], wall[1]),
+                format!("  pair {}, {}: wall / test success / lag / peak RSS", i + 1, r.mode),
+                format!("{:.0} s / {:.0}% / {:.2} / {:.0} MB", r.wall_seconds, r.test_success_rate * 100.0, r.policy_lag_mean, r.peak_rss_mb),
                 "",
                 None,
             );
-            ratios.push(ratio);
-        }
+            let wall = r.wall_seconds;
+            pairs.push(json!(r));
+            Ok(wall)
+        })?;
         if !ratios.is_empty() {
             let s = stats(&ratios);
             rep.row("  distributed sooner than single-process, median of the pairs", format!("{:.2}x", s.median), ">= 1.3x where acting costs", Some(s.median >= 1.3));
@@ -369,37 +356,44 @@ pub fn run(args: &BenchArgs) -> Result<()> {
 /// binary's, in alternating order.
 fn against_pairs(args: &BenchArgs, cfg_args: &[String], out: &Path, episodes: u64, other: &Path, mut rep: Report) -> Result<()> {
     let me = std::env::current_exe().context("locating the learner binary")?;
-    let (mut ratios, mut runs) = (Vec::new(), Vec::new());
-    for i in 0..args.pairs {
-        // Alternating order, so that a drift of the machine hits both binaries alike.
-        let order = if i % 2 == 0 { [true, false] } else { [false, true] };
-        let mut wall = [0.0; 2];
-        for is_other in order {
-            let (exe, tag, who) = if is_other { (other, format!("pair{}-against", i + 1), "the other binary") } else { (me.as_path(), format!("pair{}", i + 1), "this binary") };
-            let r = system::timed_run_of(exe, cfg_args, out, &tag, None, episodes, false)?;
-            wall[!is_other as usize] = r.wall_seconds;
-            rep.row(
-                format!("  pair {}, {who}: wall / test success (splits) / peak RSS", i + 1),
-                format!("{:.0} s / {} / {:.0} MB", r.wall_seconds, split_successes(&r), r.peak_rss_mb),
-                "",
-                None,
-            );
-            runs.push(json!(r));
-        }
-        let ratio = wall[0] / wall[1];
+    let mut runs = Vec::new();
+    let ratios = alternating_pairs(&mut rep, args.pairs, ["the other binary", "this one"], |rep, i, which| {
+        let (exe, tag, who) = if which == 0 { (other, format!("pair{}-against", i + 1), "the other binary") } else { (me.as_path(), format!("pair{}", i + 1), "this binary") };
+        let r = system::timed_run_of(exe, cfg_args, out, &tag, None, episodes, false)?;
         rep.row(
-            format!("  pair {} ({} first): other binary / this one", i + 1, if i % 2 == 0 { "the other" } else { "this one" }),
-            format!("{:.0} s / {:.0} s = {ratio:.2}x", wall[0], wall[1]),
+            format!("  pair {}, {who}: wall / test success (splits) / peak RSS", i + 1),
+            format!("{:.0} s / {} / {:.0} MB", r.wall_seconds, split_successes(&r), r.peak_rss_mb),
             "",
             None,
         );
-        ratios.push(ratio);
-    }
+        let wall = r.wall_seconds;
+        runs.push(json!(r));
+        Ok(wall)
+    })?;
     let s = stats(&ratios);
     rep.row("  this binary sooner than the other, median of the pairs", format!("{:.2}x", s.median), ">= 2x (per_visit)", Some(s.median >= 2.0));
     rep.section("against_pairs", json!({"against": other, "ratios": ratios, "runs": runs}))?;
     println!("wrote {}", rep.path.display());
     Ok(())
+}
+
+/// Runs `pairs` pairs of two contenders, the first of them first in odd pairs and second in even
+/// ones, so that a drift of the machine hits both alike. `run(rep, i, which)` runs contender
+/// `which` (0 or 1) of pair `i` and returns its wall seconds; one row per pair gives the ratio of
+/// the first's wall time to the second's, and the ratios are returned in pair order.
+fn alternating_pairs(rep: &mut Report, pairs: u32, names: [&str; 2], mut run: impl FnMut(&mut Report, u32, usize) -> Result<f64>) -> Result<Vec<f64>> {
+    let mut ratios = Vec::new();
+    for i in 0..pairs {
+        let order = if i % 2 == 0 { [0, 1] } else { [1, 0] };
+        let mut wall = [0.0; 2];
+        for which in order {
+            wall[which] = run(rep, i, which)?;
+        }
+        let ratio = wall[0] / wall[1];
+        rep.row(format!("  pair {} ({} first): {} / {}", i + 1, names[order[0]], names[0], names[1]), format!("{:.0} s / {:.0} s = {ratio:.2}x", wall[0], wall[1]), "", None);
+        ratios.push(ratio);
+    }
+    Ok(ratios)
 }
 
 /// Test success on each split a run's `summary.json` reports, in per cent: training's
