@@ -138,14 +138,26 @@ pids+=("$learner")
 json() {  # json FILE EXPR: evaluates a Python expression over the file's object `j`
   python3 -c 'import json,sys; j=json.load(open(sys.argv[1])); r=eval(sys.argv[2]); print(int(r) if isinstance(r,bool) else r)' "$1" "$2"
 }
-crossed() { json "$work/learner/bridge.json" 'j["trajectories"]' 2>/dev/null || echo 0; }
-wait_crossed() {  # wait until more than $1 trajectories crossed, or the learner ends
+crossed() {  # 0 until the file holds a count (it is rewritten while we read it)
+  local n
+  n=$(json "$work/learner/bridge.json" 'j["trajectories"]' 2>/dev/null) || n=0
+  [[ $n =~ ^[0-9]+$ ]] || n=0
+  echo "$n"
+}
+wait_crossed() {  # wait until more than $1 trajectories crossed: 1 on a timeout, 2 when the learner ended first
   local t=0
   while (($(crossed) <= $1)); do
-    kill -0 "$learner" 2>/dev/null || return 1
+    kill -0 "$learner" 2>/dev/null || return 2
     sleep 0.2; t=$((t + 1))
     ((t < 600)) || return 1
   done
+}
+# The local actor trains on while the remote host is away; on a fast machine it can finish the
+# run's episodes before the host is back, which shows nothing about the reconnect. Exit 3 then,
+# naming the budget, so the caller can run it again with more episodes.
+too_short() {
+  echo "netns-test: too short: the learner finished its $episodes episodes before $1 (run again with more --episodes)" >&2
+  exit 3
 }
 
 if ((password)); then
@@ -157,7 +169,7 @@ if ((intruders)); then
   "$bin/navrl-bridge" certs --out "$work/rogue-certs" --actor-host nt >/dev/null
   start_refused_host rogue --config "$work/rogue-certs/actor-host-nt.toml" --set "remote.tls_ca=\"$certs/ca.pem\""
   # Once nt has joined (its ids announced), the intruder, with a valid certificate of its own.
-  wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the intruder" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
+  wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the intruder" >&2; tail -n 20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
   "${in_a[@]}" "$bin/navrl-bridge" actors --connect "$endpoint" --config "$certs/actor-host-intruder.toml" --actors 1 \
     --actor-id-offset 200 --intrude nt/100 --out "$work/intruder" >"$work/intruder.log" 2>&1 &
   intruder=$!
@@ -165,7 +177,7 @@ if ((intruders)); then
 fi
 
 if ((hostile)); then
-  wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the hostile host" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
+  wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the hostile host" >&2; tail -n 20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
   "${in_a[@]}" "$bin/navrl-bridge" actors --connect "$endpoint" "${hostile_auth[@]}" --actors 1 \
     --actor-id-offset 200 --hostile --out "$work/hostile" >"$work/hostile.log" 2>&1 &
   hostile_host=$!
@@ -173,7 +185,7 @@ if ((hostile)); then
 fi
 
 if ((disconnect)); then
-  wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the disconnect" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
+  wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the disconnect" >&2; tail -n 20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
   kill -KILL "$actor_host"
   wait "$actor_host" 2>/dev/null || true
   before=$(crossed)
@@ -182,13 +194,15 @@ if ((disconnect)); then
   kill -0 "$learner" 2>/dev/null || { echo "netns-test: FAIL: the learner stopped when the actor host went away" >&2; exit 1; }
   echo "$before" >"$work/before-reconnect"
   start_actor_host
-  wait_crossed $((before + 5)) || { echo "netns-test: FAIL: trajectories did not resume after the actor host came back" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
+  rc=0; wait_crossed $((before + 5)) || rc=$?
+  ((rc != 2)) || too_short "the actor host came back"
+  ((rc == 0)) || { echo "netns-test: FAIL: trajectories did not resume after the actor host came back" >&2; tail -n 20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
   echo "netns-test: trajectories resumed ($(crossed) crossed)"
 fi
 
 if ((flap)); then
   if ((netns)); then
-    wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the link went down" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
+    wait_crossed 5 || { echo "netns-test: FAIL: no trajectory crossed before the link went down" >&2; tail -n 20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
     ip -n "$ns_a" link set "$veth_a" down
     echo "netns-test: link down after $(crossed) trajectories crossed"
     sleep 12
@@ -196,7 +210,9 @@ if ((flap)); then
     before=$(crossed)
     echo "$before" >"$work/before-reconnect"
     ip -n "$ns_a" link set "$veth_a" up
-    wait_crossed $((before + 5)) || { echo "netns-test: FAIL: trajectories did not resume after the link came back" >&2; tail -20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
+    rc=0; wait_crossed $((before + 5)) || rc=$?
+    ((rc != 2)) || too_short "the link came back"
+    ((rc == 0)) || { echo "netns-test: FAIL: trajectories did not resume after the link came back" >&2; tail -n 20 "$work/learner.log" "$work/actors.log" >&2; exit 1; }
     echo "netns-test: trajectories resumed after the link came back ($(crossed) crossed)"
   else
     echo "netns-test: --flap needs network namespaces; skipped the link flap"
@@ -206,26 +222,26 @@ fi
 status=0
 wait "$learner" || status=$?
 if ((status != 0)); then
-  echo "netns-test: FAIL: the learner exited with $status" >&2; tail -30 "$work/learner.log" >&2; exit 1
+  echo "netns-test: FAIL: the learner exited with $status" >&2; tail -n 30 "$work/learner.log" >&2; exit 1
 fi
 # The learner's bridge sends "end" on the way out: the actor host stops by itself.
 for _ in $(seq 100); do kill -0 "$actor_host" 2>/dev/null || break; sleep 0.1; done
 if kill -0 "$actor_host" 2>/dev/null; then
   echo "netns-test: FAIL: the actor host did not stop at the end of the run" >&2; exit 1
 fi
-wait "$actor_host" || { echo "netns-test: FAIL: the actor host exited with an error" >&2; tail -20 "$work/actors.log" >&2; exit 1; }
+wait "$actor_host" || { echo "netns-test: FAIL: the actor host exited with an error" >&2; tail -n 20 "$work/actors.log" >&2; exit 1; }
 
 for r in ${refused_hosts[@]+"${refused_hosts[@]}"}; do
   name=${r%%:*} pid=${r#*:}
-  if wait "$pid"; then echo "netns-test: FAIL: host $name was let in (it exited 0)" >&2; tail -20 "$work/$name.log" >&2; exit 1; fi
+  if wait "$pid"; then echo "netns-test: FAIL: host $name was let in (it exited 0)" >&2; tail -n 20 "$work/$name.log" >&2; exit 1; fi
   if grep -q "no run found" "$work/$name.log" && [[ ! -e "$work/$name/bridge.json" ]]; then
     echo "netns-test: ok: host $name was refused (it found no run, joined nothing)"
   else
-    echo "netns-test: FAIL: host $name did not fail as a refused host should" >&2; tail -20 "$work/$name.log" >&2; exit 1
+    echo "netns-test: FAIL: host $name did not fail as a refused host should" >&2; tail -n 20 "$work/$name.log" >&2; exit 1
   fi
 done
 if ((intruders)); then
-  wait "$intruder" || { echo "netns-test: FAIL: the intruder host exited with an error" >&2; tail -20 "$work/intruder.log" >&2; exit 1; }
+  wait "$intruder" || { echo "netns-test: FAIL: the intruder host exited with an error" >&2; tail -n 20 "$work/intruder.log" >&2; exit 1; }
 fi
 
 s="$work/learner/summary.json" b="$work/learner/bridge.json"

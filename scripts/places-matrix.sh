@@ -6,7 +6,7 @@
 #   scripts/places-matrix.sh [--out DIR] [--parallel P] [--grid FILE] [LEVER]...
 # --grid: the settings and seeds (default configs/places-grid.toml; configs/places-grid-seed1.toml
 # is its first seed).
-# LEVER: baseline rad drac haze same_place shared_encoder per_visit variants16 combination (default: all).
+# LEVER: baseline rad drac haze drac_haze same_place shared_encoder per_visit variants16 combination (default: all).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 out=runs/places-matrix
@@ -23,22 +23,30 @@ while (($#)); do
     *) levers+=("$1"); shift ;;
   esac
 done
-((${#levers[@]})) || levers=(baseline rad drac haze same_place shared_encoder per_visit variants16 combination)
+((${#levers[@]})) || levers=(baseline rad drac haze drac_haze same_place shared_encoder per_visit variants16 combination)
 
+haze=(--set augment.haze_min_m=10 --set augment.haze_max_m=1000)
 rad=(--set augment.shift_px=4 --set augment.brightness=0.1 --set augment.contrast=0.3 --set augment.gamma=0.2 --set augment.noise_std=0.01)
-for lever in "${levers[@]}"; do
-  case $lever in
-    baseline) args=() ;;
-    rad) args=("${rad[@]}") ;;
-    drac) args=("${rad[@]}" --set augment.drac_weight=0.1) ;;
-    haze) args=(--set augment.haze_min_m=10 --set augment.haze_max_m=1000) ;;
-    same_place) args=(--set augment.same_place_weight=0.1 --set augment.same_place_nodes=16 --set augment.same_place_temperature=0.1) ;;
-    shared_encoder) args=(--set model.share_encoder=true) ;;
-    per_visit) args=(--set env.appearance=per_visit) ;;
-    variants16) args=(--set env.variants=16) ;;
-    combination) args=(--config configs/harder-places.toml) ;;
-    *) echo "places-matrix.sh: unknown lever '$lever' (levers: baseline rad drac haze same_place shared_encoder per_visit variants16 combination)" >&2; exit 2 ;;
+# The --set flags of a lever, in lever_args; unknown levers are refused before any run starts.
+lever_args() {
+  case $1 in
+    baseline) lever_args=() ;;
+    rad) lever_args=("${rad[@]}") ;;
+    drac) lever_args=("${rad[@]}" --set augment.drac_weight=0.1) ;;
+    haze) lever_args=("${haze[@]}") ;;
+    drac_haze) lever_args=("${rad[@]}" "${haze[@]}" --set augment.drac_weight=0.1) ;;
+    same_place) lever_args=(--set augment.same_place_weight=0.1 --set augment.same_place_nodes=16 --set augment.same_place_temperature=0.1) ;;
+    shared_encoder) lever_args=(--set model.share_encoder=true) ;;
+    per_visit) lever_args=(--set env.appearance=per_visit) ;;
+    variants16) lever_args=(--set env.variants=16) ;;
+    combination) lever_args=(--config configs/harder-places.toml) ;;
+    *) echo "places-matrix.sh: unknown lever '$1' (levers: baseline rad drac haze drac_haze same_place shared_encoder per_visit variants16 combination)" >&2; exit 2 ;;
   esac
+}
+for lever in "${levers[@]}"; do lever_args "$lever"; done
+for lever in "${levers[@]}"; do
+  lever_args "$lever"
+  args=(${lever_args[@]+"${lever_args[@]}"})
   echo "places-matrix: lever $lever -> $out/$lever"
   ./launch.sh sweep --config configs/harder.toml "${args[@]}" --set protocol.checkpoint_every=250 \
     --grid "$grid" --parallel "$parallel" --out "$out/$lever" --quiet

@@ -12,7 +12,7 @@ import statistics
 import sys
 from pathlib import Path
 
-LEVERS = ["baseline", "rad", "drac", "haze", "same_place", "shared_encoder", "per_visit", "variants16", "combination"]
+LEVERS = ["baseline", "rad", "drac", "haze", "drac_haze", "same_place", "shared_encoder", "per_visit", "variants16", "combination"]
 RUN = re.compile(r"^(?P<setting>.+)-s(?P<seed>\d+)$")
 
 

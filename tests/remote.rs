@@ -27,20 +27,29 @@ fn run_script(extra: &[&str]) -> (tempfile::TempDir, String) {
     for b in ["learner", "actor"] {
         assert!(bin_dir.join(b).exists(), "{}/{b} missing: build the binaries first (./test.sh does: cargo build --release --bins)", bin_dir.display());
     }
-    let tmp = tempfile::tempdir().unwrap();
-    let out = Command::new("bash")
-        .arg(root().join("scripts/netns-test.sh"))
-        .args(extra)
-        .arg("--keep")
-        .arg(tmp.path())
-        .env("NAVRL_BIN_DIR", &bin_dir)
-        .env("RUST_LOG", "warn")
-        .output()
-        .unwrap();
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    let logs = ["learner.log", "actors.log"].iter().map(|f| std::fs::read_to_string(tmp.path().join(f)).unwrap_or_default()).collect::<Vec<_>>().join("\n");
-    assert!(out.status.success(), "netns-test.sh failed:\n{text}\n--- logs ---\n{logs}");
-    (tmp, text)
+    let mut episodes: Option<u64> = None;
+    // A scenario the local actor outran (exit 3: the run ended before the remote host was back)
+    // runs again with four times the episodes; the machine's speed, not the code, decided it.
+    for _ in 0..3 {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut c = Command::new("bash");
+        c.arg(root().join("scripts/netns-test.sh")).args(extra).arg("--keep").arg(tmp.path());
+        if let Some(n) = episodes {
+            c.arg("--episodes").arg(n.to_string());
+        }
+        let out = c.env("NAVRL_BIN_DIR", &bin_dir).env("RUST_LOG", "warn").output().unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        if out.status.code() == Some(3) {
+            let ran: u64 = text.split("finished its ").nth(1).and_then(|t| t.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("exit 3 without the episode count:\n{text}"));
+            eprintln!("{}", text.lines().find(|l| l.contains("too short")).unwrap_or(""));
+            episodes = Some(4 * ran);
+            continue;
+        }
+        let logs = ["learner.log", "actors.log"].iter().map(|f| std::fs::read_to_string(tmp.path().join(f)).unwrap_or_default()).collect::<Vec<_>>().join("\n");
+        assert!(out.status.success(), "netns-test.sh failed:\n{text}\n--- logs ---\n{logs}");
+        return (tmp, text);
+    }
+    panic!("netns-test.sh: the local actor finished every run before the remote host was back, up to {episodes:?} episodes");
 }
 
 fn check_crossed(dir: &Path) {
