@@ -62,6 +62,9 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
         "world/maps/example/map.toml",
         "--set",
         "protocol.train_episodes=200",
+        // An explicit thread count wins over the sweep's share of the cores, and the sweep says so.
+        "--set",
+        "learner.threads=3",
         "--parallel",
         "2",
         "--quiet",
@@ -69,13 +72,13 @@ fn a_small_sweep_completes_reports_skips_and_resumes() {
         out.to_str().unwrap(),
     ];
     let first = ok(&args);
-    assert!(first.contains("4 runs; 0 already finished (skipped), 0 to resume, 4 to start; 2 at a time"), "{first}");
+    assert!(first.contains("4 runs; 0 already finished (skipped), 0 to resume, 4 to start; 2 at a time with 3 learner threads each"), "{first}");
     let summaries: Vec<PathBuf> = RUNS.iter().map(|r| out.join("runs").join(r).join("summary.json")).collect();
     for s in &summaries {
         assert!(s.is_file(), "{} exists; sweep said:\n{first}", s.display());
     }
     let cfg = std::fs::read_to_string(out.join("runs").join(RUNS[3]).join("config.toml")).unwrap();
-    assert!(cfg.contains("fusion = \"hadamard\"") && cfg.contains("trust_region = false") && cfg.contains("train_episodes = 200"), "{cfg}");
+    assert!(cfg.contains("fusion = \"hadamard\"") && cfg.contains("trust_region = false") && cfg.contains("train_episodes = 200") && cfg.contains("threads = 3"), "{cfg}");
     let abs_map = std::fs::canonicalize(root().join("world/maps/example/map.toml")).unwrap();
     assert!(cfg.contains(&format!("map = \"{}\"", abs_map.display())), "the map is saved as an absolute path:\n{cfg}");
     assert!(out.join("grid.toml").is_file() && out.join("config.toml").is_file());

@@ -138,11 +138,14 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             bar.println(line);
         }
     };
+    // An explicit --set learner.threads wins over the sweep's share of the cores (child_args):
+    // the line says what the runs get.
+    let shown = config.sets.iter().rev().find_map(|s| s.strip_prefix("learner.threads=")).and_then(|v| v.trim().parse::<usize>().ok()).unwrap_or(threads);
     say(format!(
-        "sweep {}: {total} runs; {done_before} already finished (skipped), {to_resume} to resume, {} to start; {parallel} at a time with {threads} learner thread{} each",
+        "sweep {}: {total} runs; {done_before} already finished (skipped), {to_resume} to resume, {} to start; {parallel} at a time with {shown} learner thread{} each",
         out.display(),
         queue.len() - to_resume,
-        if threads == 1 { "" } else { "s" }
+        if shown == 1 { "" } else { "s" }
     ));
 
     let mut running: Vec<Running> = Vec::new();
