@@ -50,11 +50,6 @@ impl Strengths {
             haze_max_m: cfg.haze_max_m as f32,
         }
     }
-
-    /// Whether some transform changes a view.
-    pub fn any(&self) -> bool {
-        self.shift_px > 0 || self.brightness > 0.0 || self.contrast > 0.0 || self.gamma > 0.0 || self.noise_std > 0.0 || self.haze_min_m > 0.0
-    }
 }
 
 /// The distance haze takes for each row of a pooled view of `shape` seen by the camera of
@@ -126,8 +121,7 @@ impl Transform {
             // The scene is hazed before the camera frames it: a row takes the distance of the
             // row it was cropped from.
             for (y, row) in out.chunks_exact_mut(w).enumerate() {
-                let sy = (y as isize + self.dy as isize - self.pad as isize).clamp(0, h as isize - 1) as usize;
-                let keep = (-distances[sy] / self.haze_distance_m).exp();
+                let keep = (-distances[source(y, self.dy, self.pad, h)] / self.haze_distance_m).exp();
                 let add = self.haze_grey * (1.0 - keep);
                 row.iter_mut().for_each(|v| *v = *v * keep + add);
             }
@@ -154,15 +148,20 @@ impl Transform {
 /// Pad-and-crop: `out` is the `h x w` window at (`dy`, `dx`) of `input` padded by `pad` on every
 /// side with its edge values repeated.
 pub fn shift(h: usize, w: usize, pad: u32, dy: u32, dx: u32, input: &[f32], out: &mut [f32]) {
-    let (pad, dy, dx) = (pad as isize, dy as isize, dx as isize);
     for y in 0..h {
-        let sy = (y as isize + dy - pad).clamp(0, h as isize - 1) as usize;
+        let sy = source(y, dy, pad, h);
         let src = &input[sy * w..(sy + 1) * w];
         let dst = &mut out[y * w..(y + 1) * w];
         for (x, o) in dst.iter_mut().enumerate() {
-            *o = src[(x as isize + dx - pad).clamp(0, w as isize - 1) as usize];
+            *o = src[source(x, dx, pad, w)];
         }
     }
+}
+
+/// The row (or column) of `n` that a shift by `d` of a view padded by `pad` puts at `i`: the
+/// edge's where the crop reaches into the padding.
+fn source(i: usize, d: u32, pad: u32, n: usize) -> usize {
+    (i as isize + d as isize - pad as isize).clamp(0, n as isize - 1) as usize
 }
 
 #[cfg(test)]

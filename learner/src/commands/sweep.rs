@@ -54,20 +54,21 @@ fn child_args(config: &ConfigArgs, job: &Job, threads: usize) -> Vec<String> {
     a
 }
 
-/// Resolves one job's configuration in this process, so a bad key fails before anything runs.
-fn check_job(config: &ConfigArgs, job: &Job) -> Result<()> {
+/// Resolves one job's configuration in this process as its child will (the layers of
+/// [`child_args`]), so a bad key fails before anything runs.
+fn check_job(config: &ConfigArgs, job: &Job, threads: usize) -> Result<navrl::config::Config> {
     let mut l = ConfigLoader::new();
     for f in &config.configs {
         l.file(f)?;
     }
+    l.set(&format!("learner.threads={threads}"))?;
     for s in config.sets.iter().chain(&job.sets) {
         l.set(s)?;
     }
     if let Some(m) = job.map.as_ref().or(config.map.as_ref()) {
         l.set(&format!("env.map={}", toml::Value::String(m.clone())))?;
     }
-    l.finish().with_context(|| format!("run {}", job.name))?;
-    Ok(())
+    l.finish().with_context(|| format!("run {}", job.name))
 }
 
 /// A map file as an absolute path, so that the runs' saved configs still find it from another
@@ -91,8 +92,13 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         grid.seeds = (1..=n).collect();
     }
     let jobs: Vec<Job> = grid.jobs().into_iter().map(|j| Job { map: j.map.map(absolute_map), ..j }).collect();
+    let parallel = args.parallel as usize;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = (cores / parallel).max(1);
+    // What the runs get: the sweep's share of the cores, unless an explicit --set says otherwise.
+    let mut run_threads = threads;
     for j in &jobs {
-        check_job(&config, j)?;
+        run_threads = check_job(&config, j, threads)?.learner.threads as usize;
     }
     let out = args.out.clone().unwrap_or_else(|| Path::new(&base.run.out_root).join("sweep"));
     let (runs_dir, logs_dir) = (out.join("runs"), out.join("logs"));
@@ -105,9 +111,6 @@ pub fn run(args: &SweepArgs) -> Result<()> {
     navrl::fsutil::write_atomic(&out.join("config.toml"), format!("{header}{}", base.to_toml()).as_bytes())?;
     navrl::fsutil::write_atomic(&out.join("grid.toml"), grid.to_toml().as_bytes())?;
 
-    let parallel = args.parallel as usize;
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = (cores / parallel).max(1);
     let exe = std::env::current_exe().context("locating the learner binary to run the children")?;
 
     let mut queue: VecDeque<(Job, RunState)> = VecDeque::new();
@@ -138,14 +141,11 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             bar.println(line);
         }
     };
-    // An explicit --set learner.threads wins over the sweep's share of the cores (child_args):
-    // the line says what the runs get.
-    let shown = config.sets.iter().rev().find_map(|s| s.strip_prefix("learner.threads=")).and_then(|v| v.trim().parse::<usize>().ok()).unwrap_or(threads);
     say(format!(
-        "sweep {}: {total} runs; {done_before} already finished (skipped), {to_resume} to resume, {} to start; {parallel} at a time with {shown} learner thread{} each",
+        "sweep {}: {total} runs; {done_before} already finished (skipped), {to_resume} to resume, {} to start; {parallel} at a time with {run_threads} learner thread{} each",
         out.display(),
         queue.len() - to_resume,
-        if shown == 1 { "" } else { "s" }
+        if run_threads == 1 { "" } else { "s" }
     ));
 
     let mut running: Vec<Running> = Vec::new();
