@@ -65,6 +65,11 @@ fn bench_against_names_what_it_needs_and_writes_nothing() {
     let missing = tmp.path().join("no-learner");
     let e = fails(&["bench", "protocol", "--pairs", "1", "--against", missing.to_str().unwrap(), "--out", o]);
     assert!(e.contains(&format!("--against {}: no such file (expected a learner binary", missing.display())), "{e}");
+    let e = fails(&["bench", "protocol", "--pairs", "1", "--actors", "2", "--out", o]);
+    assert!(e.contains("--actors 2: it sets the mode of the --against pairs; give `protocol --pairs N --against BIN` with it"), "{e}");
+    let zero = learner(&["bench", "protocol", "--pairs", "1", "--actors", "0", "--against", "/bin/true", "--out", o]);
+    assert_eq!(zero.status.code(), Some(2), "--actors 0 is a bad flag value");
+    assert!(String::from_utf8_lossy(&zero.stderr).contains("--actors"));
     assert!(!out.exists(), "a refused bench must not create its folder");
 }
 

@@ -298,6 +298,11 @@ pub struct BenchArgs {
     /// this one's) printed; the runs are `<out>/pair<i>-local` and `<out>/pair<i>-against-local`.
     #[arg(long, value_name = "LEARNER_BINARY")]
     pub against: Option<PathBuf>,
+    /// `protocol --pairs N --against BIN`: both binaries run the distributed mode with this
+    /// many actor processes instead of the single-process mode; the runs are
+    /// `<out>/pair<i>-<A>-actor` and `<out>/pair<i>-against-<A>-actor`.
+    #[arg(long, value_name = "A", value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub actors: Option<u32>,
     /// Seconds each actor-scaling measurement counts steps for (after 3 s of warm-up).
     #[arg(long, value_name = "S", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     pub window: u64,

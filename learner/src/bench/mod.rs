@@ -95,6 +95,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         anyhow::ensure!(want("protocol") && args.pairs > 0, "--against {}: it compares the protocol's pairs; give `protocol --pairs N` with it", other.display());
         anyhow::ensure!(other.is_file(), "--against {}: no such file (expected a learner binary, e.g. target/release/learner of another checkout)", other.display());
     }
+    if let Some(n) = args.actors {
+        anyhow::ensure!(args.against.is_some(), "--actors {n}: it sets the mode of the --against pairs; give `protocol --pairs N --against BIN` with it");
+    }
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut rep = Report { rows: Vec::new(), json: serde_json::Map::new(), path: out.join("bench.json") };
     rep.json.insert("machine".into(), json!({"cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1), "commit": crate::commands::report::commit()}));
@@ -352,14 +355,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// `protocol --pairs N --against BIN`: this binary's single-process protocol against another
-/// binary's, in alternating order.
+/// `protocol --pairs N --against BIN`: this binary's protocol against another binary's, in
+/// alternating order, both single-process or both with `--actors A` actor processes.
 fn against_pairs(args: &BenchArgs, cfg_args: &[String], out: &Path, episodes: u64, other: &Path, mut rep: Report) -> Result<()> {
     let me = std::env::current_exe().context("locating the learner binary")?;
+    let mode = args.actors.map_or("single-process".to_string(), |n| format!("distributed, {n} actors"));
+    rep.row("  both binaries' mode", mode.clone(), "", None);
     let mut runs = Vec::new();
     let ratios = alternating_pairs(&mut rep, args.pairs, ["the other binary", "this one"], |rep, i, which| {
         let (exe, tag, who) = if which == 0 { (other, format!("pair{}-against", i + 1), "the other binary") } else { (me.as_path(), format!("pair{}", i + 1), "this binary") };
-        let r = system::timed_run_of(exe, cfg_args, out, &tag, None, episodes, false)?;
+        let r = system::timed_run_of(exe, cfg_args, out, &tag, args.actors, episodes, false)?;
         rep.row(
             format!("  pair {}, {who}: wall / test success (splits) / peak RSS", i + 1),
             format!("{:.0} s / {} / {:.0} MB", r.wall_seconds, split_successes(&r), r.peak_rss_mb),
@@ -372,7 +377,7 @@ fn against_pairs(args: &BenchArgs, cfg_args: &[String], out: &Path, episodes: u6
     })?;
     let s = stats(&ratios);
     rep.row("  this binary sooner than the other, median of the pairs", format!("{:.2}x", s.median), ">= 2x (per_visit)", Some(s.median >= 2.0));
-    rep.section("against_pairs", json!({"against": other, "ratios": ratios, "runs": runs}))?;
+    rep.section("against_pairs", json!({"against": other, "mode": mode, "actors": args.actors, "ratios": ratios, "runs": runs}))?;
     println!("wrote {}", rep.path.display());
     Ok(())
 }
