@@ -214,3 +214,24 @@ fn render_map_writes_contact_sheets_of_drawn_conditions() {
     let usage = learner(&["render-map", "--out", none.to_str().unwrap(), "--nodes", "3"]);
     assert_eq!(usage.status.code(), Some(2), "--nodes needs --conditions");
 }
+
+/// `scripts/speed-pairs.sh` refuses an unknown comparison, a missing `--old` and a bad pair count
+/// before it builds or runs anything.
+#[test]
+fn speed_pairs_refuses_bad_input_before_any_run() {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/speed-pairs.sh");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("pairs");
+    let cases: [(&[&str], &str); 3] = [
+        (&["fixed-modes", "nope"], "unknown comparison 'nope' (comparisons: fixed-modes"),
+        (&["fixed-against-old"], "fixed-against-old needs --old BIN"),
+        (&["--pairs", "0"], "--pairs 0: expected a positive integer"),
+    ];
+    for (args, expected) in cases {
+        let o = Command::new("bash").arg(&script).arg("--out").arg(&out).args(args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        assert!(!out.exists(), "{args:?}: nothing may be written");
+    }
+}
