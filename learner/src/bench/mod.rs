@@ -330,7 +330,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     if want("protocol") && args.pairs > 0 {
         if let Some(other) = &args.against {
-            return against_pairs(args, &cfg_args, &out, cfg.protocol.train_episodes, other, rep);
+            return against_pairs(args, &cfg_args, &out, &cfg, other, rep);
         }
         let mut pairs = Vec::new();
         let ratios = alternating_pairs(&mut rep, args.pairs, ["single-process", "distributed"], |rep, i, which| {
@@ -357,7 +357,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
 
 /// `protocol --pairs N --against BIN`: this binary's protocol against another binary's, in
 /// alternating order, both single-process or both with `--actors A` actor processes.
-fn against_pairs(args: &BenchArgs, cfg_args: &[String], out: &Path, episodes: u64, other: &Path, mut rep: Report) -> Result<()> {
+fn against_pairs(args: &BenchArgs, cfg_args: &[String], out: &Path, cfg: &navrl::config::Config, other: &Path, mut rep: Report) -> Result<()> {
+    let episodes = cfg.protocol.train_episodes;
     let me = std::env::current_exe().context("locating the learner binary")?;
     let mode = args.actors.map_or("single-process".to_string(), |n| format!("distributed, {n} actors"));
     rep.row("  both binaries' mode", mode.clone(), "", None);
@@ -376,7 +377,10 @@ fn against_pairs(args: &BenchArgs, cfg_args: &[String], out: &Path, episodes: u6
         Ok(wall)
     })?;
     let s = stats(&ratios);
-    rep.row("  this binary sooner than the other, median of the pairs", format!("{:.2}x", s.median), ">= 2x (per_visit)", Some(s.median >= 2.0));
+    // The bars of docs/performance.md: twice as soon where every visit renders a picture, not
+    // slower on a world of stored pictures.
+    let (target, bar) = if cfg.env.appearance == navrl::config::AppearanceMode::PerVisit { (">= 2x (per_visit)", 2.0) } else { (">= 1x (not slower)", 1.0) };
+    rep.row("  this binary sooner than the other, median of the pairs", format!("{:.2}x", s.median), target, Some(s.median >= bar));
     rep.section("against_pairs", json!({"against": other, "mode": mode, "actors": args.actors, "ratios": ratios, "runs": runs}))?;
     println!("wrote {}", rep.path.display());
     Ok(())
