@@ -587,7 +587,7 @@ def parse():
         a.config = [ROOT / "tests/fixtures/configs/tiny.toml", *a.config]
         a.map = a.map or str(ROOT / "world/maps/example/map.toml")
         a.episodes = a.episodes or 12000
-        a.eval_every, a.checkpoint_every, a.disk_mb = 100, 500, 64
+        a.eval_every, a.checkpoint_every, a.disk_mb = 100, 500, 512
         a.set = ["protocol.eval_episodes=20", *a.set]
     else:
         a.episodes = a.episodes or 5000

@@ -162,6 +162,35 @@ fn two_actors_feed_the_learner_and_leave_nothing_behind() {
 }
 
 #[test]
+fn an_evaluating_actor_leaves_its_share_to_the_other_and_every_batch_stays_whole() {
+    // Evaluations every 10 episodes keep one of the two actors evaluating much of the time.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let id = run_id("share");
+    let out = {
+        let _start = starting();
+        learner_cmd(&dir, &id, 200).args(["--set", "protocol.eval_every=10", "--set", "protocol.eval_episodes=50"]).output().unwrap()
+    };
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let evaluations: u64 = ["0", "1"]
+        .iter()
+        .map(|a| {
+            let p: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join(format!("profile-actor-{a}.json"))).unwrap()).unwrap();
+            p["measures"]["evaluations"].as_u64().unwrap()
+        })
+        .sum();
+    assert!(evaluations >= 20, "the actors ran the 20 periodic evaluations and the final test: {evaluations}");
+    // One on-policy update of 4 trajectories and 4 replay updates per iteration: 250 updates for
+    // 200 one-trajectory episodes when every batch is whole. Batches of the other actor's 2
+    // alone while one evaluates would make up to twice the iterations (386 updates, measured).
+    let updates = s["learner_updates"].as_u64().unwrap();
+    assert!(updates <= 280, "{updates} updates for 200 episodes: batches went short while actors evaluated");
+    assert_eq!(metric_rows(&dir), 20, "every row written");
+    assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
+}
+
+#[test]
 fn actors_a_share_ahead_keep_acting_while_the_learner_trains() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");

@@ -96,10 +96,10 @@ pub fn run(args: &Args) -> Result<()> {
     // Wait for the learner's first weights: acting with random weights would waste the data.
     let deadline = Instant::now() + Duration::from_secs(cfg.distributed.connect_timeout_s as u64);
     let mut refused_weights = 0u64;
-    let mut episodes = loop {
+    let (mut episodes, mut quota) = loop {
         if let Some(w) = checked_latest(&mut weights_sub, &mut refused_weights)? {
             actor.set_weights(w.as_slice(), w.version())?;
-            break w.episodes();
+            break (w.episodes(), w.share() as u64);
         }
         if stop.load(Ordering::Relaxed) {
             return Ok(());
@@ -112,10 +112,11 @@ pub fn run(args: &Args) -> Result<()> {
     tracing::info!(version = actor.version(), "acting");
     let started = Instant::now();
     let mut sink = IpcSink::new(&publisher);
-    let quota = cfg.distributed.trajectories_per_version as u64;
-    // With shares ahead the actor keeps acting on its weights while the learner trains on the
-    // share before (round.rs); it waits once it is that far ahead.
-    let allowance = quota * (1 + cfg.distributed_split().shares_ahead as u64);
+    // The share of each version is the learner's (the weights header): it grows while another
+    // actor evaluates, so that the learner's on-policy batch stays whole. With shares ahead the
+    // actor keeps acting on its weights while the learner trains on the share before
+    // (round.rs); it waits once it is that far ahead.
+    let ahead = 1 + cfg.distributed_split().shares_ahead as u64;
     let mut sent_at_version = 0;
     let mut shares_announced = 0;
     let mut pickup = Pickups::default();
@@ -130,12 +131,17 @@ pub fn run(args: &Args) -> Result<()> {
                 navrl::stage!("weights_load", actor.set_weights(w.as_slice(), w.version()))?;
                 pickup.record(w.age_ns());
                 episodes = w.episodes();
+                quota = w.share() as u64;
                 sent_at_version = sink.sent;
                 shares_announced = 0;
+            } else if w.share() as u64 != quota {
+                // The same weights with a larger share: another actor began an evaluation.
+                quota = w.share() as u64;
+                shares_announced = (sink.sent - sent_at_version).checked_div(quota).unwrap_or(0);
             }
         }
         // Everything this version may act is sent (never, when actors do not wait: quota 0).
-        if quota > 0 && sink.sent - sent_at_version >= allowance {
+        if quota > 0 && sink.sent - sent_at_version >= quota * ahead {
             // Ahead of the learner: wait for the next version rather than act on stale weights.
             // Blocked in the kernel on the weights event, not polling: the learner's threads
             // get the core.

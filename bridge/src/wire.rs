@@ -257,7 +257,7 @@ mod tests {
             magic: WEIGHTS_MAGIC,
             layout_version: LAYOUT_VERSION,
             header_size: size_of::<WeightsHeader>() as u32,
-            _pad: 0,
+            share: 4,
             len: 3,
             version: 9,
             episodes: 11,

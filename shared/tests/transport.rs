@@ -258,13 +258,13 @@ fn weights_written_from_a_var_store_in_place() {
         let actor = create_node("actor-1", &d.config).unwrap();
         let mut publisher = WeightsPublisher::new(&learner, &ch).unwrap();
         let mut sub = WeightsSubscriber::new(&actor, &ch).unwrap();
-        publisher.publish_vars(&model.vs, 7, 70).unwrap();
+        publisher.publish_vars(&model.vs, 7, 70, 3).unwrap();
         let w = sub.latest().unwrap().expect("weights");
-        assert_eq!((w.version(), w.episodes()), (7, 70));
+        assert_eq!((w.version(), w.episodes(), w.share()), (7, 70, 3), "the header carries the round's share");
         assert_eq!(w.as_slice(), &flat[..]);
         drop(w);
         let bigger = navrl::model::Model::new(&navrl::config::ModelConfig { hidden_size: 9, ..cfg.clone() }, 12, 16, tch::Device::Cpu);
-        let e = publisher.publish_vars(&bigger.vs, 8, 80).unwrap_err();
+        let e = publisher.publish_vars(&bigger.vs, 8, 80, 2).unwrap_err();
         assert!(matches!(e, SendError::Length { expected, .. } if expected == flat.len()), "{e}");
     }
     d.finish();
@@ -282,7 +282,7 @@ fn weights_latest_and_late_joiner() {
         let mut early = WeightsSubscriber::new(&actor, &ch).unwrap();
         assert!(early.latest().unwrap().is_none());
         for v in 1..=3 {
-            publisher.publish(&weights(v), v, 10 * v).unwrap();
+            publisher.publish(&weights(v), v, 10 * v, 2).unwrap();
         }
         std::thread::sleep(Duration::from_millis(20));
         let w = early.latest().unwrap().expect("weights");
@@ -300,16 +300,16 @@ fn weights_latest_and_late_joiner() {
         assert!(late.latest().unwrap().is_none(), "nothing new");
 
         // An actor may keep the sample it is loading while asking for newer ones.
-        publisher.publish(&weights(4), 4, 40).unwrap();
-        publisher.publish(&weights(5), 5, 50).unwrap();
+        publisher.publish(&weights(4), 4, 40, 2).unwrap();
+        publisher.publish(&weights(5), 5, 50, 2).unwrap();
         let w5 = early.latest().unwrap().unwrap();
         assert_eq!(w5.version(), 5);
         drop(w);
-        publisher.publish(&weights(6), 6, 60).unwrap();
+        publisher.publish(&weights(6), 6, 60, 2).unwrap();
         assert_eq!(early.latest().unwrap().unwrap().version(), 6);
         assert_eq!(w5.as_slice()[0], 5000.0, "a held sample is not overwritten");
 
-        let e = publisher.publish(&[0.0; 3], 7, 70).unwrap_err();
+        let e = publisher.publish(&[0.0; 3], 7, 70, 2).unwrap_err();
         assert!(matches!(e, SendError::Length { found: 3, expected: 1000, .. }), "{e}");
     }
     d.finish();

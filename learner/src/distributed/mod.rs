@@ -64,11 +64,11 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         crate::commands::train::write_config(a.run_dir, cfg)?;
     }
     trainer.open_metrics()?;
-    let quota = cfg.distributed.trajectories_per_version as usize;
+    let quota = cfg.distributed.trajectories_per_version;
     if quota > 0 {
-        // Actors wait for new weights after `quota` trajectories each; the learner must not
-        // wait for more than they send.
-        trainer.set_onpolicy_batch((cfg.learner.batch_trajectories as usize).min(quota * a.actors as usize));
+        // Actors wait for new weights after their share each; the learner must not wait for
+        // more than they send. The batch stays whole while actors evaluate (round.rs).
+        trainer.set_onpolicy_batch((cfg.learner.batch_trajectories as usize).min(quota as usize * a.actors as usize));
     }
 
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
@@ -100,7 +100,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     };
     let weights_len = weights::flat_len(&trainer.acer.model.vs);
     let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, &scope, weights_len))?;
-    publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes)?;
+    publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes, quota)?;
     // Evaluations on the actors: the local ones, and actor hosts' actors heard from lately.
     let mut on_actors = if cfg.distributed.eval_on_actors {
         let ch = channels::eval_channel(cfg, &scope, weights_len);
@@ -141,7 +141,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut last_arrival = Instant::now();
     let split = cfg.distributed_split();
     tracing::info!(learner_threads = split.learner_threads, shares_ahead = split.shares_ahead, "split of the cores (distributed.auto_split)");
-    let mut round = Round::new(0..a.actors, cfg.distributed.trajectories_per_version, split.shares_ahead);
+    let mut round = Round::new(0..a.actors, quota, split.shares_ahead, cfg.learner.batch_trajectories);
     round.published(trainer.acer.version);
     let mut watch = Watch::new(cfg.distributed.straggler_timeout_s, cfg.distributed.hung_actor_timeout_s);
     // Actor hosts' actors by when their last trajectory came: those heard within the straggler
@@ -183,6 +183,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         }
         // A batch short of a dead actor's share trains after a pause instead of waiting forever.
         let stalled = trainer.pending() > 0 && last_arrival.elapsed() > Duration::from_millis(500);
+        let mut publish = false;
         if (trainer.ready() && round.complete()) || stalled {
             // Every full batch held (steps that overshoot a share leave a backlog), then one
             // publication: the actors wait for it.
@@ -191,12 +192,10 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
                 trainer.train_iteration()?;
                 updates_since_publish += (trainer.acer.version - before) as u32;
             }
-            if updates_since_publish >= cfg.distributed.publish_every {
-                navrl::stage!("publish_weights", publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes))?;
-                round.published(trainer.acer.version);
-                updates_since_publish = 0;
-            }
+            publish = updates_since_publish >= cfg.distributed.publish_every;
         }
+        // The evaluations due at this point are issued before the weights are published, so
+        // that the new version's share already leaves the evaluating actors out.
         match on_actors.as_mut() {
             Some(o) => {
                 for row in trainer.periodic_deferred() {
@@ -210,6 +209,15 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
                 }
             }
             None => trainer.periodic()?,
+        }
+        if publish {
+            let share = round.published(trainer.acer.version);
+            navrl::stage!("publish_weights", publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes, share))?;
+            updates_since_publish = 0;
+        } else if let Some(share) = round.reshare() {
+            // An evaluation issued mid-version (its point came with a trajectory, not with a
+            // training): the same weights again, with the larger share.
+            navrl::stage!("publish_weights", publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes, share))?;
         }
         // A terminal's Ctrl-C reaches the actors too: they exit, and must not be restarted.
         if !stop.load(Ordering::Relaxed) {
@@ -231,11 +239,6 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             if let Some(o) = on_actors.as_mut() {
                 (0..a.actors).for_each(|k| o.evals.avoid(k, watch.is_straggling(k)));
             }
-        }
-        if quota > 0 {
-            // The on-policy batch is the shares of the actors the round waits for.
-            let waited = round.waited_for().max(1);
-            trainer.set_onpolicy_batch((cfg.learner.batch_trajectories as usize).min(quota * waited));
         }
         if let Some(b) = bridge.as_mut().filter(|_| !stop.load(Ordering::Relaxed)) {
             b.restart_dead()?;

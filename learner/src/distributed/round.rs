@@ -22,13 +22,26 @@
 //! trajectories meanwhile: it is excused, and the round does not wait for its share until it
 //! has reported. An actor that owes its share for longer than `distributed.straggler_timeout_s`
 //! is a straggler (stragglers.rs): the round goes on without it until it is heard from again.
+//!
+//! The share is set per version and travels in the weights header: the on-policy batch split
+//! over the actors the round waits for at the publication, so that while one actor evaluates
+//! (or straggles) the others act its share and the learner still trains on a whole batch. A
+//! batch of fewer trajectories would cost a whole iteration of updates for them: on Town 02,
+//! with one of two actors evaluating half the time, 44-55% more updates for the same episodes.
+//! An actor back from its evaluation mid-version is waited for from the next version on: it
+//! acts meanwhile, but the others have already sent the batch.
 
 use std::collections::{BTreeMap, BTreeSet};
 
 /// Trajectories per local actor acted with the newest published version.
 #[derive(Debug)]
 pub struct Round {
+    /// `distributed.trajectories_per_version`: every actor's share when all are waited for.
     quota: u64,
+    /// The on-policy batch the shares add up to.
+    batch: u64,
+    /// The newest version's share.
+    share: u64,
     /// Shares an actor may run ahead; 0 counts only the newest version's trajectories.
     ahead: u64,
     version: u64,
@@ -38,23 +51,71 @@ pub struct Round {
     excused: BTreeSet<u32>,
     /// Actors the round does not wait for (silent past the straggler timeout).
     stragglers: BTreeSet<u32>,
+    /// Actors back from an evaluation during the newest version: waited for from the next.
+    rejoining: BTreeSet<u32>,
 }
 
 impl Round {
-    /// A round over the learner's own actors; `quota` 0 means actors never wait, and neither
-    /// does the learner.
-    pub fn new(actors: impl IntoIterator<Item = u32>, quota: u32, ahead: u32) -> Round {
-        Round { quota: quota as u64, ahead: ahead as u64, version: 0, actors: actors.into_iter().collect(), sent: BTreeMap::new(), excused: BTreeSet::new(), stragglers: BTreeSet::new() }
+    /// A round over the learner's own actors, each sending `quota` trajectories per version
+    /// while all are waited for; `batch` is the on-policy batch (at most `quota` × actors).
+    /// `quota` 0 means actors never wait, and neither does the learner.
+    pub fn new(actors: impl IntoIterator<Item = u32>, quota: u32, ahead: u32, batch: u32) -> Round {
+        let actors: Vec<u32> = actors.into_iter().collect();
+        let batch = (batch as u64).min(quota as u64 * actors.len() as u64);
+        Round {
+            quota: quota as u64,
+            batch,
+            share: quota as u64,
+            ahead: ahead as u64,
+            version: 0,
+            actors,
+            sent: BTreeMap::new(),
+            excused: BTreeSet::new(),
+            stragglers: BTreeSet::new(),
+            rejoining: BTreeSet::new(),
+        }
     }
 
-    /// The learner published `version`: a new round begins.
-    pub fn published(&mut self, version: u64) {
+    /// The learner publishes `version`: a new round begins. Returns each actor's share of it,
+    /// for the weights header: the batch split over the actors waited for now, never less than
+    /// `quota` (0 when actors never wait).
+    pub fn published(&mut self, version: u64) -> u32 {
+        let closing = self.share;
         self.version = version;
+        self.rejoining.clear();
+        self.share = self.fair_share();
         if self.ahead == 0 {
             self.sent.clear();
         } else {
             // One share per actor used up; what arrived beyond it starts the next round.
-            self.sent.values_mut().for_each(|n| *n = n.saturating_sub(self.quota));
+            self.sent.values_mut().for_each(|n| *n = n.saturating_sub(closing));
+        }
+        self.share as u32
+    }
+
+    /// The newest version's share per actor.
+    pub fn share(&self) -> u32 {
+        self.share as u32
+    }
+
+    /// A larger share for the newest version when actors the round waited for at the
+    /// publication have since begun an evaluation or straggle (the learner republishes the
+    /// weights with it), else `None`: without it the others' shares would leave the batch short.
+    pub fn reshare(&mut self) -> Option<u32> {
+        let fair = self.fair_share();
+        (fair > self.share).then(|| {
+            self.share = fair;
+            fair as u32
+        })
+    }
+
+    /// The batch split over the actors waited for now, never less than `quota`.
+    fn fair_share(&self) -> u64 {
+        let waited = self.waited_for() as u64;
+        if self.quota == 0 || waited == 0 {
+            self.quota
+        } else {
+            self.quota.max(self.batch.div_ceil(waited))
         }
     }
 
@@ -75,11 +136,11 @@ impl Round {
     /// Whether `actor` has yet to send its share for the newest version (whether or not the
     /// round waits for it).
     pub fn owes(&self, actor: u32) -> bool {
-        self.quota > 0 && !self.excused.contains(&actor) && self.sent.get(&actor).copied().unwrap_or(0) < self.quota
+        self.quota > 0 && !self.excused.contains(&actor) && self.sent.get(&actor).copied().unwrap_or(0) < self.share
     }
 
     fn waits_for(&self, actor: u32) -> bool {
-        !self.excused.contains(&actor) && !self.stragglers.contains(&actor)
+        !self.excused.contains(&actor) && !self.stragglers.contains(&actor) && !self.rejoining.contains(&actor)
     }
 
     /// Whether the round goes on without `actor`'s share (a straggler) or waits for it again.
@@ -96,12 +157,14 @@ impl Round {
         &self.actors
     }
 
-    /// Whether the round waits for `actor`'s share: not while it evaluates.
+    /// Whether the round waits for `actor`'s share: not while it evaluates, and from the next
+    /// version on once it is back.
     pub fn excuse(&mut self, actor: u32, excused: bool) {
         if excused {
             self.excused.insert(actor);
-        } else {
-            self.excused.remove(&actor);
+            self.rejoining.remove(&actor);
+        } else if self.excused.remove(&actor) {
+            self.rejoining.insert(actor);
         }
     }
 
@@ -122,7 +185,7 @@ mod tests {
 
     #[test]
     fn complete_only_when_every_actor_sent_its_share_of_the_newest_version() {
-        let mut r = Round::new([0, 1], 2, 0);
+        let mut r = Round::new([0, 1], 2, 0, 4);
         assert!(!r.complete());
         // One actor overshooting its share does not complete the round.
         for _ in 0..4 {
@@ -151,7 +214,7 @@ mod tests {
 
     #[test]
     fn an_evaluating_actor_is_excused_until_it_reports() {
-        let mut r = Round::new([0, 1, 2], 2, 0);
+        let mut r = Round::new([0, 1, 2], 2, 0, 6);
         r.published(1);
         r.excuse(1, true);
         assert_eq!(r.waited_for(), 2);
@@ -161,23 +224,97 @@ mod tests {
         assert!(!r.complete(), "actor 2 still owes its share");
         r.arrived(2, 1);
         assert!(r.complete(), "the evaluating actor 1 is not waited for");
-        // Back from its evaluation, its share counts again.
+        // Back from its evaluation mid-version: the others sent the batch, so it is waited for
+        // from the next version on.
         r.excuse(1, false);
-        assert!(!r.complete());
-        r.arrived(1, 1);
-        r.arrived(1, 1);
+        assert!(r.complete() && r.waited_for() == 2);
+        r.published(2);
+        assert!(r.waited_for() == 3 && !r.complete());
+        for a in 0..3 {
+            r.arrived(a, 2);
+            r.arrived(a, 2);
+        }
         assert!(r.complete());
         // Every actor evaluating: nothing to wait for.
         for a in 0..3 {
             r.excuse(a, true);
         }
-        r.published(2);
+        r.published(3);
         assert!(r.complete() && r.waited_for() == 0);
     }
 
     #[test]
+    fn the_share_of_an_evaluating_actor_goes_to_the_others() {
+        let mut r = Round::new([0, 1], 2, 0, 4);
+        assert_eq!(r.published(1), 2, "everyone waited for: the configured share");
+        r.excuse(1, true);
+        assert_eq!(r.published(2), 4, "one of two evaluating: the other acts the whole batch");
+        r.arrived(0, 2);
+        r.arrived(0, 2);
+        assert!(!r.complete(), "2 of the batch's 4");
+        r.arrived(0, 2);
+        r.arrived(0, 2);
+        assert!(r.complete());
+        r.excuse(1, false);
+        assert_eq!(r.published(3), 2, "both back");
+        // Three actors, a batch of 4: shares never below the configured 2.
+        let mut r = Round::new([0, 1, 2], 2, 0, 4);
+        r.excuse(2, true);
+        assert_eq!(r.published(1), 2);
+        r.excuse(1, true);
+        assert_eq!(r.published(2), 4);
+        // A straggler's share goes to the others too; a zero quota stays zero.
+        let mut r = Round::new([0, 1], 2, 0, 4);
+        r.straggling(0, true);
+        assert_eq!(r.published(1), 4);
+        let mut r = Round::new([0, 1], 0, 0, 4);
+        r.excuse(0, true);
+        assert_eq!(r.published(1), 0);
+    }
+
+    #[test]
+    fn an_actor_excused_mid_version_leaves_its_share_to_the_others_at_once() {
+        let mut r = Round::new([0, 1], 2, 0, 4);
+        r.published(1);
+        assert_eq!(r.reshare(), None, "nothing changed");
+        r.arrived(0, 1);
+        r.arrived(0, 1);
+        r.arrived(1, 1);
+        r.excuse(1, true);
+        assert!(r.complete(), "actor 0 sent its share of 2");
+        assert_eq!(r.reshare(), Some(4), "but the batch is 4: actor 0 acts 2 more");
+        assert!(!r.complete() && r.owes(0));
+        assert_eq!(r.reshare(), None, "once");
+        r.arrived(0, 1);
+        r.arrived(0, 1);
+        assert!(r.complete());
+        // Back mid-version, the share does not shrink: it is not waited for until the next.
+        r.excuse(1, false);
+        assert_eq!((r.reshare(), r.share()), (None, 4));
+        assert_eq!(r.published(2), 2);
+    }
+
+    #[test]
+    fn running_ahead_uses_up_the_share_of_the_version_that_closes() {
+        let mut r = Round::new([0, 1], 2, 1, 4);
+        r.excuse(1, true);
+        assert_eq!(r.published(1), 4);
+        for _ in 0..6 {
+            r.arrived(0, 1);
+        }
+        assert!(r.complete());
+        r.excuse(1, false);
+        assert_eq!(r.published(2), 2);
+        // Actor 0 acted 2 beyond the closing share of 4; actor 1 owes its 2.
+        assert!(!r.owes(0) && r.owes(1) && !r.complete());
+        r.arrived(1, 2);
+        r.arrived(1, 2);
+        assert!(r.complete());
+    }
+
+    #[test]
     fn a_straggler_is_not_waited_for_but_still_owes_its_share() {
-        let mut r = Round::new([0, 1], 2, 0);
+        let mut r = Round::new([0, 1], 2, 0, 4);
         r.published(1);
         r.arrived(1, 1);
         r.arrived(1, 1);
@@ -195,12 +332,12 @@ mod tests {
 
     #[test]
     fn a_zero_quota_never_waits() {
-        assert!(Round::new([0, 1], 0, 0).complete());
+        assert!(Round::new([0, 1], 0, 0, 4).complete());
     }
 
     #[test]
     fn running_ahead_counts_every_version_and_carries_the_surplus_over() {
-        let mut r = Round::new([0, 1], 2, 1);
+        let mut r = Round::new([0, 1], 2, 1, 4);
         r.published(1);
         // Trajectories acted with the previous version count: the actors ran ahead.
         r.arrived(0, 0);

@@ -126,7 +126,7 @@ mod tests {
     #[test]
     fn a_silent_actor_becomes_a_straggler_then_is_replaced_and_one_heard_from_is_waited_for_again() {
         let t0 = Instant::now();
-        let mut r = Round::new([0, 1], 2, 0);
+        let mut r = Round::new([0, 1], 2, 0, 4);
         r.published(1);
         let mut w = Watch::new(2.0, 10.0);
         // Neither has sent anything since it started: start-up is not timed.
@@ -157,7 +157,7 @@ mod tests {
     #[test]
     fn a_trajectory_restarts_the_clock_and_an_actor_that_owes_nothing_is_not_timed() {
         let t0 = Instant::now();
-        let mut r = Round::new([0], 2, 0);
+        let mut r = Round::new([0], 2, 0, 2);
         r.published(1);
         let mut w = Watch::new(2.0, 0.0);
         w.heard(0, &mut r);
@@ -198,7 +198,7 @@ mod tests {
     #[test]
     fn zero_timeouts_never_straggle_or_replace() {
         let t0 = Instant::now();
-        let mut r = Round::new([0], 1, 0);
+        let mut r = Round::new([0], 1, 0, 1);
         let mut w = Watch::new(0.0, 0.0);
         w.heard(0, &mut r);
         w.check(t0, &mut r);

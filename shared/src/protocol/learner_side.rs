@@ -288,22 +288,23 @@ impl WeightsPublisher {
         Ok(WeightsPublisher { publisher, notifier, name, len: channel.len })
     }
 
-    /// Copies `flat` once, straight into a loaned sample, and sends it. Returns how many actors
-    /// were connected to receive it.
-    pub fn publish(&mut self, flat: &[f32], version: u64, episodes: u64) -> Result<usize, SendError> {
-        self.publish_with(flat.len(), version, episodes, |out| out.copy_from_slice(flat))
+    /// Copies `flat` once, straight into a loaned sample, and sends it; each actor acts `share`
+    /// trajectories with it before it waits for the next version (0: never waits). Returns how
+    /// many actors were connected to receive it.
+    pub fn publish(&mut self, flat: &[f32], version: u64, episodes: u64, share: u32) -> Result<usize, SendError> {
+        self.publish_with(flat.len(), version, episodes, share, |out| out.copy_from_slice(flat))
     }
 
     /// Writes the variables of `vs` straight into a loaned sample (one pass over the weights,
     /// no staging buffer) and sends it, like [`publish`](Self::publish).
-    pub fn publish_vars(&mut self, vs: &tch::nn::VarStore, version: u64, episodes: u64) -> Result<usize, SendError> {
+    pub fn publish_vars(&mut self, vs: &tch::nn::VarStore, version: u64, episodes: u64, share: u32) -> Result<usize, SendError> {
         let len = crate::model::weights::flat_len(vs);
-        self.publish_with(len, version, episodes, |out| crate::model::weights::write_flat(vs, out).expect("length checked"))
+        self.publish_with(len, version, episodes, share, |out| crate::model::weights::write_flat(vs, out).expect("length checked"))
     }
 
     /// Loans a sample, has `fill` write all `len` values (checked against the layout first),
     /// sends it and wakes the actors.
-    fn publish_with(&mut self, len: usize, version: u64, episodes: u64, fill: impl FnOnce(&mut [f32])) -> Result<usize, SendError> {
+    fn publish_with(&mut self, len: usize, version: u64, episodes: u64, share: u32, fill: impl FnOnce(&mut [f32])) -> Result<usize, SendError> {
         if len != self.len {
             return Err(SendError::Length { service: self.name.clone(), what: "weights", found: len, expected: self.len });
         }
@@ -311,7 +312,7 @@ impl WeightsPublisher {
             .publisher
             .loan_slice_uninit(self.len)
             .map_err(|source| SendError::Loan { service: self.name.clone(), source })?;
-        *sample.user_header_mut() = WeightsHeader::new(self.len, version, episodes);
+        *sample.user_header_mut() = WeightsHeader::new(self.len, version, episodes, share);
         let payload = sample.payload_mut();
         // SAFETY: shared memory from the OS is always initialised (zero-filled on first touch,
         // or an earlier sample), and every bit pattern is a valid f32; `fill` overwrites all of it.

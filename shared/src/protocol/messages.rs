@@ -38,7 +38,7 @@ use crate::trajectory::{EpisodeEnd, StepRecord, TrajectoryMeta};
 
 /// Bump whenever a header, `StepRecord` or the payload layout changes. It is checked in every
 /// header and, via the header type names below, by iceoryx2 when a service is opened.
-pub const LAYOUT_VERSION: u32 = 3;
+pub const LAYOUT_VERSION: u32 = 4;
 /// "NVTR": first field of every trajectory header.
 pub const TRAJECTORY_MAGIC: u32 = u32::from_le_bytes(*b"NVTR");
 /// "NVWT": first field of every weights header.
@@ -79,7 +79,7 @@ unsafe impl ZeroCopySend for EpisodeEnd {}
 /// refuses to connect binaries of different versions (`OpenError::IncompatibleTypes`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::TrajectoryHeader/v3")]
+#[type_name("navrl::TrajectoryHeader/v4")]
 pub struct TrajectoryHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -103,12 +103,15 @@ pub struct TrajectoryHeader {
 /// User header of a weights sample; the type name carries the layout version.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::WeightsHeader/v3")]
+#[type_name("navrl::WeightsHeader/v4")]
 pub struct WeightsHeader {
     pub magic: u32,
     pub layout_version: u32,
     pub header_size: u32,
-    pub _pad: u32,
+    /// Trajectories each of the learner's own actors acts with this version before it waits
+    /// for the next (its share of the round, learner/src/distributed/round.rs); 0: actors never
+    /// wait.
+    pub share: u32,
     /// Number of f32 parameters in the payload.
     pub len: u64,
     /// Version of the weights (the learner's update count).
@@ -124,7 +127,7 @@ pub struct WeightsHeader {
 /// view the learner keeps for the rest of the run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::HeldViewsHeader/v3")]
+#[type_name("navrl::HeldViewsHeader/v4")]
 pub struct HeldViewsHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -135,7 +138,7 @@ pub struct HeldViewsHeader {
 /// evaluation of the weights in the payload (`len` f32 values).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::EvalRequestHeader/v3")]
+#[type_name("navrl::EvalRequestHeader/v4")]
 pub struct EvalRequestHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -163,7 +166,7 @@ pub struct EvalRequestHeader {
 /// User header of an evaluation report; the payload holds `episodes` [`EvalEpisode`] records.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::EvalReportHeader/v3")]
+#[type_name("navrl::EvalReportHeader/v4")]
 pub struct EvalReportHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -188,7 +191,7 @@ pub struct EvalReportHeader {
 /// One evaluated episode of a report.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::EvalEpisode/v3")]
+#[type_name("navrl::EvalEpisode/v4")]
 pub struct EvalEpisode {
     pub episode_return: f32,
     /// Actions taken (the nodes visited, plus one for a final step off the road).
@@ -487,12 +490,12 @@ impl TrajectoryHeader {
 }
 
 impl WeightsHeader {
-    pub(crate) fn new(len: usize, version: u64, episodes: u64) -> Self {
+    pub(crate) fn new(len: usize, version: u64, episodes: u64, share: u32) -> Self {
         WeightsHeader {
             magic: WEIGHTS_MAGIC,
             layout_version: LAYOUT_VERSION,
             header_size: size_of::<Self>() as u32,
-            _pad: 0,
+            share,
             len: len as u64,
             version,
             episodes,
