@@ -172,14 +172,8 @@ fn an_evaluating_actor_leaves_its_share_to_the_other_and_every_batch_stays_whole
         learner_cmd(&dir, &id, 200).args(["--set", "protocol.eval_every=10", "--set", "protocol.eval_episodes=50"]).output().unwrap()
     };
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
-    let evaluations: u64 = ["0", "1"]
-        .iter()
-        .map(|a| {
-            let p: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join(format!("profile-actor-{a}.json"))).unwrap()).unwrap();
-            p["measures"]["evaluations"].as_u64().unwrap()
-        })
-        .sum();
+    let s = json(&dir.join("summary.json"));
+    let evaluations = actor_evaluations(&dir);
     assert!(evaluations >= 20, "the actors ran the 20 periodic evaluations and the final test: {evaluations}");
     // One on-policy update of 4 trajectories and 4 replay updates per iteration: 250 updates for
     // 200 one-trajectory episodes when every batch is whole. Batches of the other actor's 2

@@ -65,10 +65,11 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     }
     trainer.open_metrics()?;
     let quota = cfg.distributed.trajectories_per_version;
+    // Actors wait for new weights after their share each; the learner must not wait for more
+    // than they send. The batch stays whole while actors evaluate (round.rs).
+    let onpolicy_batch = cfg.learner.batch_trajectories.min(quota * a.actors);
     if quota > 0 {
-        // Actors wait for new weights after their share each; the learner must not wait for
-        // more than they send. The batch stays whole while actors evaluate (round.rs).
-        trainer.set_onpolicy_batch((cfg.learner.batch_trajectories as usize).min(quota as usize * a.actors as usize));
+        trainer.set_onpolicy_batch(onpolicy_batch as usize);
     }
 
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
@@ -141,7 +142,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut last_arrival = Instant::now();
     let split = cfg.distributed_split();
     tracing::info!(learner_threads = split.learner_threads, shares_ahead = split.shares_ahead, "split of the cores (distributed.auto_split)");
-    let mut round = Round::new(0..a.actors, quota, split.shares_ahead, cfg.learner.batch_trajectories);
+    let mut round = Round::new(0..a.actors, quota, split.shares_ahead, onpolicy_batch);
     round.published(trainer.acer.version);
     let mut watch = Watch::new(cfg.distributed.straggler_timeout_s, cfg.distributed.hung_actor_timeout_s);
     // Actor hosts' actors by when their last trajectory came: those heard within the straggler
@@ -210,14 +211,12 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             }
             None => trainer.periodic()?,
         }
-        if publish {
-            let share = round.published(trainer.acer.version);
+        // Without a new version, an evaluation issued mid-version (its point came with a
+        // trajectory, not with a training) publishes the same weights again with the larger share.
+        let share = if publish { Some(round.published(trainer.acer.version)) } else { round.reshare() };
+        if let Some(share) = share {
             navrl::stage!("publish_weights", publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes, share))?;
             updates_since_publish = 0;
-        } else if let Some(share) = round.reshare() {
-            // An evaluation issued mid-version (its point came with a trajectory, not with a
-            // training): the same weights again, with the larger share.
-            navrl::stage!("publish_weights", publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes, share))?;
         }
         // A terminal's Ctrl-C reaches the actors too: they exit, and must not be restarted.
         if !stop.load(Ordering::Relaxed) {

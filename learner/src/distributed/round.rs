@@ -61,10 +61,10 @@ impl Round {
     /// `quota` 0 means actors never wait, and neither does the learner.
     pub fn new(actors: impl IntoIterator<Item = u32>, quota: u32, ahead: u32, batch: u32) -> Round {
         let actors: Vec<u32> = actors.into_iter().collect();
-        let batch = (batch as u64).min(quota as u64 * actors.len() as u64);
+        debug_assert!(batch as usize <= quota as usize * actors.len(), "a batch of {batch} is more than the actors' shares");
         Round {
             quota: quota as u64,
-            batch,
+            batch: batch as u64,
             share: quota as u64,
             ahead: ahead as u64,
             version: 0,
@@ -267,7 +267,7 @@ mod tests {
         let mut r = Round::new([0, 1], 2, 0, 4);
         r.straggling(0, true);
         assert_eq!(r.published(1), 4);
-        let mut r = Round::new([0, 1], 0, 0, 4);
+        let mut r = Round::new([0, 1], 0, 0, 0);
         r.excuse(0, true);
         assert_eq!(r.published(1), 0);
     }
@@ -332,7 +332,7 @@ mod tests {
 
     #[test]
     fn a_zero_quota_never_waits() {
-        assert!(Round::new([0, 1], 0, 0, 4).complete());
+        assert!(Round::new([0, 1], 0, 0, 0).complete());
     }
 
     #[test]
