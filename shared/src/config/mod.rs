@@ -316,14 +316,15 @@ pub struct CoreSplit {
 
 impl Config {
     /// The distributed mode's split. With `distributed.auto_split`, a world that renders a
-    /// picture at every step (`env.appearance = "per_visit"`) gets one learner thread and one
-    /// share ahead, so the actors render on the core the learner leaves while it trains;
+    /// picture at every step (`env.appearance = "per_visit"`) lets its actors act one share
+    /// ahead, so their rendering overlaps the learner's updates, and keeps `learner.threads`,
+    /// since the learner's updates are the larger part of the work there too (docs/distributed.md);
     /// every other world, and `auto_split = false`, takes `learner.threads` and
     /// `distributed.shares_ahead` as set.
     pub fn distributed_split(&self) -> CoreSplit {
         let set = CoreSplit { learner_threads: self.learner.threads, shares_ahead: self.distributed.shares_ahead };
         if self.distributed.auto_split && self.env.appearance == AppearanceMode::PerVisit && self.distributed.trajectories_per_version > 0 {
-            CoreSplit { learner_threads: 1, shares_ahead: set.shares_ahead.max(1) }
+            CoreSplit { shares_ahead: set.shares_ahead.max(1), ..set }
         } else {
             set
         }

@@ -205,8 +205,9 @@ fn the_distributed_split_follows_the_world_unless_told_otherwise() {
     };
     assert_eq!(split(&[]), (2, 0), "Town 02: the keys as set");
     assert_eq!(split(&["env.appearance=variants"]), (2, 0), "stored pictures: acting is a look-up");
-    assert_eq!(split(&["env.appearance=per_visit"]), (1, 1), "a render per step: a core for the actors");
-    assert_eq!(split(&["env.appearance=per_visit", "distributed.shares_ahead=2"]), (1, 2));
+    assert_eq!(split(&["env.appearance=per_visit"]), (2, 1), "a render per step: acting overlaps the updates");
+    assert_eq!(split(&["env.appearance=per_visit", "learner.threads=1"]), (1, 1), "the learner's threads as set");
+    assert_eq!(split(&["env.appearance=per_visit", "distributed.shares_ahead=2"]), (2, 2));
     assert_eq!(split(&["env.appearance=per_visit", "distributed.auto_split=false"]), (2, 0));
     assert_eq!(split(&["env.appearance=per_visit", "distributed.trajectories_per_version=0"]), (2, 0), "actors that never wait");
 }
@@ -219,7 +220,7 @@ fn the_single_process_mode_keeps_its_threads_in_every_world() {
     let c = l.finish().unwrap();
     assert_eq!(c.core_split(true), CoreSplit { learner_threads: 3, shares_ahead: 0 }, "local: no auto split");
     assert_eq!(c.core_split(false), c.distributed_split());
-    assert_eq!(c.core_split(false).learner_threads, 1);
+    assert_eq!(c.core_split(false), CoreSplit { learner_threads: 3, shares_ahead: 1 }, "distributed: acting runs ahead");
 }
 
 #[test]
