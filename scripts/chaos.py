@@ -7,7 +7,8 @@ learner's run folder lies on a tmpfs of its own so that its disk can be filled. 
 an order and at training-episode points drawn from --seed, one after the other:
 
   actor_kill       a local actor SIGKILLed
-  actor_stop       a local actor SIGSTOPped for --stop-seconds, then continued
+  actor_stop       a local actor SIGSTOPped until the round goes on without it (a straggler) and
+                   3 s more, at most --stop-seconds, then continued
   link_cut         the actor host's link taken down for --cut-seconds, then up again
   malformed_burst  a host with a valid certificate sends trajectories breaking each rule the
                    learner checks (navrl-bridge actors --hostile)
@@ -335,8 +336,16 @@ class Run:
         pid = self.actor_pid(k)
         t = time.time()
         os.kill(pid, signal.SIGSTOP)
-        time.sleep(self.a.stop_seconds)
-        os.kill(pid, signal.SIGCONT)
+        # Stopped until the round goes on without it, and 3 s of that, at most --stop-seconds:
+        # a fixed long stop could outlast a fast run, whose end then kills the stopped actor.
+        seen = self.learner_log.wait_for(t, rf"a straggler.*\bactor={k}\b", self.a.stop_seconds, self.learner_alive)
+        time.sleep(min(3.0, max(0.0, t + self.a.stop_seconds - time.time())) if seen else 0.0)
+        try:
+            os.kill(pid, signal.SIGCONT)
+        except ProcessLookupError:
+            # The learner found it hung and killed it while it was stopped: the replacement
+            # is checked below.
+            pass
         tc = time.time()
         s = self.learner_log.lines_after(t, rf"a straggler.*\bactor={k}\b")
         replaced = self.learner_log.lines_after(t, rf'not answering.*\bid="?{k}\b')
@@ -572,7 +581,7 @@ def parse():
     p.add_argument("--set", action="append", default=[], help="more section.key=value overrides for the learner")
     p.add_argument("--map", help="the learner's map (default: the example map with --short, Town 02 otherwise)")
     p.add_argument("--remote-actors", type=int, default=1, help="actors on the actor host")
-    p.add_argument("--stop-seconds", type=float, default=30.0, help="how long the stopped actor stays stopped")
+    p.add_argument("--stop-seconds", type=float, default=30.0, help="the longest the stopped actor stays stopped")
     p.add_argument("--cut-seconds", type=float, default=15.0, help="how long the link stays down (Zenoh's lease is 10 s)")
     p.add_argument("--fault-span", type=float, default=0.6, help="faults fall between 8%% and this share of the episodes")
     p.add_argument("--baseline", action="store_true", help="first the same run without faults, for the success comparison")

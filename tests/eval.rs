@@ -138,6 +138,17 @@ fn predict_reproduces_its_calibration_run_and_refuses_what_it_cannot_read() {
     // More actor cores never predict a slower protocol.
     let totals: Vec<f64> = v["predictions"].as_array().unwrap().iter().map(|p| p["total_s"].as_f64().unwrap()).collect();
     assert!(totals[2] >= totals[3] && totals[3] >= totals[4], "{totals:?}");
+    // The summary records the split the run used, and predict refuses one it cannot read.
+    let summary_path = run.join("summary.json");
+    let mut summary = json(&summary_path);
+    assert_eq!(summary["split"]["shares_ahead"].as_u64(), Some(0), "single-process: lock-step");
+    assert!(summary["split"]["learner_threads"].as_u64().is_some(), "{}", summary["split"]);
+    summary["split"] = serde_json::json!("two threads");
+    std::fs::write(&summary_path, serde_json::to_vec(&summary).unwrap()).unwrap();
+    let o = learner(&["predict", "--calibrate", r]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains(&format!("{}: `split`", summary_path.display())) && !stderr.contains("panicked"), "{stderr}");
 
     let missing = tmp.path().join("nothing");
     let o = learner(&["predict", "--calibrate", missing.to_str().unwrap()]);

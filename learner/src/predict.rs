@@ -21,6 +21,8 @@
 //!   acting (on the local and the remote actor cores, while the learner trains), and only the
 //!   final tests come after training, one split per actor at a time.
 //! - The rest (checkpoints, replay inserts) runs in the learner, as measured.
+//! - An update at another count of libtorch threads than the calibration's costs what the
+//!   measured speed of that count says ([`thread_speed`]).
 //! - A GPU learner's update takes its FLOPs at the GPU's FLOP/s (a lower bound: these layers
 //!   are small, and launches and copies are not counted), and frees the CPU cores for actors
 //!   but one, which drives the GPU.
@@ -36,6 +38,8 @@ pub struct Costs {
     pub updates_per_episode: f64,
     pub onpolicy_batch: f64,
     pub seconds_per_update: f64,
+    /// The libtorch threads `seconds_per_update` was measured at.
+    pub learner_threads: u32,
     /// Seconds per evaluated episode (periodic evaluations and the tests alike).
     pub eval_per_episode: f64,
     /// Everything else, seconds per training episode.
@@ -90,11 +94,20 @@ pub struct Protocol {
     pub test_splits: f64,
 }
 
+/// How many times faster one update runs on `threads` libtorch threads than on one. Measured
+/// on the `per_visit` protocol (docs/performance.md): 6190 updates took 344 s on one thread in
+/// a distributed run and 183 s on two in the single-process run beside it, 1.88x. More than
+/// two threads were never measured on these 2-core machines, so the model gives them no
+/// further gain rather than a guessed one.
+pub fn thread_speed(threads: u32) -> f64 {
+    if threads >= 2 { 1.88 } else { 1.0 }
+}
+
 pub fn predict(c: &Costs, m: &Machine, p: &Protocol) -> Prediction {
     let updates = p.train_episodes * c.updates_per_episode * c.onpolicy_batch / m.onpolicy_batch.max(1.0);
     let learning = match m.gpu_flops {
         Some(f) => updates * c.flops_per_update / f,
-        None => updates * c.seconds_per_update,
+        None => updates * c.seconds_per_update * thread_speed(c.learner_threads) / thread_speed(m.learner_threads),
     };
     let acting_work = p.train_episodes * c.acting_per_episode;
     let acting = if m.actors == 0 {
@@ -148,12 +161,15 @@ mod tests {
         updates_per_episode: 1.0,
         onpolicy_batch: 4.0,
         seconds_per_update: 0.04,
+        learner_threads: 2,
         eval_per_episode: 0.02,
         other_per_episode: 0.001,
         bytes_per_episode: 100_000.0,
         flops_per_update: 4e9,
     };
     const P: Protocol = Protocol { train_episodes: 1000.0, eval_episodes: 500.0, test_episodes: 200.0, test_splits: 2.0 };
+    /// The costs as measured on one learner thread, for machines of one thread.
+    const C1: Costs = Costs { learner_threads: 1, ..C };
     const LOCAL: Machine =
         Machine { cores: 2.0, actors: 0, remote_cores: 0.0, link_bytes_per_s: 0.0, learner_threads: 2, shares_ahead: 0, gpu_flops: None, onpolicy_batch: 4.0, eval_on_actors: false };
 
@@ -178,10 +194,10 @@ mod tests {
         assert!(close(predict(&C, &Machine { actors: 2, shares_ahead: 1, ..LOCAL }, &P).total, lockstep.total));
         // ...and overlaps once one thread leaves a core, as far as 2 cores can do 80 s of acting
         // and 40 s of learning: max(40, 40, (80 + 40) / 2) + 11.
-        let ahead = predict(&C, &Machine { actors: 2, shares_ahead: 1, learner_threads: 1, ..LOCAL }, &P);
+        let ahead = predict(&C1, &Machine { actors: 2, shares_ahead: 1, learner_threads: 1, ..LOCAL }, &P);
         assert!(close(ahead.total, 71.0), "{ahead:?}");
         // With 4 cores for 2 actors and the learner, the overlap is whole: max(40, 40) + 11.
-        let roomy = predict(&C, &Machine { cores: 4.0, actors: 2, shares_ahead: 1, learner_threads: 1, ..LOCAL }, &P);
+        let roomy = predict(&C1, &Machine { cores: 4.0, actors: 2, shares_ahead: 1, learner_threads: 1, ..LOCAL }, &P);
         assert!(close(roomy.total, 51.0), "{roomy:?}");
         // More actors than cores act no faster.
         assert!(close(predict(&C, &Machine { actors: 8, ..LOCAL }, &P).acting, 40.0));
@@ -197,15 +213,26 @@ mod tests {
         // learning 40 s, cores: (86 + 40) / 6 = 21 s; the tests, one split per actor at once:
         // 100 episodes, 2 s. Total max(21.5, 40, 21) + 2 + 1.
         let m = Machine { cores: 6.0, actors: 4, shares_ahead: 1, learner_threads: 1, eval_on_actors: true, ..LOCAL };
-        let p = predict(&C, &m, &P);
+        let p = predict(&C1, &m, &P);
         assert!(close(p.acting, 21.5) && close(p.evaluation, 2.0) && close(p.total, 43.0), "{p:?}");
         // In the learner, the 10 s of evaluation come after: 40 + 10 + 1.
-        assert!(close(predict(&C, &Machine { eval_on_actors: false, ..m }, &P).total, 51.0));
+        assert!(close(predict(&C1, &Machine { eval_on_actors: false, ..m }, &P).total, 51.0));
         // One actor runs both splits one after the other: 4 s of tests.
-        let one = predict(&C, &Machine { actors: 1, ..m }, &P);
+        let one = predict(&C1, &Machine { actors: 1, ..m }, &P);
         assert!(close(one.evaluation, 4.0) && close(one.acting, 86.0), "{one:?}");
         // The single-process mode keeps its evaluation whatever the flag says.
         assert!(close(predict(&C, &Machine { eval_on_actors: true, ..LOCAL }, &P).total, 131.0));
+    }
+
+    #[test]
+    fn an_update_on_fewer_threads_than_the_calibration_costs_what_their_speed_says() {
+        // Calibrated on 2 threads (40 s of learning): one thread takes 40 * 1.88 = 75.2 s.
+        let one = predict(&C, &Machine { learner_threads: 1, ..LOCAL }, &P);
+        assert!(close(one.learning, 75.2), "{one:?}");
+        // Calibrated on one: two threads take 40 / 1.88; more than two gain nothing further.
+        assert!(close(predict(&C1, &LOCAL, &P).learning, 40.0 / 1.88));
+        assert!(close(predict(&C1, &Machine { learner_threads: 8, ..LOCAL }, &P).learning, 40.0 / 1.88));
+        assert!(close(predict(&C, &Machine { learner_threads: 8, ..LOCAL }, &P).learning, 40.0));
     }
 
     #[test]

@@ -35,6 +35,8 @@ struct RunFacts {
     env_steps: f64,
     updates: f64,
     wall: f64,
+    /// The split its summary records (runs from before it was recorded have none).
+    split: Option<navrl::config::CoreSplit>,
     stages: BTreeMap<String, f64>,
 }
 
@@ -72,6 +74,10 @@ fn read_run(dir: &Path) -> Result<RunFacts> {
         env_steps: number(&s, "env_steps", &summary_path)?,
         updates: number(&s, "learner_updates", &summary_path)?,
         wall: number(&s, "wall_seconds", &summary_path)?,
+        split: match s.get("split") {
+            None => None,
+            Some(v) => Some(serde_json::from_value(v.clone()).with_context(|| format!("{}: `split`: expected {{\"learner_threads\": N, \"shares_ahead\": N}}", summary_path.display()))?),
+        },
         stages,
         cfg,
     })
@@ -105,9 +111,10 @@ impl RunFacts {
         names.iter().map(|n| self.stages.get(*n).copied().unwrap_or(0.0)).sum()
     }
 
-    /// The learner threads and shares ahead the run used.
+    /// The learner threads and shares ahead the run used: as its summary records them, or for
+    /// a run whose summary does not, as its configuration gives them by today's rule.
     fn split(&self) -> navrl::config::CoreSplit {
-        self.cfg.core_split(self.actors == 0)
+        self.split.unwrap_or_else(|| self.cfg.core_split(self.actors == 0))
     }
 
     fn protocol(&self) -> Protocol {
@@ -178,6 +185,10 @@ fn calibrate(run: &RunFacts, nodes: f64) -> Result<Costs> {
         updates_per_episode: run.updates / e,
         onpolicy_batch: onpolicy_batch(&run.cfg, 0),
         seconds_per_update: update / run.updates.max(1.0),
+        learner_threads: match run.cfg.learner.threads {
+            0 => std::thread::available_parallelism().map(|n| n.get() as u32).unwrap_or(1),
+            n => n,
+        },
         eval_per_episode: eval / run.eval_episodes.max(1.0),
         other_per_episode: (run.wall - acting - update - eval).max(0.0) / e,
         bytes_per_episode,
@@ -266,7 +277,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         rows.push((format!("GPU learner ({} TFLOP/s) + {n} actor cores", args.gpu_tflops), predict(&costs, &host, &full)));
     }
     for (hosts, mb) in [(2u32, args.link_mb_s), (2, 125.0), (8, 125.0)] {
-        let m = Machine { actors: 2, remote_cores: hosts as f64 * 4.0, link_bytes_per_s: mb * 1e6, shares_ahead: 1, learner_threads: 1, ..base };
+        let m = Machine { actors: 2, remote_cores: hosts as f64 * 4.0, link_bytes_per_s: mb * 1e6, shares_ahead: 1, ..base };
         rows.push((format!("this host's 2 actors + {hosts} hosts of 4 actor cores, {mb:.0} MB/s link"), predict(&costs, &m, &full)));
     }
     println!("\npredicted: the full protocol ({} training, {} evaluated episodes)", full.train_episodes, full.eval_episodes);

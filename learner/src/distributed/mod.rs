@@ -142,6 +142,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut last_arrival = Instant::now();
     let split = cfg.distributed_split();
     tracing::info!(learner_threads = split.learner_threads, shares_ahead = split.shares_ahead, "split of the cores (distributed.auto_split)");
+    trainer.set_split(split);
     let mut round = Round::new(0..a.actors, quota, split.shares_ahead, onpolicy_batch);
     round.published(trainer.acer.version);
     let mut watch = Watch::new(cfg.distributed.straggler_timeout_s, cfg.distributed.hung_actor_timeout_s);

@@ -158,6 +158,9 @@ pub struct Summary {
     /// The CPU seconds of all the run's processes over the cores, beside the wall time, since
     /// this process started ([`work`]).
     pub work: work::WorkFloor,
+    /// The learner's threads and the actors' shares ahead the run used (the single-process
+    /// mode's: `learner.threads` and 0), as `distributed.auto_split` chose them.
+    pub split: navrl::config::CoreSplit,
     /// What training and each test drew: condition families, seed range, goals (training's
     /// only in the single-process mode; the actors' profiles hold theirs).
     pub draws: std::collections::BTreeMap<String, serde_json::Value>,
@@ -250,6 +253,8 @@ pub struct Trainer {
     /// Trajectories received since the last on-policy update.
     pending: usize,
     onpolicy_batch: usize,
+    /// The split of the cores the run uses (`summary.json` records it).
+    split: navrl::config::CoreSplit,
     accum: Accum,
     train_returns: Vec<f32>,
     train_successes: Vec<bool>,
@@ -315,6 +320,7 @@ impl Trainer {
             progress,
             pending: 0,
             onpolicy_batch: cfg.learner.batch_trajectories as usize,
+            split: cfg.core_split(true),
             accum: Accum::default(),
             train_returns: Vec::new(),
             train_successes: Vec::new(),
@@ -471,6 +477,11 @@ impl Trainer {
     /// to what its actors send per weights version).
     pub fn set_onpolicy_batch(&mut self, n: usize) {
         self.onpolicy_batch = n.max(1);
+    }
+
+    /// The split of the cores a distributed run uses, for `summary.json`.
+    pub fn set_split(&mut self, split: navrl::config::CoreSplit) {
+        self.split = split;
     }
 
     /// One on-policy update on the newest trajectories, then the replay updates.
@@ -801,6 +812,7 @@ impl Trainer {
             test_unseen_goals: unseen_goals.map(|x| x.0),
             held_out_goals: (0..map.len()).filter(|&n| world.held_out_goals[n]).map(|n| map.nodes[n].id).collect(),
             work: work::WorkFloor::measure(),
+            split: self.split,
             draws,
         };
         let path = self.run_dir.join("summary.json");

@@ -306,7 +306,7 @@ impl RemoteConfig {
 }
 
 /// How the distributed mode shares the cores between the learner and its actors.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CoreSplit {
     /// libtorch threads of the learner (0: libtorch's default).
     pub learner_threads: u32,
