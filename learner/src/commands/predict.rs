@@ -117,6 +117,14 @@ impl RunFacts {
         self.split.unwrap_or_else(|| self.cfg.core_split(self.actors == 0))
     }
 
+    /// The learner's libtorch threads in that split, 0 (libtorch's default) as one per core.
+    fn learner_threads(&self) -> u32 {
+        match self.split().learner_threads {
+            0 => std::thread::available_parallelism().map(|n| n.get() as u32).unwrap_or(1),
+            n => n,
+        }
+    }
+
     fn protocol(&self) -> Protocol {
         Protocol { train_episodes: self.train_episodes, eval_episodes: self.eval_episodes, test_episodes: self.test_episodes * self.test_splits, test_splits: self.test_splits }
     }
@@ -128,10 +136,7 @@ impl RunFacts {
             actors: self.actors,
             remote_cores: 0.0,
             link_bytes_per_s: 0.0,
-            learner_threads: match self.split().learner_threads {
-                0 => cores as u32,
-                n => n,
-            },
+            learner_threads: self.learner_threads(),
             shares_ahead: self.split().shares_ahead,
             gpu_flops: None,
             onpolicy_batch: onpolicy_batch(&self.cfg, self.actors),
@@ -185,10 +190,7 @@ fn calibrate(run: &RunFacts, nodes: f64) -> Result<Costs> {
         updates_per_episode: run.updates / e,
         onpolicy_batch: onpolicy_batch(&run.cfg, 0),
         seconds_per_update: update / run.updates.max(1.0),
-        learner_threads: match run.cfg.learner.threads {
-            0 => std::thread::available_parallelism().map(|n| n.get() as u32).unwrap_or(1),
-            n => n,
-        },
+        learner_threads: run.learner_threads(),
         eval_per_episode: eval / run.eval_episodes.max(1.0),
         other_per_episode: (run.wall - acting - update - eval).max(0.0) / e,
         bytes_per_episode,
@@ -246,7 +248,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         test_episodes: tests,
         test_splits: cal.test_splits,
     };
-    let threads = cal.cfg.learner.threads.max(1);
+    let threads = cal.learner_threads();
     let batch = onpolicy_batch(&cal.cfg, 0);
     // Machines with actors evaluate as the calibration's configuration says (on the actors by default).
     let base = Machine {
