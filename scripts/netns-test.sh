@@ -267,7 +267,9 @@ fi
 if ((disconnect)); then check "the actor host was seen joining twice" "$b" "j['hosts_joined'] >= 2"; fi
 if ((intruders)); then
   check "nothing reached the learner host's keys (weights, end) from a host" "$b" "j['foreign_writes'] == 0"
-  check "the intruder's trajectories outside its own ids were refused and counted" "$b" "j['refused_by_host']['intruder']['outside_range'] == 20"
+  # The intruder sends 20; a short run can end before the last of them reach the learner, and
+  # one that got in would carry the intruder's version marker (the check after next).
+  check "the intruder's trajectories outside its own ids were refused and counted" "$b" "0 < j['refused_by_host']['intruder']['outside_range'] <= 20"
   check "no trajectory posing as nt got in (none carries the intruder's version marker)" "$b" "all(a['max_version'] < 0xBAD00000 for a in j['by_actor'].values())"
   check "nt's announcement stood (no token posing as nt got in)" "$b" "'nt' not in j['refused_by_host'] and j['refused_announcements'] == 0"
   if grep -q "intrude: sent" "$work/intruder.log"; then echo "netns-test: ok: the intruder sent its forgeries"; else echo "netns-test: FAIL: the intruder sent nothing" >&2; fail=1; fi
