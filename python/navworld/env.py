@@ -33,6 +33,7 @@ ENV_KWARGS: dict[str, tuple[str, str]] = {
     "fov_deg": ("render.fov_deg", "float"),
     "camera_height_m": ("render.camera_height_m", "float"),
     "ground": ("render.ground", "str"),
+    "resolution": ("render.resolution", "str"),
     "success": ("protocol.success", "str"),
     "success_below_actions": ("protocol.success_below_actions", "int"),
     "success_slack": ("protocol.success_slack", "int"),
@@ -43,6 +44,7 @@ _CHOICES = {
     "appearance": ("fixed", "variants", "per_visit"),
     "goal_condition": ("reference", "random"),
     "ground": ("exact", "interpolated"),
+    "resolution": ("full", "half"),
     "success": ("below_actions", "shortest_plus"),
 }
 

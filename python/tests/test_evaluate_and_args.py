@@ -96,6 +96,7 @@ def test_evaluate_scores_a_shortest_path_policy_as_successful():
         ({"held_out_families": "fog"}, TypeError, "held_out_families: expected a list of strings"),
         ({"fov_deg": 200.0}, ValueError, "fov_deg: must be between 1 and 179"),
         ({"ground": "fast"}, ValueError, "ground: expected one of 'exact', 'interpolated'"),
+        ({"resolution": "quarter"}, ValueError, "resolution: expected one of 'full', 'half'"),
         ({"map": "generate:1x9"}, ValueError, "map"),
         ({"map": "/nonexistent/map.toml"}, ValueError, "map"),
         ({"map": 3}, TypeError, "map: expected a string"),

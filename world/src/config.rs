@@ -216,6 +216,10 @@ pub struct RenderConfig {
     /// was exact.
     #[serde(default)]
     pub ground: crate::render::GroundShading,
+    /// At what resolution drawn conditions are shaded; a run folder written before the key
+    /// existed was shaded at full resolution.
+    #[serde(default)]
+    pub resolution: crate::render::Resolution,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

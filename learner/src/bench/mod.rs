@@ -142,7 +142,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if want("render") {
         // Views per row: one per trial and at least one round of the map's nodes.
         let world = cfg.world();
-        let opts = navrl::render::bench::BenchOptions { map: world.env.map.clone(), views: trials.max(32), settings: navrl::env::views::render_settings(&world) };
+        let opts = navrl::render::bench::BenchOptions { map: world.env.map.clone(), views: trials.max(32), settings: navrl::env::views::render_settings(&world), pool: cfg.model.downsample };
         let r = navrl::render::bench::run(&opts).with_context(|| format!("bench render on {}", opts.map))?;
         let mut rows = Vec::new();
         for row in &r.rows {
@@ -151,22 +151,35 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             rep.row(format!("  fast renderer ({} lanes), views differing: {}", r.lanes, row.differing_views), spread(&row.fast), "0 differing", Some(row.differing_views == 0));
             rep.row("  speed-up of the fast renderer, exact ground", format!("{:.2}x", row.speedup), "", None);
             // The target is for drawn conditions, where the world's renderer interpolates its
-            // ground (`render.ground`); the reference condition's row is shown beside them.
-            let d = &row.interpolated_difference;
+            // ground (`render.ground`) and may shade at half resolution (`render.resolution`);
+            // the reference condition's row is shown beside them.
             let drawn = row.conditions != "reference";
+            let differences = |d: &navrl::render::bench::Difference| format!("{:.3} grey levels, {:.3}%, {}", d.mean_abs, 100.0 * d.over_8, d.max);
+            let d = &row.interpolated_difference;
             rep.row(
                 format!("  fast renderer, ground interpolated ({:.1}% of its pixels exact)", 100.0 * row.interpolated_passes.ground_exact_share),
                 spread(&row.interpolated),
                 "",
                 None,
             );
-            let (target, met) = if drawn { (">= 7x", Some(row.interpolated_speedup >= 7.0)) } else { ("", None) };
-            rep.row("  speed-up of the fast renderer, ground interpolated", format!("{:.2}x", row.interpolated_speedup), target, met);
+            rep.row("  speed-up of the fast renderer, ground interpolated", format!("{:.2}x", row.interpolated_speedup), "", None);
             rep.row(
                 "  its pictures against the reference's: mean |difference|, share off by > 8, largest",
-                format!("{:.3} grey levels, {:.3}%, {}", d.mean_abs, 100.0 * d.over_8, d.max),
+                differences(d),
                 if drawn { "< 1 grey level" } else { "0" },
                 Some(if drawn { d.mean_abs < 1.0 } else { d.max == 0 }),
+            );
+            rep.row(format!("  the same pooled {0}x{0}", r.pool), differences(&row.interpolated_pooled_difference), "", None);
+            rep.row("  fast renderer, half resolution (ground interpolated)", spread(&row.half), "", None);
+            let (target, met) = if drawn { (">= 7x", Some(row.half_speedup >= 7.0)) } else { ("", None) };
+            rep.row("  speed-up of the fast renderer, half resolution", format!("{:.2}x", row.half_speedup), target, met);
+            rep.row("  its pictures against the reference's", differences(&row.half_difference), "", None);
+            let hp = &row.half_pooled_difference;
+            rep.row(
+                format!("  the same pooled {0}x{0} (what the network sees)", r.pool),
+                differences(hp),
+                if drawn { "< 1 grey level" } else { "0" },
+                Some(if drawn { hp.mean_abs < 1.0 } else { hp.max == 0 }),
             );
             let p = &row.passes;
             rep.row(
@@ -183,7 +196,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                              "interpolated_ms": {"median": row.interpolated.median_ms, "p10": row.interpolated.p10_ms, "p90": row.interpolated.p90_ms},
                              "interpolated_speedup": row.interpolated_speedup, "interpolated_ground_ms": row.interpolated_passes.ground_ms,
                              "interpolated_ground_exact_share": row.interpolated_passes.ground_exact_share,
-                             "interpolated_mean_abs_difference": d.mean_abs, "interpolated_share_over_8": d.over_8, "interpolated_max_difference": d.max}));
+                             "interpolated_mean_abs_difference": d.mean_abs, "interpolated_share_over_8": d.over_8, "interpolated_max_difference": d.max,
+                             "interpolated_pooled_mean_abs_difference": row.interpolated_pooled_difference.mean_abs, "interpolated_pooled_share_over_8": row.interpolated_pooled_difference.over_8,
+                             "half_ms": {"median": row.half.median_ms, "p10": row.half.p10_ms, "p90": row.half.p90_ms}, "half_speedup": row.half_speedup,
+                             "half_passes_ms": {"setup": row.half_passes.setup_ms, "columns": row.half_passes.columns_ms, "sky": row.half_passes.sky_ms, "ground": row.half_passes.ground_ms, "objects": row.half_passes.objects_ms, "sensor": row.half_passes.sensor_ms},
+                             "half_mean_abs_difference": row.half_difference.mean_abs, "half_share_over_8": row.half_difference.over_8, "half_max_difference": row.half_difference.max,
+                             "half_pooled_mean_abs_difference": hp.mean_abs, "half_pooled_share_over_8": hp.over_8, "half_pooled_max_difference": hp.max}));
         }
         rep.section("render", json!({"map": r.map, "width": r.width, "height": r.height, "lanes": r.lanes, "rows": rows}))?;
     }

@@ -224,6 +224,18 @@ fn the_single_process_mode_keeps_its_threads_in_every_world() {
 }
 
 #[test]
+fn half_resolution_needs_an_even_downsample() {
+    let e = err_of("[render]\nresolution = \"half\"\n[model]\ndownsample = 3");
+    assert!(e.starts_with("my.toml: `render.resolution`: \"half\" shades one value per 2x2 pixels and needs an even model.downsample"), "{e}");
+    assert!(e.ends_with("got 3"), "{e}");
+    let e = err_of("[render]\nresolution = \"quarter\"");
+    assert!(e.contains("quarter") && e.contains("full") && e.contains("half"), "{e}");
+    let mut l = ConfigLoader::new();
+    l.text("[render]\nresolution = \"half\"", "ok.toml").unwrap();
+    assert_eq!(l.finish().unwrap().render.resolution, crate::render::Resolution::Half);
+}
+
+#[test]
 fn augment_keys_are_checked_and_name_themselves() {
     for (text, want) in [
         ("[augment]\nshift_px = 64", "my.toml: `augment.shift_px`: must be smaller than the pooled view (64x172 at model.downsample = 4), got 64"),

@@ -28,6 +28,11 @@ pub(super) fn validate(c: &Config) -> Check {
 
     let m = &c.model;
     ensure(m.downsample >= 1 && m.downsample <= e.image_height.min(e.image_width) / 8, "model.downsample", format!("must be 1..={} for {}x{} views, got {}", e.image_height.min(e.image_width) / 8, e.image_height, e.image_width, m.downsample))?;
+    ensure(
+        c.render.resolution != crate::render::Resolution::Half || m.downsample % 2 == 0,
+        "render.resolution",
+        format!("\"half\" shades one value per 2x2 pixels and needs an even model.downsample so that no pooled block splits one, got {}", m.downsample),
+    )?;
     ensure(!m.conv_channels.is_empty(), "model.conv_channels", "needs at least one conv layer")?;
     ensure(m.conv_kernels.len() == m.conv_channels.len(), "model.conv_kernels", format!("needs one entry per conv layer ({}), got {}", m.conv_channels.len(), m.conv_kernels.len()))?;
     ensure(m.conv_strides.len() == m.conv_channels.len(), "model.conv_strides", format!("needs one entry per conv layer ({}), got {}", m.conv_channels.len(), m.conv_strides.len()))?;

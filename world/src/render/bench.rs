@@ -12,8 +12,9 @@
 use std::time::Instant;
 
 use super::fast::PassTimes;
-use super::{Condition, Family, FastRenderer, GroundShading, RenderSettings};
+use super::{Condition, Family, FastRenderer, GroundShading, RenderSettings, Resolution};
 use crate::map::{Map, MapError};
+use crate::pooled::{pool, InputShape};
 
 /// What to time.
 #[derive(Clone, Debug)]
@@ -23,13 +24,16 @@ pub struct BenchOptions {
     /// Views per condition family (and for the reference condition).
     pub views: usize,
     pub settings: RenderSettings,
+    /// Average-pool factor the pictures are also compared at (the network input's
+    /// `model.downsample`).
+    pub pool: u32,
 }
 
 impl BenchOptions {
     /// The full run: 200 views per row (1000 under drawn conditions), cycling through Town
     /// 02's 32 nodes.
     pub fn full() -> BenchOptions {
-        BenchOptions { map: "builtin:town02".into(), views: 200, settings: RenderSettings::default() }
+        BenchOptions { map: "builtin:town02".into(), views: 200, settings: RenderSettings::default(), pool: 4 }
     }
 
     /// A short run: one round of Town 02's nodes per row.
@@ -75,6 +79,16 @@ pub struct BenchRow {
     pub interpolated_speedup: f64,
     pub interpolated_passes: PassTimes,
     pub interpolated_difference: Difference,
+    /// The same pictures pooled by [`BenchOptions::pool`], against the reference's pooled.
+    pub interpolated_pooled_difference: Difference,
+    /// The fast renderer shading drawn conditions at [`Resolution::Half`] (its ground
+    /// interpolated): times, by pass, and its pictures against the reference's, whole and
+    /// pooled.
+    pub half: Spread,
+    pub half_speedup: f64,
+    pub half_passes: PassTimes,
+    pub half_difference: Difference,
+    pub half_pooled_difference: Difference,
 }
 
 /// How far one set of pictures is from the reference's, over all their pixels.
@@ -128,13 +142,25 @@ pub struct BenchReport {
     pub map: String,
     pub width: u32,
     pub height: u32,
+    /// The pool factor of the pooled comparisons.
+    pub pool: u32,
     /// Which lane-wise code the fast renderer ran (`avx2` or `sse2`).
     pub lanes: &'static str,
     pub rows: Vec<BenchRow>,
 }
 
-/// Reference (0), exact fast (1) and interpolated fast (2), in each of their six orders.
-const ORDERS: [[u8; 3]; 6] = [[0, 1, 2], [1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0], [1, 0, 2]];
+/// The order view `i` runs the reference (0), exact fast (1), interpolated fast (2) and
+/// half-resolution fast (3) renderers in: each first, second, third and last in turn, forwards
+/// and backwards.
+fn order(i: usize) -> [u8; 4] {
+    let k = (i % 4) as u8;
+    let o = [k, (k + 1) % 4, (k + 2) % 4, (k + 3) % 4];
+    if (i / 4) % 2 == 1 {
+        [o[3], o[2], o[1], o[0]]
+    } else {
+        o
+    }
+}
 
 /// Times the three renderers on `opts.views` views per row: the reference condition, then drawn
 /// conditions of each family, cycling through the map's nodes.
@@ -150,9 +176,13 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
     }
     let fast = FastRenderer::new(geometry, &opts.settings);
     let sparse = FastRenderer::new(geometry, &opts.settings).with_ground(GroundShading::Interpolated);
+    let half = FastRenderer::new(geometry, &opts.settings).with_ground(GroundShading::Interpolated).with_resolution(Resolution::Half);
     let (w, h) = fast.size();
+    let shape = InputShape::new(h, w, opts.pool.max(1));
     let mut out = vec![0u8; w as usize * h as usize];
     let mut out_sparse = out.clone();
+    let mut out_half = out.clone();
+    let (mut pooled_want, mut pooled_got) = (vec![0u8; shape.input_len()], vec![0u8; shape.input_len()]);
     let kinds: Vec<Option<Family>> = std::iter::once(None).chain(Family::ALL.map(Some)).collect();
     let mut rows = Vec::new();
     // One untimed view of each renderer first, so none pays for warming caches and scratch.
@@ -160,19 +190,20 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
     let _ = fast.reference().render(&poses[0], &warm);
     fast.render_into(&poses[0], &warm, &mut out);
     sparse.render_into(&poses[0], &Condition::draw(1, &[Family::Clear]), &mut out_sparse);
+    half.render_into(&poses[0], &Condition::draw(1, &[Family::Clear]), &mut out_half);
     for kind in kinds {
-        let (mut reference_ms, mut fast_ms, mut sparse_ms, mut differing) = (Vec::new(), Vec::new(), Vec::new(), 0);
-        let (mut passes, mut sparse_passes): (Vec<PassTimes>, Vec<PassTimes>) = (Vec::new(), Vec::new());
-        let mut difference = DifferenceSum::default();
+        let (mut reference_ms, mut fast_ms, mut sparse_ms, mut half_ms, mut differing) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), 0);
+        let (mut passes, mut sparse_passes, mut half_passes): (Vec<PassTimes>, Vec<PassTimes>, Vec<PassTimes>) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut difference, mut pooled_difference) = (DifferenceSum::default(), DifferenceSum::default());
+        let (mut half_difference, mut half_pooled_difference) = (DifferenceSum::default(), DifferenceSum::default());
         for i in 0..opts.views.max(1) {
             let pose = &poses[i % poses.len()];
             let condition = match kind {
                 None => Condition::reference(),
                 Some(f) => Condition::draw(0xBE7C_0000 + i as u64, &[f]),
             };
-            let (mut r, mut f, mut f_sparse, mut img) = (0.0, 0.0, 0.0, None);
-            // The six orders of the three renderers, one after the other.
-            for who in ORDERS[i % ORDERS.len()] {
+            let (mut r, mut f, mut f_sparse, mut f_half, mut img) = (0.0, 0.0, 0.0, 0.0, None);
+            for who in order(i) {
                 let t = Instant::now();
                 match who {
                     0 => {
@@ -184,10 +215,15 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
                         std::hint::black_box(&out);
                         f = t.elapsed().as_secs_f64() * 1e3;
                     }
-                    _ => {
+                    2 => {
                         sparse.render_into(pose, &condition, &mut out_sparse);
                         std::hint::black_box(&out_sparse);
                         f_sparse = t.elapsed().as_secs_f64() * 1e3;
+                    }
+                    _ => {
+                        half.render_into(pose, &condition, &mut out_half);
+                        std::hint::black_box(&out_half);
+                        f_half = t.elapsed().as_secs_f64() * 1e3;
                     }
                 }
             }
@@ -196,10 +232,18 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
             passes.push(fast.render_timed(pose, &condition, &mut out));
             differing += usize::from(untimed_differs || img.as_raw() != &out);
             difference.add(img.as_raw(), &out_sparse);
+            half_difference.add(img.as_raw(), &out_half);
+            pool(shape, img.as_raw(), &mut pooled_want);
+            pool(shape, &out_sparse, &mut pooled_got);
+            pooled_difference.add(&pooled_want, &pooled_got);
+            pool(shape, &out_half, &mut pooled_got);
+            half_pooled_difference.add(&pooled_want, &pooled_got);
             sparse_passes.push(sparse.render_timed(pose, &condition, &mut out_sparse));
+            half_passes.push(half.render_timed(pose, &condition, &mut out_half));
             reference_ms.push(r);
             fast_ms.push(f);
             sparse_ms.push(f_sparse);
+            half_ms.push(f_half);
         }
         let median_passes = |passes: &mut Vec<PassTimes>| {
             let mut median = PassTimes::default();
@@ -209,7 +253,8 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
             median.ground_exact_share = passes.iter().map(|p| p.ground_exact_share).sum::<f64>() / passes.len().max(1) as f64;
             median
         };
-        let (reference, fast, interpolated) = (Spread::of(reference_ms), Spread::of(fast_ms), Spread::of(sparse_ms));
+        let (reference, fast, interpolated, half_spread) =
+            (Spread::of(reference_ms), Spread::of(fast_ms), Spread::of(sparse_ms), Spread::of(half_ms));
         rows.push(BenchRow {
             conditions: kind.map_or("reference", Family::name).to_string(),
             views: opts.views.max(1),
@@ -222,9 +267,15 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
             interpolated_speedup: reference.median_ms / interpolated.median_ms,
             interpolated_passes: median_passes(&mut sparse_passes),
             interpolated_difference: difference.of(),
+            interpolated_pooled_difference: pooled_difference.of(),
+            half: half_spread,
+            half_speedup: reference.median_ms / half_spread.median_ms,
+            half_passes: median_passes(&mut half_passes),
+            half_difference: half_difference.of(),
+            half_pooled_difference: half_pooled_difference.of(),
         });
     }
-    Ok(BenchReport { map: map.source.clone(), width: w, height: h, lanes: super::fast::lanes_name(), rows })
+    Ok(BenchReport { map: map.source.clone(), width: w, height: h, pool: shape.downsample, lanes: super::fast::lanes_name(), rows })
 }
 
 impl std::fmt::Display for BenchReport {
@@ -249,38 +300,56 @@ impl std::fmt::Display for BenchReport {
                 r.differing_views
             )?;
         }
-        writeln!(f, "fast renderer, ground interpolated under drawn conditions (the reference condition's stays exact); exact: share of ground pixels shaded exactly")?;
+        let differences = |d: &Difference| format!("{:.4} {:>7.4}% {:>4}", d.mean_abs, 100.0 * d.over_8, d.max);
+        writeln!(f, "fast renderer, ground interpolated under drawn conditions (the reference condition's stays exact); against the reference: mean |d|, share off by > 8, max, in the pictures and pooled {0}x{0}; exact: share of ground pixels shaded exactly", self.pool)?;
         writeln!(
             f,
-            "{:<10} {:>6}  {:>24}  {:>7}  {:>10}  {:>8}  {:>4}  {:>6}",
-            "conditions", "views", "interpolated", "speedup", "mean |d|", "> 8", "max", "exact"
+            "{:<10} {:>6}  {:>24}  {:>7}  {:>24}  {:>24}  {:>6}",
+            "conditions", "views", "interpolated", "speedup", "pictures", "pooled", "exact"
         )?;
         for r in &self.rows {
-            let d = &r.interpolated_difference;
             writeln!(
                 f,
-                "{:<10} {:>6}  {:>24}  {:>6.2}x  {:>10.4}  {:>7.4}%  {:>4}  {:>5.1}%",
+                "{:<10} {:>6}  {:>24}  {:>6.2}x  {:>24}  {:>24}  {:>5.1}%",
                 r.conditions,
                 r.views,
                 spread(&r.interpolated),
                 r.interpolated_speedup,
-                d.mean_abs,
-                100.0 * d.over_8,
-                d.max,
+                differences(&r.interpolated_difference),
+                differences(&r.interpolated_pooled_difference),
                 100.0 * r.interpolated_passes.ground_exact_share
             )?;
         }
-        writeln!(f, "by pass, median ms per view (exact / interpolated); ceiling: reference / all passes but the ground")?;
+        writeln!(f, "fast renderer, drawn conditions shaded at half resolution (ground interpolated) and the sensor applied per pixel")?;
         writeln!(
             f,
-            "{:<10} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11}  {:>7}",
+            "{:<10} {:>6}  {:>24}  {:>7}  {:>24}  {:>24}  {:>6}",
+            "conditions", "views", "half resolution", "speedup", "pictures", "pooled", "exact"
+        )?;
+        for r in &self.rows {
+            writeln!(
+                f,
+                "{:<10} {:>6}  {:>24}  {:>6.2}x  {:>24}  {:>24}  {:>5.1}%",
+                r.conditions,
+                r.views,
+                spread(&r.half),
+                r.half_speedup,
+                differences(&r.half_difference),
+                differences(&r.half_pooled_difference),
+                100.0 * r.half_passes.ground_exact_share
+            )?;
+        }
+        writeln!(f, "by pass, median ms per view (exact / interpolated / half resolution); ceiling: reference / all passes of the exact renderer but the ground")?;
+        writeln!(
+            f,
+            "{:<10} {:>18} {:>18} {:>18} {:>18} {:>18} {:>18}  {:>7}",
             "conditions", "setup", "columns", "sky", "ground", "objects", "sensor", "ceiling"
         )?;
         for r in &self.rows {
-            let (mut p, mut q) = (r.passes, r.interpolated_passes);
+            let (mut p, mut q, mut h) = (r.passes, r.interpolated_passes, r.half_passes);
             write!(f, "{:<10}", r.conditions)?;
             for field in PassTimes::PASSES {
-                write!(f, " {:>11}", format!("{:.2} / {:.2}", field(&mut p), field(&mut q)))?;
+                write!(f, " {:>18}", format!("{:.2} / {:.2} / {:.2}", field(&mut p), field(&mut q), field(&mut h)))?;
             }
             writeln!(f, "  {:>6.2}x", r.ceiling_without_ground())?;
         }

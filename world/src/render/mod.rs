@@ -32,7 +32,7 @@ pub mod view;
 
 pub use overview::{edge_curve, node_pixels, render_overview, OverviewEdge, OverviewNode};
 pub use condition::{Condition, Family};
-pub use fast::{FastRenderer, GroundShading};
+pub use fast::{FastRenderer, GroundShading, Resolution};
 pub use view::{render_views, Renderer};
 
 /// Settings of the procedural camera renderer.

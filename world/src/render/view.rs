@@ -8,6 +8,8 @@
 //! wet, mirroring the rows above the horizon. Parked cars and trees are drawn last against a
 //! per-row depth, and the sensor turns brightness into bytes.
 
+use std::sync::Arc;
+
 use image::GrayImage;
 
 use super::cars::{Car, Slots};
@@ -62,9 +64,10 @@ pub fn render_views(geom: &RoadGeometry, poses: &[CameraPose], s: &RenderSetting
 /// A map's town built once (roads, buildings, trees, the lens), for rendering many views of it
 /// under any [`Condition`]: the `per_visit` world renders one at every step.
 pub struct Renderer {
-    pub(super) roads: Roads,
-    pub(super) scene: Scene,
-    pub(super) slots: Slots,
+    // Shared with the renderer's [`Renderer::halved`] copy.
+    pub(super) roads: Arc<Roads>,
+    pub(super) scene: Arc<Scene>,
+    pub(super) slots: Arc<Slots>,
     pub(super) lens: Lens,
     pub(super) seed: u32,
 }
@@ -74,7 +77,24 @@ impl Renderer {
         let roads = Roads::new(geom);
         let scene = Scene::build(&roads, s.seed);
         let slots = Slots::new(&roads, &scene.trees);
-        Renderer { roads, scene, slots, lens: Lens::new(s), seed: (s.seed ^ (s.seed >> 32)) as u32 }
+        Renderer {
+            roads: Arc::new(roads),
+            scene: Arc::new(scene),
+            slots: Arc::new(slots),
+            lens: Lens::new(s),
+            seed: (s.seed ^ (s.seed >> 32)) as u32,
+        }
+    }
+
+    /// The same town seen through [`Lens::halved`].
+    pub(super) fn halved(&self) -> Renderer {
+        Renderer {
+            roads: Arc::clone(&self.roads),
+            scene: Arc::clone(&self.scene),
+            slots: Arc::clone(&self.slots),
+            lens: self.lens.halved(),
+            seed: self.seed,
+        }
     }
 
     /// The view from `pose` (a node's pose) under `condition`. Same inputs => same bytes.
@@ -102,6 +122,9 @@ pub(super) struct Lens {
     pub(super) focal: f32,
     pub(super) horizon: f32,
     pub(super) camera_height: f32,
+    /// Image x of the optical axis (half the width, except on a [`Lens::halved`] lens whose
+    /// full-resolution width is odd).
+    pub(super) centre_x: f32,
 }
 
 impl Lens {
@@ -114,6 +137,20 @@ impl Lens {
             focal: (0.5 * s.width.max(1) as f32) / (0.5 * fov.to_radians()).tan(),
             horizon: HORIZON * s.height as f32,
             camera_height,
+            centre_x: 0.5 * s.width as f32,
+        }
+    }
+
+    /// The same camera at half the resolution each way: pixel `(x, y)` covers pixels `2x..2x+2`
+    /// and `2y..2y+2` of this lens (a last odd column or row is left out).
+    pub(super) fn halved(&self) -> Lens {
+        Lens {
+            width: self.width / 2,
+            height: self.height / 2,
+            focal: 0.5 * self.focal,
+            horizon: 0.5 * self.horizon,
+            camera_height: self.camera_height,
+            centre_x: 0.5 * self.centre_x,
         }
     }
 
@@ -183,7 +220,7 @@ impl<'a> View<'a> {
         let pos = pose.position;
         // Inward normals of the two side planes of the view frustum: a bounding circle that lies
         // outside either cannot be hit by any column's ray.
-        let half_fov = (0.5 * lens.width as f32 / lens.focal).atan();
+        let half_fov = (lens.centre_x.max(lens.width as f32 - lens.centre_x) / lens.focal).atan();
         let (sin, cos) = half_fov.sin_cos();
         let sides = [fwd.scale(sin).add(right.scale(cos)), fwd.scale(sin).sub(right.scale(cos))];
         let visible = |c: Vec2, r: f32| sides.iter().all(|n| c.sub(pos).dot(*n) > -r);
@@ -215,7 +252,7 @@ impl<'a> View<'a> {
         let mut scratch = Scratch::default();
         let plain = sensor.is_plain();
         for x in 0..lens.width {
-            let d = self.fwd.add(self.right.scale((x as f32 + 0.5 - 0.5 * lens.width as f32) / lens.focal));
+            let d = self.fwd.add(self.right.scale((x as f32 + 0.5 - lens.centre_x) / lens.focal));
             self.column(d, &mut scratch, &mut value, &mut depth);
             let column = pixels[x as usize..].iter_mut().step_by(cols).zip(&value);
             if plain {

@@ -21,7 +21,7 @@ pub(crate) fn walls_and_spans(view: &View, s: &mut Scratch) -> bool {
     let light = view.light;
     let w = lens.width as usize;
     s.lists.build(
-        view.buildings.iter().map(|b| cull::columns(b, view.pos, view.fwd, view.right, lens.focal, lens.width)),
+        view.buildings.iter().map(|b| cull::columns(b, view.pos, view.fwd, view.right, lens.focal, lens.centre_x, lens.width)),
         w,
     );
     s.casters.build(view);
@@ -29,7 +29,7 @@ pub(crate) fn walls_and_spans(view: &View, s: &mut Scratch) -> bool {
     let mut hits: Vec<Hit> = Vec::new();
     let mut any_shaded = false;
     for x in 0..w {
-        let d = view.fwd.add(view.right.scale((x as f32 + 0.5 - 0.5 * lens.width as f32) / lens.focal));
+        let d = view.fwd.add(view.right.scale((x as f32 + 0.5 - lens.centre_x) / lens.focal));
         let k = d.length();
         s.dx[x] = d.x;
         s.dy[x] = d.y;
@@ -201,7 +201,7 @@ pub(crate) fn cars_and_trees(view: &View, s: &mut Scratch) {
     let (w, h) = (lens.width as usize, lens.height as usize);
     // Each column tests only the trees whose crown its line of sight can pass through (the
     // test `View::tree` makes first), in the reference's order.
-    s.trees.build(view.trees.iter().map(|t| cull::circle_columns(t.pos, t.radius, view.pos, view.fwd, view.right, lens.focal, lens.width)), w);
+    s.trees.build(view.trees.iter().map(|t| cull::circle_columns(t.pos, t.radius, view.pos, view.fwd, view.right, lens.focal, lens.centre_x, lens.width)), w);
     for x in 0..w {
         let d = Vec2::new(s.dx[x], s.dy[x]);
         let k = s.k[x];

@@ -16,7 +16,7 @@ const MARGIN_COLUMNS: f32 = 2.0;
 const CLIP_AHEAD_M: f32 = 0.05;
 
 /// The inclusive range of image columns whose rays may enter `b`, or `None` when none can.
-pub(crate) fn columns(b: &Building, pos: Vec2, fwd: Vec2, right: Vec2, focal: f32, width: u32) -> Option<(u32, u32)> {
+pub(crate) fn columns(b: &Building, pos: Vec2, fwd: Vec2, right: Vec2, focal: f32, centre_x: f32, width: u32) -> Option<(u32, u32)> {
     let (u, v) = (b.axis.scale(b.half.x), b.normal().scale(b.half.y));
     let c = b.centre.sub(pos);
     let corners = [c.add(u).add(v), c.sub(u).add(v), c.sub(u).sub(v), c.add(u).sub(v)];
@@ -47,8 +47,8 @@ pub(crate) fn columns(b: &Building, pos: Vec2, fwd: Vec2, right: Vec2, focal: f3
         lo = lo.min(u);
         hi = hi.max(u);
     }
-    // Column x looks along u = (x + 0.5 - width / 2) / focal.
-    let half = 0.5 * width as f32;
+    // Column x looks along u = (x + 0.5 - centre_x) / focal.
+    let half = centre_x;
     let x0 = (lo * focal + half - 0.5 - MARGIN_COLUMNS).floor();
     let x1 = (hi * focal + half - 0.5 + MARGIN_COLUMNS).ceil();
     if !(x0 <= x1) || x1 < 0.0 || x0 > (width as f32 - 1.0) {
@@ -116,7 +116,7 @@ const CIRCLE_MARGIN_COLUMNS: f64 = 2.0;
 /// column's line, and then one whose centre lies more than `r` behind the camera along the ray
 /// (the shadow spans' `near`, the tree's `along < 0.3`). A line through a circle in its backward
 /// cone has its centre at least `sqrt(dist² - r²)` behind, more than `r` once `dist > 2r`.
-pub(crate) fn circle_columns(centre: Vec2, r: f32, pos: Vec2, fwd: Vec2, right: Vec2, focal: f32, width: u32) -> Option<(u32, u32)> {
+pub(crate) fn circle_columns(centre: Vec2, r: f32, pos: Vec2, fwd: Vec2, right: Vec2, focal: f32, centre_x: f32, width: u32) -> Option<(u32, u32)> {
     use std::f64::consts::FRAC_PI_2;
     let all = Some((0, width.saturating_sub(1)));
     let rel = centre.sub(pos);
@@ -133,7 +133,7 @@ pub(crate) fn circle_columns(centre: Vec2, r: f32, pos: Vec2, fwd: Vec2, right: 
     }
     let u_lo = if lo <= -FRAC_PI_2 + 1e-6 { f64::NEG_INFINITY } else { lo.tan() };
     let u_hi = if hi >= FRAC_PI_2 - 1e-6 { f64::INFINITY } else { hi.tan() };
-    let half = 0.5 * f64::from(width);
+    let half = f64::from(centre_x);
     let x0 = (u_lo * f64::from(focal) + half - 0.5 - CIRCLE_MARGIN_COLUMNS).floor();
     let x1 = (u_hi * f64::from(focal) + half - 0.5 + CIRCLE_MARGIN_COLUMNS).ceil();
     if x0.is_nan() || x1.is_nan() {
@@ -170,7 +170,7 @@ mod tests {
             let pos = Vec2::new(100.0 * next() - 50.0, 100.0 * next() - 50.0);
             let r = if next() < 0.5 { 0.05 + next() } else { 0.5 + 20.0 * next() };
             let centre = pos.add(Vec2::new(120.0 * next() - 60.0, 120.0 * next() - 60.0));
-            let range = circle_columns(centre, r, pos, fwd, right, focal, width);
+            let range = circle_columns(centre, r, pos, fwd, right, focal, 0.5 * width as f32, width);
             for x in 0..width {
                 let d = fwd.add(right.scale((x as f32 + 0.5 - 0.5 * width as f32) / focal));
                 let dn = d.normalized();

@@ -66,6 +66,24 @@ pub struct FastRenderer {
     reference: Renderer,
     rows: Vec<tables::Row>,
     ground: GroundShading,
+    /// The town through the halved lens, with its row tables, when drawn conditions are shaded
+    /// at [`Resolution::Half`].
+    half: Option<(Renderer, Vec<tables::Row>)>,
+}
+
+/// At what resolution [`FastRenderer`] shades drawn conditions (the reference condition is
+/// always shaded at full resolution, so the fixed world's pictures never change).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Resolution {
+    /// Every pixel shaded on its own.
+    #[default]
+    Full,
+    /// One brightness shaded per 2 × 2 pixels, through a lens of half the focal length (so
+    /// every footprint and coverage covers the four), then the sensor's exposure and per-pixel
+    /// noise applied to each pixel: a quarter of the shading for pictures that are seen pooled
+    /// by an even factor, measured against the reference in `bench render`.
+    Half,
 }
 
 /// How [`FastRenderer`] shades the ground under drawn conditions (the reference condition's
@@ -102,6 +120,8 @@ pub(crate) struct Scratch {
     surf: Vec<f32>,
     gloss: Vec<f32>,
     list: Vec<usize>,
+    /// One output row's values, when the view was shaded at half resolution.
+    row: Vec<f32>,
     /// One column's values, for walls and for cars and trees.
     col_value: Vec<f32>,
     col_depth: Vec<f32>,
@@ -140,7 +160,29 @@ impl FastRenderer {
     pub fn new(geom: &RoadGeometry, s: &RenderSettings) -> FastRenderer {
         let reference = Renderer::new(geom, s);
         let rows = tables::rows(&reference.lens);
-        FastRenderer { reference, rows, ground: GroundShading::Exact }
+        FastRenderer { reference, rows, ground: GroundShading::Exact, half: None }
+    }
+
+    /// The same renderer shading drawn conditions at `resolution`.
+    pub fn with_resolution(mut self, resolution: Resolution) -> FastRenderer {
+        self.half = match resolution {
+            Resolution::Full => None,
+            Resolution::Half => {
+                let half = self.reference.halved();
+                let rows = tables::rows(&half.lens);
+                Some((half, rows))
+            }
+        };
+        self
+    }
+
+    /// At what resolution drawn conditions are shaded.
+    pub fn resolution(&self) -> Resolution {
+        if self.half.is_some() {
+            Resolution::Half
+        } else {
+            Resolution::Full
+        }
     }
 
     /// The same renderer with its ground under drawn conditions shaded as `ground` says.
@@ -194,15 +236,21 @@ impl FastRenderer {
     }
 
     fn render_with<C: Clock>(&self, s: &mut Scratch, pose: &CameraPose, condition: &Condition, out: &mut [u8], wide: bool, clock: &mut C) {
-        let r = &self.reference;
+        let (ow, oh) = self.size();
+        assert_eq!(out.len(), ow as usize * oh as usize, "render_into needs width * height bytes");
+        let (r, rows) = match &self.half {
+            Some((half, rows)) if *condition != Condition::reference() => (half, &rows[..]),
+            _ => (&self.reference, &self.rows[..]),
+        };
         let lens = &r.lens;
         let (w, h) = (lens.width as usize, lens.height as usize);
-        assert_eq!(out.len(), w * h, "render_into needs width * height bytes");
         if w == 0 || h == 0 {
+            out.fill(0);
             return;
         }
         let started = clock.now();
         s.fit(w, h);
+        s.row.resize(ow as usize, 0.0);
         let camera = condition.camera(pose);
         let light = Light::of(condition);
         let town = Town { roads: &r.roads, scene: &r.scene, slots: &r.slots, seed: r.seed };
@@ -213,10 +261,10 @@ impl FastRenderer {
         #[cfg(target_arch = "x86_64")]
         if wide {
             // SAFETY: the CPU has AVX2 (checked at run time just above).
-            unsafe { passes_avx2(&view, &self.rows, &sensor, sparse, s, out, clock) };
+            unsafe { passes_avx2(&view, rows, &sensor, sparse, s, out, clock) };
             return;
         }
-        passes(&view, &self.rows, &sensor, sparse, s, out, clock);
+        passes(&view, rows, &sensor, sparse, s, out, clock);
     }
 }
 
@@ -257,8 +305,21 @@ fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s
     columns::cars_and_trees(view, s);
     clock.add(|t| &mut t.objects_ms, started);
     let started = clock.now();
-    for (y, (v, px)) in s.value.chunks_exact(w).zip(out.chunks_exact_mut(w)).enumerate() {
-        sensor::row(sensor, y as u32, v, px);
+    if out.len() == s.value.len() {
+        for (y, (v, px)) in s.value.chunks_exact(w).zip(out.chunks_exact_mut(w)).enumerate() {
+            sensor::row(sensor, y as u32, v, px);
+        }
+    } else {
+        // Shaded at half resolution: each value is the brightness of its 2 × 2 pixels.
+        let h = s.value.len() / w;
+        let row = &mut s.row;
+        for (y, px) in out.chunks_exact_mut(row.len()).enumerate() {
+            let v = &s.value[(y / 2).min(h - 1) * w..][..w];
+            for (x, o) in row.iter_mut().enumerate() {
+                *o = v[(x / 2).min(w - 1)];
+            }
+            sensor::row(sensor, y as u32, row, px);
+        }
     }
     clock.add(|t| &mut t.sensor_ms, started);
 }

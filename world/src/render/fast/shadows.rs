@@ -22,7 +22,7 @@ pub(crate) struct CasterLists {
 impl CasterLists {
     pub fn build(&mut self, view: &View) {
         let lens = view.lens;
-        let cols = |c: Vec2, r: f32| cull::circle_columns(c, r, view.pos, view.fwd, view.right, lens.focal, lens.width);
+        let cols = |c: Vec2, r: f32| cull::circle_columns(c, r, view.pos, view.fwd, view.right, lens.focal, lens.centre_x, lens.width);
         let w = lens.width as usize;
         let s = &view.shadows;
         self.boxes.build(s.boxes.iter().map(|c| cols(c.centre, c.radius)), w);

@@ -164,3 +164,64 @@ fn the_lane_wise_exponential_is_within_a_few_ulp_of_libm() {
     assert_eq!(super::lanes::exp_approx(0.0), 1.0);
     assert!(super::lanes::exp_approx(-1000.0) > 0.0 && super::lanes::exp_approx(-1000.0) < 1e-37);
 }
+
+#[test]
+fn a_halved_lens_looks_through_the_middle_of_each_2x2_block() {
+    use super::super::view::Lens;
+    for width in [691u32, 690, 320] {
+        let full = Lens::new(&RenderSettings { width, ..RenderSettings::default() });
+        let half = full.halved();
+        assert_eq!((half.width, half.height), (width / 2, full.height / 2));
+        for x in 0..half.width {
+            // Half-resolution pixel x's centre is the corner shared by full pixels 2x and 2x+1.
+            let (u_half, u_full) = ((x as f32 + 0.5 - half.centre_x) / half.focal, ((2 * x + 1) as f32 - full.centre_x) / full.focal);
+            assert!((u_half - u_full).abs() <= 1e-6 * u_full.abs().max(1.0), "width {width}, column {x}: {u_half} against {u_full}");
+        }
+        for y in 0..half.height {
+            let (t_half, t_full) = ((y as f32 + 0.5 - half.horizon) / half.focal, ((2 * y + 1) as f32 - full.horizon) / full.focal);
+            assert!((t_half - t_full).abs() <= 1e-6 * t_full.abs().max(1.0), "row {y}: {t_half} against {t_full}");
+        }
+    }
+}
+
+#[test]
+fn half_resolution_keeps_the_reference_condition_and_stays_close_pooled() {
+    use super::{GroundShading, Resolution};
+    use crate::pooled::{pool, InputShape};
+    let map = Map::load("builtin:town02").expect("map loads");
+    let geometry = map.geometry.as_ref().expect("geometry");
+    let poses: Vec<CameraPose> = map.nodes.iter().filter_map(|n| n.pose).collect();
+    let r = FastRenderer::new(geometry, &RenderSettings::default()).with_ground(GroundShading::Interpolated).with_resolution(Resolution::Half);
+    assert_eq!(r.resolution(), Resolution::Half);
+    for (i, p) in poses.iter().enumerate().step_by(4) {
+        same(&r.reference().render(p, &Condition::reference()), &r.render(p, &Condition::reference()), &format!("pose {i}"));
+    }
+    let (w, h) = r.size();
+    let shape = InputShape::new(h, w, 4);
+    let (mut want_pooled, mut got_pooled) = (vec![0u8; shape.input_len()], vec![0u8; shape.input_len()]);
+    let (mut abs, mut pooled_abs, mut pixels, mut pooled_pixels) = (0u64, 0u64, 0u64, 0u64);
+    let mut noisy_blocks = 0usize;
+    for (i, p) in poses.iter().enumerate() {
+        let c = Condition::draw(0x4A1F_0000 + i as u64, &[Family::ALL[i % Family::ALL.len()]]);
+        let got = r.render(p, &c);
+        assert_eq!(got.dimensions(), (w, h));
+        assert_eq!(got, r.render(p, &c), "pose {i} twice");
+        assert_eq!(got, r.render_baseline(p, &c), "pose {i} on the SSE2 path");
+        // The sensor's noise is per pixel: a 2 x 2 block shaded as one value is not one byte.
+        noisy_blocks += got.as_raw().chunks_exact(w as usize).step_by(2).map(|row| row.chunks_exact(2).filter(|b| b[0] != b[1]).count()).sum::<usize>();
+        let want = r.reference().render(p, &c);
+        abs += want.as_raw().iter().zip(got.as_raw()).map(|(&a, &b)| u64::from(a.abs_diff(b))).sum::<u64>();
+        pixels += want.as_raw().len() as u64;
+        pool(shape, want.as_raw(), &mut want_pooled);
+        pool(shape, got.as_raw(), &mut got_pooled);
+        pooled_abs += want_pooled.iter().zip(&got_pooled).map(|(&a, &b)| u64::from(a.abs_diff(b))).sum::<u64>();
+        pooled_pixels += want_pooled.len() as u64;
+    }
+    let (mean, pooled_mean) = (abs as f64 / pixels as f64, pooled_abs as f64 / pooled_pixels as f64);
+    println!("half resolution over {} drawn views: mean |d| {mean:.4} in the pictures, {pooled_mean:.4} pooled 4x4", poses.len());
+    assert!(noisy_blocks > poses.len() * 1000, "only {noisy_blocks} pairs of neighbours differ: is the noise per pixel?");
+    // Shading a quarter of the pixels moves edges by up to a pixel: the pictures differ (bench
+    // render measures 1.4-2.3 grey levels), what the network sees pooled much less.
+    assert!(mean > 0.5, "mean absolute difference {mean}: is the view shaded at half resolution?");
+    assert!(pooled_mean < 1.0, "pooled mean absolute difference {pooled_mean} grey levels");
+}
