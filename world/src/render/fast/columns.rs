@@ -104,7 +104,7 @@ fn wall(view: &View, hit: &Hit, d: Vec2, k: f32, rows: std::ops::Range<usize>, x
 
 /// Second pass, row by row: the sky above each column's walls and the ground below them.
 #[inline(always)]
-pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool, sparse: bool, s: &mut Scratch, clock: &mut C) {
+pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool, sparse: Option<usize>, s: &mut Scratch, clock: &mut C) {
     let lens = view.lens;
     let light = view.light;
     let (w, h) = (lens.width as usize, lens.height as usize);
@@ -155,7 +155,7 @@ pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool,
             }
             clock.add(|t| &mut t.sky_ms, started);
         }
-        if y >= ground_rows && !sparse {
+        if y >= ground_rows && sparse.is_none() {
             let started = clock.now();
             let (mut b, _) = ground_buffers(s);
             for (start, end) in ground::spans(b.spans, y) {
@@ -164,11 +164,11 @@ pub(crate) fn sky_and_ground<C: Clock>(view: &View, rows: &[Row], shadows: bool,
             clock.add(|t| &mut t.ground_ms, started);
         }
     }
-    if sparse {
+    if let Some(spacing) = sparse {
         // After the whole sky: the wet mirror reads the rows above the ground.
         let started = clock.now();
         let (mut b, mut surfaces) = ground_buffers(s);
-        sparse::run(&g, rows, ground_rows.min(h), &mut b, &mut surfaces);
+        sparse::run(&g, rows, ground_rows.min(h), spacing, &mut b, &mut surfaces);
         clock.add(|t| &mut t.ground_ms, started);
         clock.ground_pixels(surfaces.exact, surfaces.pixels);
     }

@@ -256,7 +256,9 @@ impl FastRenderer {
         let town = Town { roads: &r.roads, scene: &r.scene, slots: &r.slots, seed: r.seed };
         let view = View::new(town, lens, &camera, &light, condition);
         let sensor = Sensor::of(condition);
-        let sparse = self.ground == GroundShading::Interpolated && *condition != Condition::reference();
+        let halved = !std::ptr::eq(r, &self.reference);
+        let sparse = (self.ground == GroundShading::Interpolated && *condition != Condition::reference())
+            .then_some(if halved { sparse::HALF_SPACING } else { sparse::SPACING });
         clock.add(|t| &mut t.setup_ms, started);
         #[cfg(target_arch = "x86_64")]
         if wide {
@@ -295,7 +297,7 @@ pub fn lanes_name() -> &'static str {
 
 /// Every pass of one view, from the rays to the bytes.
 #[inline(always)]
-fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: bool, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
+fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: Option<usize>, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
     let w = view.lens.width as usize;
     let started = clock.now();
     let shadows = columns::walls_and_spans(view, s);
@@ -325,14 +327,14 @@ fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s
 }
 
 /// [`passes_inline`] for the baseline x86-64 (SSE2).
-fn passes<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: bool, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
+fn passes<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: Option<usize>, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
     passes_inline(view, rows, sensor, sparse, s, out, clock)
 }
 
 /// [`passes_inline`] compiled for AVX2, chosen at run time; the binary still runs on any x86-64.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn passes_avx2<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: bool, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
+fn passes_avx2<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: Option<usize>, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
     passes_inline(view, rows, sensor, sparse, s, out, clock)
 }
 

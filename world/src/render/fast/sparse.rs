@@ -42,17 +42,20 @@ pub(crate) struct Surfaces<'s> {
 
 /// Exact pixels are this many columns and rows apart, before refinement.
 pub(crate) const SPACING: usize = 4;
+/// [`SPACING`] on a half-resolution view: the same distance in the full picture's pixels.
+pub(crate) const HALF_SPACING: usize = 2;
 
 /// Shades every ground pixel of rows `first..height`, as [`ground::run`] would row by row but
-/// with the interior of smooth regions interpolated. Inlined, like every pass, so that it is
+/// with the interior of smooth regions interpolated, from exact pixels `spacing` apart (a power
+/// of two). Inlined, like every pass, so that it is
 /// compiled for the AVX2 copy of the passes too.
 #[inline(always)]
-pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &mut Surfaces) {
+pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, spacing: usize, b: &mut Buffers, s: &mut Surfaces) {
     let (w, h) = (g.width, g.height);
     let level = |y: usize| h - 1 - y;
-    // The coarse rows: the bottom row and every SPACING-th row above it, each shaded at every
-    // SPACING-th column of its runs and at their last columns, then refined column-wise.
-    for y in (first..h).rev().step_by(SPACING) {
+    // The coarse rows: the bottom row and every spacing-th row above it, each shaded at every
+    // spacing-th column of its runs and at their last columns, then refined column-wise.
+    for y in (first..h).rev().step_by(spacing) {
         let row = &rows[y];
         if !row.ground {
             continue;
@@ -60,13 +63,13 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
         let tol = row_tolerance(g, row);
         s.list.clear();
         for (a, end) in spans(b.spans, y) {
-            s.list.extend((a..end).step_by(SPACING));
-            if (end - 1 - a) % SPACING != 0 {
+            s.list.extend((a..end).step_by(spacing));
+            if (end - 1 - a) % spacing != 0 {
                 s.list.push(end - 1);
             }
         }
         shade(g, row, y, b, s);
-        let mut step = SPACING / 2;
+        let mut step = spacing / 2;
         while step > 0 {
             s.list.clear();
             for (a, end) in spans(b.spans, y) {
@@ -86,7 +89,7 @@ pub(crate) fn run(g: &Ground, rows: &[Row], first: usize, b: &mut Buffers, s: &m
     }
     // The rows between, halving the distance each time, from the rows `step` above and below
     // (already complete; the bottom row is never one of these).
-    let mut step = SPACING / 2;
+    let mut step = spacing / 2;
     while step > 0 {
         for y in (first..h).rev().filter(|&y| level(y) % (2 * step) == step) {
             let row = &rows[y];
