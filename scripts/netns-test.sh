@@ -174,6 +174,23 @@ if ((intruders)); then
     --actor-id-offset 200 --intrude nt/100 --out "$work/intruder" >"$work/intruder.log" 2>&1 &
   intruder=$!
   pids+=("$intruder")
+  # Its 20 forgeries under its own key must all reach the learner's bridge before the run ends,
+  # or the count checked below says only how far they got.
+  refused_outside() {
+    local n
+    n=$(json "$work/learner/bridge.json" "j['refused_by_host']['intruder']['outside_range']" 2>/dev/null) || n=0
+    [[ $n =~ ^[0-9]+$ ]] || n=0
+    echo "$n"
+  }
+  t=0
+  while (($(refused_outside) < 20)); do
+    if ! kill -0 "$learner" 2>/dev/null; then
+      (($(refused_outside) >= 20)) || too_short "all 20 of the intruder's forgeries reached it"
+      break
+    fi
+    sleep 0.2; t=$((t + 1))
+    ((t < 600)) || { echo "netns-test: FAIL: the intruder's forgeries did not all reach the learner within 120 s" >&2; tail -n 20 "$work/intruder.log" >&2; exit 1; }
+  done
 fi
 
 if ((hostile)); then
@@ -267,9 +284,7 @@ fi
 if ((disconnect)); then check "the actor host was seen joining twice" "$b" "j['hosts_joined'] >= 2"; fi
 if ((intruders)); then
   check "nothing reached the learner host's keys (weights, end) from a host" "$b" "j['foreign_writes'] == 0"
-  # The intruder sends 20; a short run can end before the last of them reach the learner, and
-  # one that got in would carry the intruder's version marker (the check after next).
-  check "the intruder's trajectories outside its own ids were refused and counted" "$b" "0 < j['refused_by_host']['intruder']['outside_range'] <= 20"
+  check "the intruder's trajectories outside its own ids were refused and counted" "$b" "j['refused_by_host']['intruder']['outside_range'] == 20"
   check "no trajectory posing as nt got in (none carries the intruder's version marker)" "$b" "all(a['max_version'] < 0xBAD00000 for a in j['by_actor'].values())"
   check "nt's announcement stood (no token posing as nt got in)" "$b" "'nt' not in j['refused_by_host'] and j['refused_announcements'] == 0"
   if grep -q "intrude: sent" "$work/intruder.log"; then echo "netns-test: ok: the intruder sent its forgeries"; else echo "netns-test: FAIL: the intruder sent nothing" >&2; fail=1; fi
