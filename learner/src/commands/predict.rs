@@ -117,10 +117,11 @@ impl RunFacts {
         self.split.unwrap_or_else(|| self.cfg.core_split(self.actors == 0))
     }
 
-    /// The learner's libtorch threads in that split, 0 (libtorch's default) as one per core.
-    fn learner_threads(&self) -> u32 {
+    /// The learner's libtorch threads in that split, 0 (libtorch's default) as one per core of
+    /// this host, which has `cores`.
+    fn learner_threads(&self, cores: f64) -> u32 {
         match self.split().learner_threads {
-            0 => std::thread::available_parallelism().map(|n| n.get() as u32).unwrap_or(1),
+            0 => cores.max(1.0) as u32,
             n => n,
         }
     }
@@ -136,7 +137,7 @@ impl RunFacts {
             actors: self.actors,
             remote_cores: 0.0,
             link_bytes_per_s: 0.0,
-            learner_threads: self.learner_threads(),
+            learner_threads: self.learner_threads(cores),
             shares_ahead: self.split().shares_ahead,
             gpu_flops: None,
             onpolicy_batch: onpolicy_batch(&self.cfg, self.actors),
@@ -172,7 +173,7 @@ fn update_flops(cfg: &Config, steps_per_episode: f64, nodes: f64) -> f64 {
 }
 
 /// Costs of the world of a single-process run.
-fn calibrate(run: &RunFacts, nodes: f64) -> Result<Costs> {
+fn calibrate(run: &RunFacts, nodes: f64, cores: f64) -> Result<Costs> {
     if run.actors > 0 {
         bail!("{}: the calibration run must be a single-process run (--local); this one had {} actor processes", run.dir.display(), run.actors);
     }
@@ -190,7 +191,7 @@ fn calibrate(run: &RunFacts, nodes: f64) -> Result<Costs> {
         updates_per_episode: run.updates / e,
         onpolicy_batch: onpolicy_batch(&run.cfg, 0),
         seconds_per_update: update / run.updates.max(1.0),
-        learner_threads: run.learner_threads(),
+        learner_threads: run.learner_threads(cores),
         eval_per_episode: eval / run.eval_episodes.max(1.0),
         other_per_episode: (run.wall - acting - update - eval).max(0.0) / e,
         bytes_per_episode,
@@ -211,7 +212,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
     let cores = std::thread::available_parallelism().map(|n| n.get() as f64).unwrap_or(1.0);
     let cal = read_run(&args.calibrate)?;
     let world = navrl::map::Map::load(&cal.cfg.env.map).with_context(|| format!("loading the map of {}", cal.dir.display()))?;
-    let costs = calibrate(&cal, world.len() as f64)?;
+    let costs = calibrate(&cal, world.len() as f64, cores)?;
     println!("calibration: {} ({} episodes, {:.1} s)", cal.dir.display(), cal.train_episodes, cal.wall);
     println!(
         "  acting {:.1} ms/episode, {:.2} updates/episode at {:.1} ms, evaluation {:.1} ms/episode, other {:.1} ms/episode, {:.0} KB/episode over a link, {:.2} GFLOP/update",
@@ -248,7 +249,7 @@ pub fn run(args: &PredictArgs) -> Result<()> {
         test_episodes: tests,
         test_splits: cal.test_splits,
     };
-    let threads = cal.learner_threads();
+    let threads = cal.learner_threads(cores);
     let batch = onpolicy_batch(&cal.cfg, 0);
     // Machines with actors evaluate as the calibration's configuration says (on the actors by default).
     let base = Machine {
