@@ -44,7 +44,7 @@ _CHOICES = {
     "appearance": ("fixed", "variants", "per_visit"),
     "goal_condition": ("reference", "random"),
     "ground": ("exact", "interpolated"),
-    "resolution": ("full", "half"),
+    "resolution": ("full", "half", "auto"),
     "success": ("below_actions", "shortest_plus"),
 }
 
@@ -90,7 +90,9 @@ def make_world(obs: str = "pooled", downsample: int | None = None, **kwargs: Any
     """Loads a world from keyword arguments (see ``ENV_KWARGS``; the rest keep the defaults of
     configs/default.toml). ``obs="full"`` shows whole views (image_height x image_width),
     ``obs="pooled"`` the network's input (views averaged over ``downsample`` x ``downsample``
-    blocks, 4 unless given)."""
+    blocks, 4 unless given). ``resolution="auto"`` (the default) shades drawn conditions at
+    half resolution where ``downsample`` is even and in full elsewhere (whole views);
+    ``"half"`` needs an even ``downsample``."""
     settings = []
     for arg, value in kwargs.items():
         if arg not in ENV_KWARGS:
@@ -109,6 +111,13 @@ def make_world(obs: str = "pooled", downsample: int | None = None, **kwargs: Any
         raise TypeError(f"downsample: expected an integer, got {type(downsample).__name__} {downsample!r}")
     elif downsample < 1:
         raise ValueError(f"downsample: expected at least 1, got {downsample}")
+    # The learner resolves "auto" by model.downsample; here the observation's downsample does.
+    resolution = kwargs.get("resolution", "auto")
+    if resolution == "half" and downsample % 2 == 1:
+        raise ValueError(f"resolution: 'half' shades one value per 2x2 pixels and needs an even downsample, got {downsample}")
+    if resolution == "auto":
+        settings = [s for s in settings if s[0] != "resolution"]
+        settings.append(("resolution", "render.resolution", _toml("resolution", "str", "half" if downsample % 2 == 0 else "full")))
     return _core.World(settings, int(downsample))
 
 

@@ -233,6 +233,16 @@ fn half_resolution_needs_an_even_downsample() {
     let mut l = ConfigLoader::new();
     l.text("[render]\nresolution = \"half\"", "ok.toml").unwrap();
     assert_eq!(l.finish().unwrap().render.resolution, crate::render::Resolution::Half);
+    // "auto", the default, is half for the even default downsample and full for an odd one.
+    use crate::render::Resolution;
+    let world = |downsample: u32| {
+        let mut l = ConfigLoader::new();
+        l.set(&format!("model.downsample={downsample}")).unwrap();
+        let c = l.finish().unwrap();
+        assert_eq!(c.render.resolution, Resolution::Auto);
+        c.world().render.resolution
+    };
+    assert_eq!((world(4), world(2), world(1), world(3)), (Resolution::Half, Resolution::Half, Resolution::Full, Resolution::Full));
 }
 
 #[test]

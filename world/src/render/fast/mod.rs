@@ -19,7 +19,16 @@
 //!
 //! Every pixel still goes through the same IEEE f32 operations in the same order, with the same
 //! library functions (`exp`, `powi`, `sqrt`), as in the reference; see `lanes.rs` for how the
-//! lane-wise code stays exact. Buffers live in a per-thread scratch, so a view allocates only the
+//! lane-wise code stays exact.
+//!
+//! Two settings trade those bytes for time under drawn conditions (the reference condition, the
+//! fixed world's, is always drawn exactly): [`GroundShading::Interpolated`] (`sparse.rs`) and
+//! [`Resolution::Half`], which runs every pass above on the same town seen through a lens of half
+//! the resolution and half the focal length (`Lens::halved`: each of its pixels looks through
+//! the middle of a 2 × 2 block, and its footprints, which the ground and the walls filter over,
+//! cover the block), then the sensor on every pixel of the full picture, each pixel's exposure
+//! and noise applied to its block's brightness. A quarter of the shading, for pictures that the
+//! network sees averaged over 4 × 4 blocks anyway. Buffers live in a per-thread scratch, so a view allocates only the
 //! reference's few small per-view lists (buildings, trees and cars in view, shadow casters).
 
 mod columns;
@@ -84,6 +93,20 @@ pub enum Resolution {
     /// noise applied to each pixel: a quarter of the shading for pictures that are seen pooled
     /// by an even factor, measured against the reference in `bench render`.
     Half,
+    /// `Half` where the pictures are seen pooled by an even factor, `Full` elsewhere
+    /// ([`Resolution::resolve`]); a renderer given it unresolved shades in full.
+    Auto,
+}
+
+impl Resolution {
+    /// This setting for pictures seen averaged over `downsample` × `downsample` blocks.
+    pub fn resolve(self, downsample: u32) -> Resolution {
+        match self {
+            Resolution::Auto if downsample % 2 == 0 => Resolution::Half,
+            Resolution::Auto => Resolution::Full,
+            set => set,
+        }
+    }
 }
 
 /// How [`FastRenderer`] shades the ground under drawn conditions (the reference condition's
@@ -166,7 +189,7 @@ impl FastRenderer {
     /// The same renderer shading drawn conditions at `resolution`.
     pub fn with_resolution(mut self, resolution: Resolution) -> FastRenderer {
         self.half = match resolution {
-            Resolution::Full => None,
+            Resolution::Full | Resolution::Auto => None,
             Resolution::Half => {
                 let half = self.reference.halved();
                 let rows = tables::rows(&half.lens);
