@@ -37,6 +37,7 @@ fn main() {
         }
     }
     cfg.validate().unwrap_or_else(|(k, m)| panic!("{k}: {m}"));
+    let cfg = cfg.for_downsample(downsample);
     let world = Arc::new(World::from_config(&cfg).expect("the world loads"));
     let writer = ObsWriter::new(&world, downsample);
     let mut env = NavEnv::with_split(world, EnvSettings::from_config(&cfg), seed, split);

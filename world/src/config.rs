@@ -40,6 +40,13 @@ struct Sections {
 }
 
 impl WorldConfig {
+    /// This configuration for pictures seen averaged over `downsample` × `downsample` blocks:
+    /// `render.resolution = "auto"` becomes half or full ([`crate::render::Resolution::resolve`]).
+    pub fn for_downsample(mut self, downsample: u32) -> WorldConfig {
+        self.render.resolution = self.render.resolution.resolve(downsample);
+        self
+    }
+
     /// The defaults of `configs/default.toml`.
     pub fn default_config() -> WorldConfig {
         let s: Sections = toml::from_str(DEFAULT_TOML).expect("configs/default.toml is valid (tested)");

@@ -347,8 +347,8 @@ impl Config {
 
     /// The sections the world is built from (`[env]`, `[render]`, `[protocol]`, the run's seed).
     pub fn world(&self) -> WorldConfig {
-        let render = RenderConfig { resolution: self.render.resolution.resolve(self.model.downsample), ..self.render.clone() };
-        WorldConfig { seed: self.run.seed, env: self.env.clone(), render, protocol: self.protocol.clone() }
+        WorldConfig { seed: self.run.seed, env: self.env.clone(), render: self.render.clone(), protocol: self.protocol.clone() }
+            .for_downsample(self.model.downsample)
     }
 
     pub fn to_toml(&self) -> String {

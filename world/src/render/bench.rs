@@ -278,6 +278,38 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
     Ok(BenchReport { map: map.source.clone(), width: w, height: h, pool: shape.downsample, lanes: super::fast::lanes_name(), rows })
 }
 
+impl BenchReport {
+    /// One table of a renderer whose pictures differ from the reference's: its times, speed-up,
+    /// differences (pictures and pooled) and exact ground share, per row.
+    fn approximation(
+        &self,
+        f: &mut std::fmt::Formatter<'_>,
+        title: &str,
+        name: &str,
+        of: impl Fn(&BenchRow) -> (&Spread, f64, &Difference, &Difference, &PassTimes),
+    ) -> std::fmt::Result {
+        let spread = |s: &Spread| format!("{:.2} [{:.2} - {:.2}]", s.median_ms, s.p10_ms, s.p90_ms);
+        let differences = |d: &Difference| format!("{:.4} {:>7.4}% {:>4}", d.mean_abs, 100.0 * d.over_8, d.max);
+        writeln!(f, "{title}")?;
+        writeln!(f, "{:<10} {:>6}  {:>24}  {:>7}  {:>24}  {:>24}  {:>6}", "conditions", "views", name, "speedup", "pictures", "pooled", "exact")?;
+        for r in &self.rows {
+            let (time, speedup, pictures, pooled, passes) = of(r);
+            writeln!(
+                f,
+                "{:<10} {:>6}  {:>24}  {:>6.2}x  {:>24}  {:>24}  {:>5.1}%",
+                r.conditions,
+                r.views,
+                spread(time),
+                speedup,
+                differences(pictures),
+                differences(pooled),
+                100.0 * passes.ground_exact_share
+            )?;
+        }
+        Ok(())
+    }
+}
+
 impl std::fmt::Display for BenchReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(f, "render benchmark: {} at {}x{}, fast renderer on {} lanes", self.map, self.width, self.height, self.lanes)?;
@@ -300,45 +332,17 @@ impl std::fmt::Display for BenchReport {
                 r.differing_views
             )?;
         }
-        let differences = |d: &Difference| format!("{:.4} {:>7.4}% {:>4}", d.mean_abs, 100.0 * d.over_8, d.max);
-        writeln!(f, "fast renderer, ground interpolated under drawn conditions (the reference condition's stays exact); against the reference: mean |d|, share off by > 8, max, in the pictures and pooled {0}x{0}; exact: share of ground pixels shaded exactly", self.pool)?;
         writeln!(
             f,
-            "{:<10} {:>6}  {:>24}  {:>7}  {:>24}  {:>24}  {:>6}",
-            "conditions", "views", "interpolated", "speedup", "pictures", "pooled", "exact"
+            "against the reference: mean |d|, share off by > 8, max, in the pictures and pooled {0}x{0}; exact: share of ground pixels shaded exactly",
+            self.pool
         )?;
-        for r in &self.rows {
-            writeln!(
-                f,
-                "{:<10} {:>6}  {:>24}  {:>6.2}x  {:>24}  {:>24}  {:>5.1}%",
-                r.conditions,
-                r.views,
-                spread(&r.interpolated),
-                r.interpolated_speedup,
-                differences(&r.interpolated_difference),
-                differences(&r.interpolated_pooled_difference),
-                100.0 * r.interpolated_passes.ground_exact_share
-            )?;
-        }
-        writeln!(f, "fast renderer, drawn conditions shaded at half resolution (ground interpolated) and the sensor applied per pixel")?;
-        writeln!(
-            f,
-            "{:<10} {:>6}  {:>24}  {:>7}  {:>24}  {:>24}  {:>6}",
-            "conditions", "views", "half resolution", "speedup", "pictures", "pooled", "exact"
-        )?;
-        for r in &self.rows {
-            writeln!(
-                f,
-                "{:<10} {:>6}  {:>24}  {:>6.2}x  {:>24}  {:>24}  {:>5.1}%",
-                r.conditions,
-                r.views,
-                spread(&r.half),
-                r.half_speedup,
-                differences(&r.half_difference),
-                differences(&r.half_pooled_difference),
-                100.0 * r.half_passes.ground_exact_share
-            )?;
-        }
+        self.approximation(f, "fast renderer, ground interpolated under drawn conditions (the reference condition's stays exact)", "interpolated", |r| {
+            (&r.interpolated, r.interpolated_speedup, &r.interpolated_difference, &r.interpolated_pooled_difference, &r.interpolated_passes)
+        })?;
+        self.approximation(f, "fast renderer, drawn conditions shaded at half resolution (ground interpolated) and the sensor applied per pixel", "half resolution", |r| {
+            (&r.half, r.half_speedup, &r.half_difference, &r.half_pooled_difference, &r.half_passes)
+        })?;
         writeln!(f, "by pass, median ms per view (exact / interpolated / half resolution); ceiling: reference / all passes of the exact renderer but the ground")?;
         writeln!(
             f,
