@@ -2,7 +2,12 @@
 //! (`charts/…`, `losses/…`, `perf/…`). The same rows go to a TensorBoard event file in the
 //! run folder: each column after the first is a scalar of that tag, at step = training
 //! episodes (see [`super::tensorboard`]).
+//!
+//! A row that cannot be written (a full disk) does not stop the run: it waits in memory, and
+//! the rows waiting are written in order before the next one, before each checkpoint and at
+//! the end, where one still waiting is an error.
 
+use std::collections::VecDeque;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -46,6 +51,9 @@ pub const COLUMNS: &[&str] = &[
 pub struct MetricsWriter {
     path: PathBuf,
     events: EventWriter,
+    /// CSV lines and TensorBoard steps not written yet, oldest first.
+    lines: VecDeque<String>,
+    scalars: VecDeque<(i64, Vec<f32>)>,
 }
 
 impl MetricsWriter {
@@ -74,21 +82,93 @@ impl MetricsWriter {
         if let Some(at) = resume_at {
             events.session_start(at as i64 + 1)?;
         }
-        Ok(MetricsWriter { path, events })
+        Ok(MetricsWriter { path, events, lines: VecDeque::new(), scalars: VecDeque::new() })
     }
 
-    pub fn append(&mut self, row: &[f64]) -> Result<()> {
+    /// Appends a row to metrics.csv and the event file, after the rows still waiting; returns
+    /// the error that keeps rows waiting, if one does (they are written at the next call).
+    pub fn append(&mut self, row: &[f64]) -> Option<anyhow::Error> {
         assert_eq!(row.len(), COLUMNS.len(), "one value per metrics column");
         let line: Vec<String> = row.iter().map(|v| if v.fract() == 0.0 && v.abs() < 1e15 { format!("{}", *v as i64) } else { format!("{v:.6}") }).collect();
-        let mut f = std::fs::OpenOptions::new().append(true).open(&self.path).with_context(|| format!("appending to {}", self.path.display()))?;
-        let before = f.metadata().with_context(|| format!("appending to {}", self.path.display()))?.len();
-        if let Err(e) = f.write_all(format!("{}\n", line.join(",")).as_bytes()).and_then(|()| f.flush()) {
-            // A full disk can take part of the row: cut it back off, so the file holds whole
-            // rows only (shortening a file needs no free space).
-            let _ = f.set_len(before);
-            return Err(e).with_context(|| format!("appending a row to {}", self.path.display()));
+        self.lines.push_back(format!("{}\n", line.join(",")));
+        self.scalars.push_back((row[0] as i64, row[1..].iter().map(|&v| v as f32).collect()));
+        self.write_waiting()
+    }
+
+    /// Rows not written yet.
+    pub fn waiting(&self) -> usize {
+        self.lines.len().max(self.scalars.len())
+    }
+
+    /// Writes the rows waiting, oldest first, until one fails; returns that failure.
+    pub fn write_waiting(&mut self) -> Option<anyhow::Error> {
+        while let Some(line) = self.lines.front() {
+            if let Err(e) = append_line(&self.path, line) {
+                return Some(e);
+            }
+            self.lines.pop_front();
         }
-        self.events.scalars(row[0] as i64, COLUMNS[1..].iter().copied().zip(row[1..].iter().map(|&v| v as f32)))?;
-        Ok(())
+        while let Some((step, values)) = self.scalars.front() {
+            if let Err(e) = self.events.scalars(*step, COLUMNS[1..].iter().copied().zip(values.iter().copied())) {
+                return Some(e.into());
+            }
+            self.scalars.pop_front();
+        }
+        None
+    }
+}
+
+/// Appends one whole line to `path`: a full disk that takes part of it has the part cut back
+/// off (shortening a file needs no free space), so the file holds whole rows only.
+fn append_line(path: &Path, line: &str) -> Result<()> {
+    let mut f = std::fs::OpenOptions::new().append(true).open(path).with_context(|| format!("appending to {}", path.display()))?;
+    let before = f.metadata().with_context(|| format!("appending to {}", path.display()))?.len();
+    if let Err(e) = f.write_all(line.as_bytes()).and_then(|()| f.flush()) {
+        let _ = f.set_len(before);
+        return Err(e).with_context(|| format!("appending a row to {}", path.display()));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(ep: f64) -> Vec<f64> {
+        let mut r = vec![0.5; COLUMNS.len()];
+        r[0] = ep;
+        r
+    }
+
+    fn episodes(dir: &Path) -> Vec<String> {
+        std::fs::read_to_string(dir.join("metrics.csv")).unwrap().lines().skip(1).map(|l| l.split(',').next().unwrap().to_string()).collect()
+    }
+
+    /// A row that cannot be written waits and is written, in order, with the next one.
+    #[test]
+    fn a_row_that_cannot_be_written_waits_for_the_next() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut m = MetricsWriter::open(tmp.path(), None).unwrap();
+        assert!(m.append(&row(100.0)).is_none());
+        // metrics.csv made unwritable: a folder where the file was.
+        let (file, aside) = (tmp.path().join("metrics.csv"), tmp.path().join("aside.csv"));
+        std::fs::rename(&file, &aside).unwrap();
+        std::fs::create_dir(&file).unwrap();
+        let e = m.append(&row(200.0)).expect("the row cannot be written");
+        assert!(format!("{e:#}").contains("metrics.csv"), "{e:#}");
+        assert_eq!(m.waiting(), 1);
+        assert!(m.append(&row(300.0)).is_some());
+        assert_eq!(m.waiting(), 2);
+        std::fs::remove_dir(&file).unwrap();
+        std::fs::rename(&aside, &file).unwrap();
+        assert_eq!(episodes(tmp.path()), ["100"]);
+        assert!(m.append(&row(400.0)).is_none());
+        assert_eq!(m.waiting(), 0);
+        assert_eq!(episodes(tmp.path()), ["100", "200", "300", "400"]);
+        // The event file has the same four steps, in order.
+        use super::super::tensorboard::{reader, Payload};
+        let files = reader::read_dir(tmp.path()).unwrap();
+        let steps: Vec<i64> = files.iter().flat_map(|(_, ev)| ev.iter()).filter(|e| matches!(e.payload, Payload::Scalars(_))).map(|e| e.step).collect();
+        assert_eq!(steps, [100, 200, 300, 400]);
     }
 }

@@ -615,6 +615,10 @@ impl Trainer {
             // A checkpoint that cannot be written (a full disk) costs only the episodes since
             // the previous one should the run stop before the next: training goes on, and the
             // next checkpoint point tries again.
+            // The rows up to the checkpoint belong in its metrics.csv (a resume keeps them).
+            if let Some(e) = self.metrics.as_mut().and_then(|m| m.write_waiting()) {
+                tracing::warn!("metrics rows still wait to be written before the checkpoint of episode {point}: {e:#}");
+            }
             if let Err(e) = self.checkpoint_at(point, evals()) {
                 tracing::warn!("could not write the checkpoint of episode {point}: {e:#}; {} still holds the previous one, training goes on and tries again at episode {}", self.run_dir.join("checkpoints").display(), self.progress.next_checkpoint);
             }
@@ -681,7 +685,10 @@ impl Trainer {
         let at = row.at;
         let mut values = vec![at as f64, r.mean_return, r.success_rate, r.mean_length, r.mean_entropy];
         values.extend(row.tail);
-        self.metrics.as_mut().expect("open_metrics is called before training").append(&values)?;
+        let metrics = self.metrics.as_mut().expect("open_metrics is called before training");
+        if let Some(e) = metrics.append(&values) {
+            tracing::warn!("{} rows of metrics wait to be written (the one of episode {at} included): {e:#}; training goes on and writes them before the next row", metrics.waiting());
+        }
         self.best_eval_success = self.best_eval_success.max(r.success_rate);
         self.last_eval = Some(EvalSnapshot { success: r.success_rate, mean_return: r.mean_return });
         tracing::info!(
@@ -776,6 +783,11 @@ impl Trainer {
         }
         if let Some((_, d)) = &unseen_goals {
             draws.insert("test_unseen_goals".to_string(), d.to_json(map));
+        }
+        if let Some(m) = self.metrics.as_mut() {
+            if let Some(e) = m.write_waiting() {
+                return Err(e.context(format!("{} rows of metrics could not be written", m.waiting())));
+            }
         }
         // As at the periodic points, a full disk costs the final checkpoint, not the results.
         if let Err(e) = self.checkpoint(None) {
