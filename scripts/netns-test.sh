@@ -138,12 +138,13 @@ pids+=("$learner")
 json() {  # json FILE EXPR: evaluates a Python expression over the file's object `j`
   python3 -c 'import json,sys; j=json.load(open(sys.argv[1])); r=eval(sys.argv[2]); print(int(r) if isinstance(r,bool) else r)' "$1" "$2"
 }
-crossed() {  # 0 until the file holds a count (it is rewritten while we read it)
+bridge_count() {  # bridge_count EXPR: a count in the learner's bridge.json, 0 until the file holds it (it is rewritten while we read it)
   local n
-  n=$(json "$work/learner/bridge.json" 'j["trajectories"]' 2>/dev/null) || n=0
+  n=$(json "$work/learner/bridge.json" "$1" 2>/dev/null) || n=0
   [[ $n =~ ^[0-9]+$ ]] || n=0
   echo "$n"
 }
+crossed() { bridge_count 'j["trajectories"]'; }
 wait_crossed() {  # wait until more than $1 trajectories crossed: 1 on a timeout, 2 when the learner ended first
   local t=0
   while (($(crossed) <= $1)); do
@@ -176,12 +177,7 @@ if ((intruders)); then
   pids+=("$intruder")
   # Its 20 forgeries under its own key must all reach the learner's bridge before the run ends,
   # or the count checked below says only how far they got.
-  refused_outside() {
-    local n
-    n=$(json "$work/learner/bridge.json" "j['refused_by_host']['intruder']['outside_range']" 2>/dev/null) || n=0
-    [[ $n =~ ^[0-9]+$ ]] || n=0
-    echo "$n"
-  }
+  refused_outside() { bridge_count "j['refused_by_host']['intruder']['outside_range']"; }
   t=0
   while (($(refused_outside) < 20)); do
     if ! kill -0 "$learner" 2>/dev/null; then

@@ -111,13 +111,9 @@ def make_world(obs: str = "pooled", downsample: int | None = None, **kwargs: Any
         raise TypeError(f"downsample: expected an integer, got {type(downsample).__name__} {downsample!r}")
     elif downsample < 1:
         raise ValueError(f"downsample: expected at least 1, got {downsample}")
-    # The learner resolves "auto" by model.downsample; here the observation's downsample does.
-    resolution = kwargs.get("resolution", "auto")
-    if resolution == "half" and downsample % 2 == 1:
+    # "auto" is resolved by the observation's downsample in the world (`for_downsample`).
+    if kwargs.get("resolution") == "half" and downsample % 2 == 1:
         raise ValueError(f"resolution: 'half' shades one value per 2x2 pixels and needs an even downsample, got {downsample}")
-    if resolution == "auto":
-        settings = [s for s in settings if s[0] != "resolution"]
-        settings.append(("resolution", "render.resolution", _toml("resolution", "str", "half" if downsample % 2 == 0 else "full")))
     return _core.World(settings, int(downsample))
 
 

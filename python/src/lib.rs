@@ -68,7 +68,7 @@ impl World {
         if downsample < 1 || downsample > most.max(1) {
             return Err(PyValueError::new_err(format!("downsample: must be 1..={} for {h}x{w} views, got {downsample}", most.max(1))));
         }
-        // The package passes "auto" resolved already; a world made without it still matches.
+        // `render.resolution = "auto"` follows the observation's downsample.
         let cfg = cfg.for_downsample(downsample);
         let c = cfg.clone();
         let world = py.detach(move || guarded("loading the world", || RustWorld::from_config(&c).map_err(|e| PyValueError::new_err(format!("map: {e}")))))?;

@@ -123,8 +123,7 @@ impl World {
         // One town for every changing picture: the variants rendered now, or per_visit's at
         // every step (the fixed world's views are rendered above).
         let changing = appearance.mode != crate::config::AppearanceMode::Fixed;
-        let renderer =
-            map.geometry.as_ref().filter(|_| changing).map(|g| {
+        let renderer = map.geometry.as_ref().filter(|_| changing).map(|g| {
             crate::render::FastRenderer::new(g, &settings).with_ground(cfg.render.ground).with_resolution(cfg.render.resolution)
         });
         let rendered = map.nodes.iter().filter(|n| matches!(n.view, crate::map::ViewSource::Rendered)).count();

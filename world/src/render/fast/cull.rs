@@ -48,9 +48,8 @@ pub(crate) fn columns(b: &Building, pos: Vec2, fwd: Vec2, right: Vec2, focal: f3
         hi = hi.max(u);
     }
     // Column x looks along u = (x + 0.5 - centre_x) / focal.
-    let half = centre_x;
-    let x0 = (lo * focal + half - 0.5 - MARGIN_COLUMNS).floor();
-    let x1 = (hi * focal + half - 0.5 + MARGIN_COLUMNS).ceil();
+    let x0 = (lo * focal + centre_x - 0.5 - MARGIN_COLUMNS).floor();
+    let x1 = (hi * focal + centre_x - 0.5 + MARGIN_COLUMNS).ceil();
     if !(x0 <= x1) || x1 < 0.0 || x0 > (width as f32 - 1.0) {
         // Not a number means something degenerate: keep every column rather than guess.
         return if x0.is_nan() || x1.is_nan() { Some((0, width.saturating_sub(1))) } else { None };
@@ -133,9 +132,9 @@ pub(crate) fn circle_columns(centre: Vec2, r: f32, pos: Vec2, fwd: Vec2, right: 
     }
     let u_lo = if lo <= -FRAC_PI_2 + 1e-6 { f64::NEG_INFINITY } else { lo.tan() };
     let u_hi = if hi >= FRAC_PI_2 - 1e-6 { f64::INFINITY } else { hi.tan() };
-    let half = f64::from(centre_x);
-    let x0 = (u_lo * f64::from(focal) + half - 0.5 - CIRCLE_MARGIN_COLUMNS).floor();
-    let x1 = (u_hi * f64::from(focal) + half - 0.5 + CIRCLE_MARGIN_COLUMNS).ceil();
+    let centre_x = f64::from(centre_x);
+    let x0 = (u_lo * f64::from(focal) + centre_x - 0.5 - CIRCLE_MARGIN_COLUMNS).floor();
+    let x1 = (u_hi * f64::from(focal) + centre_x - 0.5 + CIRCLE_MARGIN_COLUMNS).ceil();
     if x0.is_nan() || x1.is_nan() {
         return all;
     }

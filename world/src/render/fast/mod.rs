@@ -19,7 +19,8 @@
 //!
 //! Every pixel still goes through the same IEEE f32 operations in the same order, with the same
 //! library functions (`exp`, `powi`, `sqrt`), as in the reference; see `lanes.rs` for how the
-//! lane-wise code stays exact.
+//! lane-wise code stays exact. Buffers live in a per-thread scratch, so a view allocates only the
+//! reference's few small per-view lists (buildings, trees and cars in view, shadow casters).
 //!
 //! Two settings trade those bytes for time under drawn conditions (the reference condition, the
 //! fixed world's, is always drawn exactly): [`GroundShading::Interpolated`] (`sparse.rs`) and
@@ -28,8 +29,7 @@
 //! the middle of a 2 × 2 block, and its footprints, which the ground and the walls filter over,
 //! cover the block), then the sensor on every pixel of the full picture, each pixel's exposure
 //! and noise applied to its block's brightness. A quarter of the shading, for pictures that the
-//! network sees averaged over 4 × 4 blocks anyway. Buffers live in a per-thread scratch, so a view allocates only the
-//! reference's few small per-view lists (buildings, trees and cars in view, shadow casters).
+//! network sees averaged over 4 × 4 blocks anyway.
 
 mod columns;
 mod cull;
@@ -261,9 +261,10 @@ impl FastRenderer {
     fn render_with<C: Clock>(&self, s: &mut Scratch, pose: &CameraPose, condition: &Condition, out: &mut [u8], wide: bool, clock: &mut C) {
         let (ow, oh) = self.size();
         assert_eq!(out.len(), ow as usize * oh as usize, "render_into needs width * height bytes");
-        let (r, rows) = match &self.half {
-            Some((half, rows)) if *condition != Condition::reference() => (half, &rows[..]),
-            _ => (&self.reference, &self.rows[..]),
+        // The interpolated ground's exact pixels keep their distance in the full picture.
+        let (r, rows, spacing) = match &self.half {
+            Some((half, rows)) if *condition != Condition::reference() => (half, &rows[..], sparse::HALF_SPACING),
+            _ => (&self.reference, &self.rows[..], sparse::SPACING),
         };
         let lens = &r.lens;
         let (w, h) = (lens.width as usize, lens.height as usize);
@@ -279,9 +280,7 @@ impl FastRenderer {
         let town = Town { roads: &r.roads, scene: &r.scene, slots: &r.slots, seed: r.seed };
         let view = View::new(town, lens, &camera, &light, condition);
         let sensor = Sensor::of(condition);
-        let halved = !std::ptr::eq(r, &self.reference);
-        let sparse = (self.ground == GroundShading::Interpolated && *condition != Condition::reference())
-            .then_some(if halved { sparse::HALF_SPACING } else { sparse::SPACING });
+        let sparse = (self.ground == GroundShading::Interpolated && *condition != Condition::reference()).then_some(spacing);
         clock.add(|t| &mut t.setup_ms, started);
         #[cfg(target_arch = "x86_64")]
         if wide {

@@ -221,7 +221,7 @@ fn half_resolution_keeps_the_reference_condition_and_stays_close_pooled() {
     println!("half resolution over {} drawn views: mean |d| {mean:.4} in the pictures, {pooled_mean:.4} pooled 4x4", poses.len());
     assert!(noisy_blocks > poses.len() * 1000, "only {noisy_blocks} pairs of neighbours differ: is the noise per pixel?");
     // Shading a quarter of the pixels moves edges by up to a pixel: the pictures differ (bench
-    // render measures 1.4-2.3 grey levels), what the network sees pooled much less.
+    // render measures 1.4-2.4 grey levels), what the network sees pooled much less.
     assert!(mean > 0.5, "mean absolute difference {mean}: is the view shaded at half resolution?");
     assert!(pooled_mean < 1.0, "pooled mean absolute difference {pooled_mean} grey levels");
 }
