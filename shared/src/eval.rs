@@ -179,7 +179,7 @@ pub fn evaluate(net: &Network, world: &Arc<World>, env: EnvSettings, s: EvalSett
             let mut keyed = |shown: &Shown| -> u64 {
                 match shown {
                     Shown::Stored(v) => *v as u64,
-                    Shown::Fresh(_) => {
+                    Shown::Fresh { .. } => {
                         fresh_key -= 1;
                         fresh_key
                     }

@@ -15,6 +15,10 @@ pub struct WorldConfig {
     pub env: EnvConfig,
     pub render: RenderConfig,
     pub protocol: ProtocolConfig,
+    /// The factor the pictures drawn at each visit (`env.appearance = "per_visit"`) are pooled
+    /// by as they are drawn, when only their pooled form is ever seen: 1 keeps them whole.
+    /// [`Self::for_downsample`] sets it; it is not a key of the TOML.
+    pub pool: u32,
 }
 
 /// Why a world configuration could not be read or changed.
@@ -41,9 +45,11 @@ struct Sections {
 
 impl WorldConfig {
     /// This configuration for pictures seen averaged over `downsample` × `downsample` blocks:
-    /// `render.resolution = "auto"` becomes half or full ([`crate::render::Resolution::resolve`]).
+    /// `render.resolution = "auto"` becomes half or full ([`crate::render::Resolution::resolve`]),
+    /// and the pictures drawn at each visit are made pooled ([`Self::pool`]).
     pub fn for_downsample(mut self, downsample: u32) -> WorldConfig {
         self.render.resolution = self.render.resolution.resolve(downsample);
+        self.pool = downsample.max(1);
         self
     }
 
@@ -51,7 +57,7 @@ impl WorldConfig {
     pub fn default_config() -> WorldConfig {
         let s: Sections = toml::from_str(DEFAULT_TOML).expect("configs/default.toml is valid (tested)");
         let seed = s.run.get("seed").and_then(|v| v.as_integer()).expect("run.seed is an integer") as u64;
-        WorldConfig { seed, env: s.env, render: s.render, protocol: s.protocol }
+        WorldConfig { seed, env: s.env, render: s.render, protocol: s.protocol, pool: 1 }
     }
 
     /// Sets one `section.key=value` (`env.appearance=per_visit`, `run.seed=3`); a value that is

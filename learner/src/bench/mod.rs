@@ -170,17 +170,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 Some(if drawn { d.mean_abs < 1.0 } else { d.max == 0 }),
             );
             rep.row(format!("  the same pooled {0}x{0}", r.pool), differences(&row.interpolated_pooled_difference), "", None);
-            rep.row("  fast renderer, half resolution (ground interpolated)", spread(&row.half), "", None);
+            rep.row(format!("  fast renderer, half resolution (ground interpolated), only the view pooled {0}x{0} written", r.pool), spread(&row.half), "", None);
             let (target, met) = if drawn { (">= 7x", Some(row.half_speedup >= 7.0)) } else { ("", None) };
             rep.row("  speed-up of the fast renderer, half resolution", format!("{:.2}x", row.half_speedup), target, met);
-            rep.row("  its pictures against the reference's", differences(&row.half_difference), "", None);
             let hp = &row.half_pooled_difference;
             rep.row(
-                format!("  the same pooled {0}x{0} (what the network sees)", r.pool),
+                format!("  its pooled {0}x{0} bytes against the reference's pooled (what the network sees)", r.pool),
                 differences(hp),
                 if drawn { "< 1 grey level" } else { "0" },
                 Some(if drawn { hp.mean_abs < 1.0 } else { hp.max == 0 }),
             );
+            rep.row("  the whole picture it would give, against the reference's", differences(&row.half_difference), "", None);
             let p = &row.passes;
             rep.row(
                 "  fast by pass: setup / columns / sky / ground / objects / sensor",

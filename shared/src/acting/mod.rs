@@ -129,7 +129,11 @@ pub struct Actor<B> {
 pub(crate) fn fresh_input(inputs: &NodeInputs, shown: &Shown, pixels: &[u8]) -> Option<ViewInput> {
     match shown {
         Shown::Stored(_) => None,
-        Shown::Fresh(_) => Some(ViewInput::of(inputs.shape(), pixels)),
+        Shown::Fresh { pooled: 1, .. } => Some(ViewInput::of(inputs.shape(), pixels)),
+        Shown::Fresh { pooled, .. } => {
+            assert_eq!(*pooled, inputs.shape().downsample, "the world draws its pictures pooled by the network's downsample (Config::world)");
+            Some(ViewInput::of_pooled(pixels))
+        }
     }
 }
 
@@ -143,8 +147,8 @@ pub(crate) enum InputOf<'a> {
 pub(crate) fn input_of<'a>(shown: &Shown, fresh: &'a Option<ViewInput>) -> InputOf<'a> {
     match (shown, fresh) {
         (Shown::Stored(i), _) => InputOf::Stored(*i),
-        (Shown::Fresh(_), Some(x)) => InputOf::Fresh(x),
-        (Shown::Fresh(_), None) => unreachable!("fresh pictures get their input when shown"),
+        (Shown::Fresh { .. }, Some(x)) => InputOf::Fresh(x),
+        (Shown::Fresh { .. }, None) => unreachable!("fresh pictures get their input when shown"),
     }
 }
 

@@ -347,7 +347,7 @@ impl Config {
 
     /// The sections the world is built from (`[env]`, `[render]`, `[protocol]`, the run's seed).
     pub fn world(&self) -> WorldConfig {
-        WorldConfig { seed: self.run.seed, env: self.env.clone(), render: self.render.clone(), protocol: self.protocol.clone() }
+        WorldConfig { seed: self.run.seed, env: self.env.clone(), render: self.render.clone(), protocol: self.protocol.clone(), pool: 1 }
             .for_downsample(self.model.downsample)
     }
 

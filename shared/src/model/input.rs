@@ -29,6 +29,11 @@ impl ViewInput {
         let values = pooled.iter().map(|&q| dequantize(q)).collect();
         ViewInput { pooled, values }
     }
+
+    /// The input of a picture drawn pooled already ([`navworld::env::Shown::Fresh`]).
+    pub fn of_pooled(pooled: &[u8]) -> ViewInput {
+        ViewInput { pooled: pooled.to_vec(), values: pooled.iter().map(|&q| dequantize(q)).collect() }
+    }
 }
 
 /// The network inputs of a map's node views, computed once: pooled bytes and values.

@@ -73,8 +73,9 @@ impl Split {
 pub enum Shown {
     /// A stored view of the world, by index.
     Stored(usize),
-    /// A picture rendered for this visit only.
-    Fresh(Arc<Vec<u8>>),
+    /// A picture rendered for this visit only: its bytes, pooled by `pooled` as they were drawn
+    /// (1: the whole picture; else only its pooled form exists, [`crate::pooled::pool`]'s bytes).
+    Fresh { bytes: Arc<Vec<u8>>, pooled: u32 },
 }
 
 /// The condition a picture was drawn under (`None` family: the reference condition).
@@ -101,6 +102,8 @@ pub struct Appearance {
     pub(crate) renderer: Option<FastRenderer>,
     width: u32,
     height: u32,
+    /// The factor fresh pictures are pooled by as they are drawn ([`WorldConfig::pool`]).
+    pool: u32,
 }
 
 impl std::fmt::Debug for Appearance {
@@ -123,6 +126,7 @@ impl Appearance {
             renderer: None,
             width: 0,
             height: 0,
+            pool: 1,
         }
     }
 
@@ -145,7 +149,13 @@ impl Appearance {
             renderer: None,
             width: cfg.env.image_width,
             height: cfg.env.image_height,
+            pool: cfg.pool.max(1),
         }
+    }
+
+    /// The factor fresh pictures are pooled by as they are drawn (1: whole pictures).
+    pub fn pool(&self) -> u32 {
+        self.pool
     }
 
     fn families(&self, c: Conditions) -> &[Family] {
@@ -219,9 +229,10 @@ impl Appearance {
                     return reference;
                 };
                 let cond = Condition::draw(seed, self.families(c));
-                let img = crate::stage!("render", renderer.render(&pose, &cond));
-                debug_assert_eq!(img.dimensions(), (self.width, self.height));
-                (Shown::Fresh(Arc::new(img.into_raw())), Drawn { family: cond.family, seed })
+                let (w, h, k) = (self.width, self.height, self.pool);
+                let mut bytes = vec![0u8; ((w / k) * (h / k)) as usize];
+                crate::stage!("render", renderer.render_pooled(&pose, &cond, k, &mut bytes));
+                (Shown::Fresh { bytes: Arc::new(bytes), pooled: k }, Drawn { family: cond.family, seed })
             }
         }
     }

@@ -37,12 +37,17 @@ impl ObsWriter {
         self.len() == 0
     }
 
-    /// Writes the picture `shown` (whose pixels are `pixels`) into `out`.
+    /// Writes the picture `shown` (whose bytes are `pixels`) into `out`.
     pub fn write(&self, shown: &Shown, pixels: &[u8], out: &mut [u8]) {
-        match shown {
+        match *shown {
             Shown::Stored(i) if self.shape.downsample > 1 => out.copy_from_slice(&self.stored[i * self.len()..][..self.len()]),
-            _ if self.shape.downsample == 1 => out.copy_from_slice(pixels),
-            _ => pool(self.shape, pixels, out),
+            Shown::Fresh { pooled, .. } if pooled == self.shape.downsample => out.copy_from_slice(pixels),
+            Shown::Fresh { pooled, .. } => {
+                assert_eq!(pooled, 1, "a world drawing pictures pooled by {pooled} observed pooled by {}", self.shape.downsample);
+                pool(self.shape, pixels, out)
+            }
+            Shown::Stored(_) if self.shape.downsample == 1 => out.copy_from_slice(pixels),
+            Shown::Stored(_) => pool(self.shape, pixels, out),
         }
     }
 

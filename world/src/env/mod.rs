@@ -181,8 +181,9 @@ impl World {
     }
 }
 
-/// What one observation shows: the current view and the goal view (u8, `height x width`).
-/// The node indices are there for logging and route drawing; the agent sees only pixels.
+/// What one observation shows: the current view and the goal view (u8, `height x width`, or
+/// pooled where [`Shown::Fresh`] says so). The node indices are there for logging and route
+/// drawing; the agent sees only pixels.
 #[derive(Clone, Debug)]
 pub struct Observation {
     pub node: usize,
@@ -193,16 +194,18 @@ pub struct Observation {
 }
 
 impl Observation {
+    /// The bytes of the current picture: a stored view whole, a fresh one as it was drawn.
     pub fn state_view(&self) -> &[u8] {
         self.pixels(&self.state)
     }
+    /// The bytes of the goal's picture, as [`Self::state_view`]'s.
     pub fn goal_view(&self) -> &[u8] {
         self.pixels(&self.goal_shown)
     }
     fn pixels<'a>(&'a self, s: &'a Shown) -> &'a [u8] {
         match s {
             Shown::Stored(i) => self.world.views.view(*i),
-            Shown::Fresh(p) => p,
+            Shown::Fresh { bytes, .. } => bytes,
         }
     }
 }

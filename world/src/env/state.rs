@@ -80,9 +80,22 @@ impl NavEnv {
                 if p.len() != want {
                     return Err(Reader::mismatch(field, format!("a picture of {} bytes, but this world's pictures have {want} (another env.image_height/env.image_width?)", p.len())));
                 }
-                Ok(Shown::Fresh(Arc::new(p.to_vec())))
+                Ok(Shown::Fresh { bytes: Arc::new(p.to_vec()), pooled: 1 })
             }
-            x => Err(Reader::mismatch(field, format!("picture kind {x}, expected 0 (stored) or 1 (rendered)"))),
+            2 => {
+                let k = r.u32(field)?;
+                let p = r.bytes(field)?;
+                let pool = self.world.appearance.pool();
+                if k != pool {
+                    return Err(Reader::mismatch(field, format!("a picture pooled by {k}, but this world draws its pictures pooled by {pool} (another model.downsample?)")));
+                }
+                let (w, h) = (self.world.views.width / k, self.world.views.height / k);
+                if p.len() != (w * h) as usize {
+                    return Err(Reader::mismatch(field, format!("a pooled picture of {} bytes, but this world's have {} (another env.image_height/env.image_width?)", p.len(), w * h)));
+                }
+                Ok(Shown::Fresh { bytes: Arc::new(p.to_vec()), pooled: k })
+            }
+            x => Err(Reader::mismatch(field, format!("picture kind {x}, expected 0 (stored), 1 (rendered) or 2 (rendered, pooled)"))),
         }
     }
 }
@@ -93,9 +106,14 @@ fn save_shown(w: &mut Writer, s: &Shown) {
             w.u8(0);
             w.u64(*i as u64);
         }
-        Shown::Fresh(p) => {
+        Shown::Fresh { bytes, pooled: 1 } => {
             w.u8(1);
-            w.bytes(p);
+            w.bytes(bytes);
+        }
+        Shown::Fresh { bytes, pooled } => {
+            w.u8(2);
+            w.u32(*pooled);
+            w.bytes(bytes);
         }
     }
 }
@@ -126,12 +144,18 @@ mod tests {
 
     /// A world on the rendered example map, 16x43 pictures.
     fn world_of(sets: &[&str]) -> (Arc<World>, EnvSettings) {
+        pooled_world_of(sets, 1)
+    }
+
+    /// [`world_of`] for pictures seen pooled by `downsample` ([`WorldConfig::for_downsample`]).
+    fn pooled_world_of(sets: &[&str], downsample: u32) -> (Arc<World>, EnvSettings) {
         let mut cfg = WorldConfig::default_config();
         let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/example/two_blocks_planner.txt");
         cfg.set(&format!("env.map={}", map.display())).unwrap();
         for kv in ["env.image_height=16", "env.image_width=43", "env.max_episode_steps=12"].iter().chain(sets) {
             cfg.set(kv).unwrap();
         }
+        let cfg = cfg.for_downsample(downsample);
         (Arc::new(World::from_config(&cfg).unwrap()), EnvSettings::from_config(&cfg))
     }
 
@@ -143,7 +167,7 @@ mod tests {
             a.reset(None);
             walk(&mut a, 7);
             if !sets.is_empty() {
-                assert!(matches!(a.current().state, Shown::Fresh(_)) && matches!(a.current().goal_shown, Shown::Fresh(_)), "per_visit pictures are rendered");
+                assert!(matches!(a.current().state, Shown::Fresh { .. }) && matches!(a.current().goal_shown, Shown::Fresh { .. }), "per_visit pictures are rendered");
             }
             let mut w = Writer::new(b"ENVSTATE", 1);
             a.save_state(&mut w);
@@ -169,5 +193,25 @@ mod tests {
         let mut b = NavEnv::new(other, settings, 1);
         let err = b.load_state(&mut Reader::open(&w.bytes, b"ENVSTATE", 1).unwrap()).unwrap_err().to_string();
         assert!(err.starts_with("environment goal picture: a picture of") && err.contains("env.image_height"), "{err}");
+    }
+
+    #[test]
+    fn a_pooling_worlds_pictures_are_saved_pooled_and_restored_only_into_a_world_pooling_alike() {
+        let sets = ["env.appearance=per_visit", "env.goal_condition=random"];
+        let (world, settings) = pooled_world_of(&sets, 2);
+        let mut a = NavEnv::new(world.clone(), settings, 5);
+        a.reset(None);
+        walk(&mut a, 5);
+        assert!(matches!(a.current().state, Shown::Fresh { pooled: 2, .. }), "{:?}", a.current().state);
+        assert_eq!(a.current().state_view().len(), (16 / 2) * (43 / 2));
+        let mut w = Writer::new(b"ENVSTATE", 1);
+        a.save_state(&mut w);
+        let mut b = NavEnv::new(world, settings, 77);
+        b.load_state(&mut Reader::open(&w.bytes, b"ENVSTATE", 1).unwrap()).unwrap();
+        assert_eq!(walk(&mut a, 30), walk(&mut b, 30), "the same steps, pooled pictures and rewards");
+        let (other, settings) = pooled_world_of(&sets, 4);
+        let mut c = NavEnv::new(other, settings, 1);
+        let err = c.load_state(&mut Reader::open(&w.bytes, b"ENVSTATE", 1).unwrap()).unwrap_err().to_string();
+        assert!(err.contains("pooled by 2, but this world draws its pictures pooled by 4"), "{err}");
     }
 }

@@ -160,7 +160,7 @@ fn settings() -> EnvSettings {
 fn stored(s: &Shown) -> usize {
     match s {
         Shown::Stored(i) => *i,
-        Shown::Fresh(_) => panic!("a stored picture was expected"),
+        Shown::Fresh { .. } => panic!("a stored picture was expected"),
     }
 }
 

@@ -6,8 +6,10 @@
 //! its own and the order rotating from view to view, so drift in the machine's speed (other
 //! work on shared cores) falls on all three alike. The exact fast pictures are compared with the
 //! reference's byte for byte, the interpolated ones measured against them (mean absolute grey
-//! level, share of pixels off by more than 8). Separately timed renders of each view split both
-//! fast renderers' time by pass.
+//! level, share of pixels off by more than 8). The half-resolution renderer is timed as a world
+//! seen pooled runs it, writing only the pooled view ([`FastRenderer::render_pooled`]), and its
+//! pooled bytes are measured against the reference's pooled. Separately timed renders of each
+//! view split the fast renderers' time by pass.
 
 use std::time::Instant;
 
@@ -82,8 +84,9 @@ pub struct BenchRow {
     /// The same pictures pooled by [`BenchOptions::pool`], against the reference's pooled.
     pub interpolated_pooled_difference: Difference,
     /// The fast renderer shading drawn conditions at [`Resolution::Half`] (its ground
-    /// interpolated): times, by pass, and its pictures against the reference's, whole and
-    /// pooled.
+    /// interpolated) and writing only the view pooled by [`BenchOptions::pool`], as a world seen
+    /// pooled draws it: times, by pass, that pooled view against the reference's pooled, and the
+    /// whole picture it would give against the reference's.
     pub half: Spread,
     pub half_speedup: f64,
     pub half_passes: PassTimes,
@@ -183,6 +186,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
     let mut out_sparse = out.clone();
     let mut out_half = out.clone();
     let (mut pooled_want, mut pooled_got) = (vec![0u8; shape.input_len()], vec![0u8; shape.input_len()]);
+    let mut pooled_half = pooled_got.clone();
     let kinds: Vec<Option<Family>> = std::iter::once(None).chain(Family::ALL.map(Some)).collect();
     let mut rows = Vec::new();
     // One untimed view of each renderer first, so none pays for warming caches and scratch.
@@ -190,7 +194,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
     let _ = fast.reference().render(&poses[0], &warm);
     fast.render_into(&poses[0], &warm, &mut out);
     sparse.render_into(&poses[0], &Condition::draw(1, &[Family::Clear]), &mut out_sparse);
-    half.render_into(&poses[0], &Condition::draw(1, &[Family::Clear]), &mut out_half);
+    half.render_pooled(&poses[0], &Condition::draw(1, &[Family::Clear]), shape.downsample, &mut pooled_half);
     for kind in kinds {
         let (mut reference_ms, mut fast_ms, mut sparse_ms, mut half_ms, mut differing) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), 0);
         let (mut passes, mut sparse_passes, mut half_passes): (Vec<PassTimes>, Vec<PassTimes>, Vec<PassTimes>) = (Vec::new(), Vec::new(), Vec::new());
@@ -221,8 +225,9 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
                         f_sparse = t.elapsed().as_secs_f64() * 1e3;
                     }
                     _ => {
-                        half.render_into(pose, &condition, &mut out_half);
-                        std::hint::black_box(&out_half);
+                        // What a world seen pooled draws: only the pooled view.
+                        half.render_pooled(pose, &condition, shape.downsample, &mut pooled_half);
+                        std::hint::black_box(&pooled_half);
                         f_half = t.elapsed().as_secs_f64() * 1e3;
                     }
                 }
@@ -232,14 +237,15 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, MapError> {
             passes.push(fast.render_timed(pose, &condition, &mut out));
             differing += usize::from(untimed_differs || img.as_raw() != &out);
             difference.add(img.as_raw(), &out_sparse);
-            half_difference.add(img.as_raw(), &out_half);
             pool(shape, img.as_raw(), &mut pooled_want);
             pool(shape, &out_sparse, &mut pooled_got);
             pooled_difference.add(&pooled_want, &pooled_got);
-            pool(shape, &out_half, &mut pooled_got);
-            half_pooled_difference.add(&pooled_want, &pooled_got);
+            half_pooled_difference.add(&pooled_want, &pooled_half);
+            // The whole half-resolution picture, which no run draws, for its own difference.
+            half.render_into(pose, &condition, &mut out_half);
+            half_difference.add(img.as_raw(), &out_half);
             sparse_passes.push(sparse.render_timed(pose, &condition, &mut out_sparse));
-            half_passes.push(half.render_timed(pose, &condition, &mut out_half));
+            half_passes.push(half.render_pooled_timed(pose, &condition, shape.downsample, &mut pooled_half));
             reference_ms.push(r);
             fast_ms.push(f);
             sparse_ms.push(f_sparse);
@@ -340,7 +346,7 @@ impl std::fmt::Display for BenchReport {
         self.approximation(f, "fast renderer, ground interpolated under drawn conditions (the reference condition's stays exact)", "interpolated", |r| {
             (&r.interpolated, r.interpolated_speedup, &r.interpolated_difference, &r.interpolated_pooled_difference, &r.interpolated_passes)
         })?;
-        self.approximation(f, "fast renderer, drawn conditions shaded at half resolution (ground interpolated) and the sensor applied per pixel", "half resolution", |r| {
+        self.approximation(f, &format!("fast renderer, drawn conditions shaded at half resolution (ground interpolated), the sensor applied per pixel and only the view pooled {0}x{0} written (timed, and its pooled difference); pictures: the whole picture it would give", self.pool), "half resolution", |r| {
             (&r.half, r.half_speedup, &r.half_difference, &r.half_pooled_difference, &r.half_passes)
         })?;
         writeln!(f, "by pass, median ms per view (exact / interpolated / half resolution); ceiling: reference / all passes of the exact renderer but the ground")?;

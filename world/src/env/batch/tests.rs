@@ -100,3 +100,38 @@ fn pooled_stored_views_equal_pooling_the_pixels() {
     assert_eq!(cached, pooled);
     assert_eq!(writer.len(), (32 / 4) * (80 / 4));
 }
+
+#[test]
+fn a_world_drawing_its_pictures_pooled_shows_the_pooled_bytes_of_a_whole_picture_world() {
+    // The same resolution both ways: only where pooling happens differs.
+    for resolution in ["full", "half"] {
+        let mut cfg = WorldConfig::default_config();
+        for kv in ["env.image_height=32", "env.image_width=80", "env.appearance=per_visit", "env.goal_condition=random", "env.max_episode_steps=6"] {
+            cfg.set(kv).unwrap();
+        }
+        cfg.set(&format!("render.resolution={resolution}")).unwrap();
+        let whole = Arc::new(World::from_config(&cfg).unwrap());
+        let pooling = Arc::new(World::from_config(&cfg.clone().for_downsample(4)).unwrap());
+        let settings = EnvSettings::from_config(&cfg);
+        let (wa, wb) = (ObsWriter::new(&whole, 4), ObsWriter::new(&pooling, 4));
+        let (mut a, mut b) = (NavEnv::new(whole, settings, 21), NavEnv::new(pooling, settings, 21));
+        let (mut oa, mut ob) = (a.reset(None), b.reset(None));
+        let mut fresh = 0;
+        for i in 0..40 {
+            let (mut va, mut ga, mut vb, mut gb) = (vec![0u8; wa.len()], vec![0u8; wa.len()], vec![1u8; wb.len()], vec![1u8; wb.len()]);
+            wa.write_obs(&oa, &mut va, &mut ga);
+            wb.write_obs(&ob, &mut vb, &mut gb);
+            assert_eq!((va, ga), (vb, gb), "{resolution}: step {i}");
+            if let Shown::Fresh { bytes, pooled } = &ob.state {
+                assert_eq!((*pooled, bytes.len()), (4, wb.len()), "only the pooled picture is drawn");
+                assert!(matches!(oa.state, Shown::Fresh { pooled: 1, .. }));
+                fresh += 1;
+            }
+            let action = Action::from_index(i % 3).unwrap();
+            let (sa, sb) = (a.step(action), b.step(action));
+            assert_eq!((sa.reward, sa.terminated, sa.truncated), (sb.reward, sb.terminated, sb.truncated));
+            (oa, ob) = if sa.terminated || sa.truncated { (a.reset(None), b.reset(None)) } else { (sa.obs, sb.obs) };
+        }
+        assert!(fresh > 20, "{resolution}: {fresh} fresh pictures");
+    }
+}

@@ -30,6 +30,10 @@
 //! cover the block), then the sensor on every pixel of the full picture, each pixel's exposure
 //! and noise applied to its block's brightness. A quarter of the shading, for pictures that the
 //! network sees averaged over 4 × 4 blocks anyway.
+//!
+//! [`FastRenderer::render_pooled`] writes only those blocks' bytes: the sensor runs a row of the
+//! picture at a time into a row of bytes that is added into the blocks' column sums, so a world
+//! whose pictures are only ever seen pooled never makes the whole picture.
 
 mod columns;
 mod cull;
@@ -145,6 +149,9 @@ pub(crate) struct Scratch {
     list: Vec<usize>,
     /// One output row's values, when the view was shaded at half resolution.
     row: Vec<f32>,
+    /// One output row's bytes and its columns' sums, when only the pooled view is written.
+    bytes: Vec<u8>,
+    sums: Vec<u32>,
     /// One column's values, for walls and for cars and trees.
     col_value: Vec<f32>,
     col_depth: Vec<f32>,
@@ -239,7 +246,16 @@ impl FastRenderer {
 
     /// Renders into `out`, `width * height` bytes, row-major (the bytes of [`Self::render`]).
     pub fn render_into(&self, pose: &CameraPose, condition: &Condition, out: &mut [u8]) {
-        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, out, wide_lanes(), &mut Untimed));
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, Target::Picture(out), wide_lanes(), &mut Untimed));
+    }
+
+    /// Writes only the view's pooled bytes into `out`, `(height / k) * (width / k)` of them:
+    /// exactly [`crate::pooled::pool`] of [`Self::render_into`]'s picture, made a row of the
+    /// picture at a time without the whole picture (what a world whose pictures are seen pooled
+    /// draws each visit).
+    pub fn render_pooled(&self, pose: &CameraPose, condition: &Condition, k: u32, out: &mut [u8]) {
+        let target = if k == 1 { Target::Picture(out) } else { Target::Pooled(k, out) };
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, target, wide_lanes(), &mut Untimed));
     }
 
     /// [`Self::render`] on the baseline SSE2 path even where AVX2 is there (for the tests).
@@ -247,20 +263,41 @@ impl FastRenderer {
     pub(crate) fn render_baseline(&self, pose: &CameraPose, condition: &Condition) -> GrayImage {
         let (w, h) = self.size();
         let mut img = GrayImage::new(w, h);
-        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, &mut img, false, &mut Untimed));
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, Target::Picture(&mut img), false, &mut Untimed));
         img
+    }
+
+    /// [`Self::render_pooled`] on the baseline SSE2 path (for the tests).
+    #[cfg(test)]
+    pub(crate) fn render_pooled_baseline(&self, pose: &CameraPose, condition: &Condition, k: u32, out: &mut [u8]) {
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, Target::Pooled(k, out), false, &mut Untimed));
     }
 
     /// [`Self::render_into`], timing each pass of the view (for `bench render`): the same bytes.
     pub fn render_timed(&self, pose: &CameraPose, condition: &Condition, out: &mut [u8]) -> PassTimes {
+        self.timed(pose, condition, Target::Picture(out))
+    }
+
+    /// [`Self::render_pooled`], timing each pass of the view: the same bytes.
+    pub fn render_pooled_timed(&self, pose: &CameraPose, condition: &Condition, k: u32, out: &mut [u8]) -> PassTimes {
+        self.timed(pose, condition, Target::Pooled(k, out))
+    }
+
+    fn timed(&self, pose: &CameraPose, condition: &Condition, target: Target) -> PassTimes {
         let mut clock = Timed { times: PassTimes { ground_exact_share: 1.0, ..PassTimes::default() } };
-        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, out, wide_lanes(), &mut clock));
+        SCRATCH.with(|s| self.render_with(&mut s.borrow_mut(), pose, condition, target, wide_lanes(), &mut clock));
         clock.times
     }
 
-    fn render_with<C: Clock>(&self, s: &mut Scratch, pose: &CameraPose, condition: &Condition, out: &mut [u8], wide: bool, clock: &mut C) {
+    fn render_with<C: Clock>(&self, s: &mut Scratch, pose: &CameraPose, condition: &Condition, out: Target, wide: bool, clock: &mut C) {
         let (ow, oh) = self.size();
-        assert_eq!(out.len(), ow as usize * oh as usize, "render_into needs width * height bytes");
+        match &out {
+            Target::Picture(out) => assert_eq!(out.len(), ow as usize * oh as usize, "render_into needs width * height bytes"),
+            Target::Pooled(k, out) => {
+                assert!(*k >= 1, "a pool factor is at least 1");
+                assert_eq!(out.len(), (ow / k) as usize * (oh / k) as usize, "render_pooled needs (width / k) * (height / k) bytes");
+            }
+        }
         // The interpolated ground's exact pixels keep their distance in the full picture.
         let (r, rows, spacing) = match &self.half {
             Some((half, rows)) if *condition != Condition::reference() => (half, &rows[..], sparse::HALF_SPACING),
@@ -269,7 +306,7 @@ impl FastRenderer {
         let lens = &r.lens;
         let (w, h) = (lens.width as usize, lens.height as usize);
         if w == 0 || h == 0 {
-            out.fill(0);
+            out.into_bytes().fill(0);
             return;
         }
         let started = clock.now();
@@ -285,10 +322,27 @@ impl FastRenderer {
         #[cfg(target_arch = "x86_64")]
         if wide {
             // SAFETY: the CPU has AVX2 (checked at run time just above).
-            unsafe { passes_avx2(&view, rows, &sensor, sparse, s, out, clock) };
+            unsafe { passes_avx2(&view, rows, &sensor, sparse, s, (ow as usize, oh as usize), out, clock) };
             return;
         }
-        passes(&view, rows, &sensor, sparse, s, out, clock);
+        passes(&view, rows, &sensor, sparse, s, (ow as usize, oh as usize), out, clock);
+    }
+}
+
+/// Where a view's bytes go.
+pub(crate) enum Target<'a> {
+    /// The picture: `width * height` bytes.
+    Picture(&'a mut [u8]),
+    /// Only the picture pooled by a factor `k`: `(height / k) * (width / k)` bytes, each block's
+    /// rounded mean as [`crate::pooled::pool`] computes it (a partial last block dropped).
+    Pooled(u32, &'a mut [u8]),
+}
+
+impl<'a> Target<'a> {
+    fn into_bytes(self) -> &'a mut [u8] {
+        match self {
+            Target::Picture(out) | Target::Pooled(_, out) => out,
+        }
     }
 }
 
@@ -319,7 +373,7 @@ pub fn lanes_name() -> &'static str {
 
 /// Every pass of one view, from the rays to the bytes.
 #[inline(always)]
-fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: Option<usize>, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
+fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: Option<usize>, s: &mut Scratch, size: (usize, usize), out: Target, clock: &mut C) {
     let w = view.lens.width as usize;
     let started = clock.now();
     let shadows = columns::walls_and_spans(view, s);
@@ -329,35 +383,76 @@ fn passes_inline<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, s
     columns::cars_and_trees(view, s);
     clock.add(|t| &mut t.objects_ms, started);
     let started = clock.now();
-    if out.len() == s.value.len() {
-        for (y, (v, px)) in s.value.chunks_exact(w).zip(out.chunks_exact_mut(w)).enumerate() {
-            sensor::row(sensor, y as u32, v, px);
-        }
-    } else {
-        // Shaded at half resolution: each value is the brightness of its 2 × 2 pixels.
-        let h = s.value.len() / w;
-        let row = &mut s.row;
-        for (y, px) in out.chunks_exact_mut(row.len()).enumerate() {
-            let v = &s.value[(y / 2).min(h - 1) * w..][..w];
-            for (x, o) in row.iter_mut().enumerate() {
-                *o = v[(x / 2).min(w - 1)];
-            }
-            sensor::row(sensor, y as u32, row, px);
-        }
-    }
+    sensor_pass(sensor, s, w, size, out);
     clock.add(|t| &mut t.sensor_ms, started);
 }
 
 /// [`passes_inline`] for the baseline x86-64 (SSE2).
-fn passes<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: Option<usize>, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
-    passes_inline(view, rows, sensor, sparse, s, out, clock)
+fn passes<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: Option<usize>, s: &mut Scratch, size: (usize, usize), out: Target, clock: &mut C) {
+    passes_inline(view, rows, sensor, sparse, s, size, out, clock)
 }
 
 /// [`passes_inline`] compiled for AVX2, chosen at run time; the binary still runs on any x86-64.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn passes_avx2<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: Option<usize>, s: &mut Scratch, out: &mut [u8], clock: &mut C) {
-    passes_inline(view, rows, sensor, sparse, s, out, clock)
+fn passes_avx2<C: Clock>(view: &View, rows: &[tables::Row], sensor: &Sensor, sparse: Option<usize>, s: &mut Scratch, size: (usize, usize), out: Target, clock: &mut C) {
+    passes_inline(view, rows, sensor, sparse, s, size, out, clock)
+}
+
+/// The sensor over the shaded brightness (`w` values a row: the picture's width, or half of
+/// it when shaded at half resolution), into the picture of `size` (width, height) or straight
+/// into its pooled blocks.
+#[inline(always)]
+fn sensor_pass(sensor: &Sensor, s: &mut Scratch, w: usize, size: (usize, usize), out: Target) {
+    let (fw, fh) = size;
+    let Scratch { value, row, bytes, sums, .. } = s;
+    let h = value.len() / w;
+    match out {
+        Target::Picture(out) => {
+            for (y, px) in out.chunks_exact_mut(fw).enumerate() {
+                sensor::row(sensor, y as u32, picture_row(value, row, w, h, y), px);
+            }
+        }
+        Target::Pooled(k, out) => {
+            let k = k as usize;
+            let (pw, area) = (fw / k, (k * k) as u32);
+            if out.is_empty() {
+                return;
+            }
+            bytes.resize(fw, 0);
+            sums.resize(fw, 0);
+            // Column sums over the block's rows first (lane-wise), then each block's k columns;
+            // the same integer sums and round-half-up division as `pool`, so the same bytes.
+            // The rows below the last whole block are not drawn.
+            for (oy, o) in out.chunks_exact_mut(pw).enumerate().take(fh / k) {
+                sums.fill(0);
+                for y in oy * k..(oy + 1) * k {
+                    sensor::row(sensor, y as u32, picture_row(value, row, w, h, y), bytes);
+                    for (sum, &b) in sums.iter_mut().zip(bytes.iter()) {
+                        *sum += b as u32;
+                    }
+                }
+                for (o, block) in o.iter_mut().zip(sums.chunks_exact(k)) {
+                    *o = ((block.iter().sum::<u32>() + area / 2) / area) as u8;
+                }
+            }
+        }
+    }
+}
+
+/// The brightness of picture row `y`: the shaded row itself, or, shaded at half resolution
+/// (`w` narrower than `row`), its half row spread over the full row, each value over its 2 × 2
+/// pixels.
+#[inline(always)]
+fn picture_row<'a>(value: &'a [f32], row: &'a mut [f32], w: usize, h: usize, y: usize) -> &'a [f32] {
+    if w == row.len() {
+        return &value[y * w..][..w];
+    }
+    let v = &value[(y / 2).min(h - 1) * w..][..w];
+    for (x, o) in row.iter_mut().enumerate() {
+        *o = v[(x / 2).min(w - 1)];
+    }
+    row
 }
 
 /// Milliseconds one view spent in each pass of [`FastRenderer`] (`bench render`'s breakdown).

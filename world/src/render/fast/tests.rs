@@ -225,3 +225,35 @@ fn half_resolution_keeps_the_reference_condition_and_stays_close_pooled() {
     assert!(mean > 0.5, "mean absolute difference {mean}: is the view shaded at half resolution?");
     assert!(pooled_mean < 1.0, "pooled mean absolute difference {pooled_mean} grey levels");
 }
+
+#[test]
+fn the_pooled_view_is_the_pooled_picture_at_every_factor_and_resolution() {
+    use super::{GroundShading, Resolution};
+    use crate::pooled::{pool, InputShape};
+    // 691 and 250 leave a partial block at factors 2, 3 and 4; the map's own size does not at 2.
+    for (settings, spec) in [(RenderSettings::default(), "builtin:town02"), (RenderSettings { width: 250, height: 97, ..RenderSettings::default() }, "generate:8x7:seed=1")] {
+        let map = Map::load(spec).expect("map loads");
+        let geometry = map.geometry.as_ref().expect("geometry");
+        let poses: Vec<CameraPose> = map.nodes.iter().filter_map(|n| n.pose).collect();
+        for resolution in [Resolution::Full, Resolution::Half] {
+            let r = FastRenderer::new(geometry, &settings).with_ground(GroundShading::Interpolated).with_resolution(resolution);
+            let (w, h) = r.size();
+            for (i, p) in poses.iter().enumerate().step_by(5) {
+                let conditions = [Condition::reference(), Condition::draw(0x9001 + i as u64, &[Family::ALL[i % Family::ALL.len()]])];
+                for (c, k) in conditions.iter().zip([4, 2]).chain(conditions.iter().zip([3, 1])) {
+                    let shape = InputShape::new(h, w, k);
+                    let mut want = vec![0u8; shape.input_len()];
+                    pool(shape, r.render(p, c).as_raw(), &mut want);
+                    // Filled with a value no block has, so a byte left unwritten shows.
+                    let mut got = vec![0xA5u8; shape.input_len()];
+                    r.render_pooled(p, c, k, &mut got);
+                    let what = format!("{spec} pose {i} under {c:?} at {resolution:?}, pooled by {k}");
+                    assert_eq!(want, got, "{what}");
+                    got.fill(0x5A);
+                    r.render_pooled_baseline(p, c, k, &mut got);
+                    assert_eq!(want, got, "{what}, SSE2 path");
+                }
+            }
+        }
+    }
+}
