@@ -240,7 +240,7 @@ fn the_pooled_view_is_the_pooled_picture_at_every_factor_and_resolution() {
             let (w, h) = r.size();
             for (i, p) in poses.iter().enumerate().step_by(5) {
                 let conditions = [Condition::reference(), Condition::draw(0x9001 + i as u64, &[Family::ALL[i % Family::ALL.len()]])];
-                for (c, k) in conditions.iter().zip([4, 2]).chain(conditions.iter().zip([3, 1])) {
+                for (c, k) in conditions.iter().flat_map(|c| [1, 2, 3, 4].map(|k| (c, k))) {
                     let shape = InputShape::new(h, w, k);
                     let mut want = vec![0u8; shape.input_len()];
                     pool(shape, r.render(p, c).as_raw(), &mut want);
