@@ -132,7 +132,7 @@ pub(crate) fn fresh_input(inputs: &NodeInputs, shown: &Shown, pixels: &[u8]) -> 
         Shown::Fresh { pooled: 1, .. } => Some(ViewInput::of(inputs.shape(), pixels)),
         Shown::Fresh { pooled, .. } => {
             assert_eq!(*pooled, inputs.shape().downsample, "the world draws its pictures pooled by the network's downsample (Config::world)");
-            Some(ViewInput::of_pooled(pixels))
+            Some(ViewInput::of_pooled(pixels.to_vec()))
         }
     }
 }

@@ -26,13 +26,13 @@ impl ViewInput {
     pub fn of(shape: InputShape, pixels: &[u8]) -> ViewInput {
         let mut pooled = vec![0u8; shape.input_len()];
         pool(shape, pixels, &mut pooled);
-        let values = pooled.iter().map(|&q| dequantize(q)).collect();
-        ViewInput { pooled, values }
+        ViewInput::of_pooled(pooled)
     }
 
-    /// The input of a picture drawn pooled already ([`navworld::env::Shown::Fresh`]).
-    pub fn of_pooled(pooled: &[u8]) -> ViewInput {
-        ViewInput { pooled: pooled.to_vec(), values: pooled.iter().map(|&q| dequantize(q)).collect() }
+    /// The input of bytes pooled already (a picture drawn pooled: [`navworld::env::Shown::Fresh`]).
+    pub fn of_pooled(pooled: Vec<u8>) -> ViewInput {
+        let values = pooled.iter().map(|&q| dequantize(q)).collect();
+        ViewInput { pooled, values }
     }
 }
 
