@@ -191,7 +191,7 @@ fn actors_a_share_ahead_keep_acting_while_the_learner_trains() {
     let id = run_id("ahead");
     let out = {
         let _start = starting();
-        learner_cmd(&dir, &id, 200).args(["--set", "distributed.shares_ahead=1"]).output().unwrap()
+        learner_cmd(&dir, &id, 200).args(["--set", "distributed.shares_ahead=1", "--set", "distributed.auto_split=false"]).output().unwrap()
     };
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
@@ -208,6 +208,51 @@ fn actors_a_share_ahead_keep_acting_while_the_learner_trains() {
     // part of the run.
     let lag = s["policy_lag_mean"].as_f64().unwrap();
     assert!(lag > 0.0 && lag < updates as f64 / 4.0, "mean policy lag {lag} over {updates} updates with one share ahead: {s}");
+    assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
+}
+
+#[test]
+fn the_auto_split_times_every_candidate_and_switches_between_them_without_losing_a_trajectory() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let id = run_id("split");
+    let out = {
+        let _start = starting();
+        learner_cmd(&dir, &id, 300)
+            .args(["--set", "learner.threads=2", "--set", "distributed.split_window_s=0.05", "--set", "distributed.split_probe_every_s=0.2"])
+            .output()
+            .unwrap()
+    };
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = json(&dir.join("summary.json"));
+    let probes = s["split_probes"].as_array().unwrap();
+    assert!(!probes.is_empty(), "{s}");
+    let candidates = [(2, 0), (2, 1), (1, 1)];
+    let pair = |v: &serde_json::Value| (v["learner_threads"].as_u64().unwrap(), v["shares_ahead"].as_u64().unwrap());
+    for p in probes {
+        let timed: Vec<(u64, u64)> = p["timed"].as_array().unwrap().iter().map(pair).collect();
+        assert_eq!(timed, candidates, "every candidate timed, in preference order: {p}");
+        for t in p["timed"].as_array().unwrap() {
+            assert!(t["seconds"].as_f64().unwrap() >= 0.1 && t["updates"].as_u64().unwrap() > 0, "two windows of at least 0.05 s each, with updates: {p}");
+        }
+        assert!(candidates.contains(&pair(&p["chosen"])), "{p}");
+    }
+    // Each candidate ran, and the time in each adds up to the run's.
+    let uses = s["split_uses"].as_array().unwrap();
+    assert_eq!(uses.iter().map(pair).collect::<Vec<_>>(), candidates, "{s}");
+    let used: f64 = uses.iter().map(|u| u["seconds"].as_f64().unwrap()).sum();
+    let wall = s["wall_seconds"].as_f64().unwrap();
+    assert!(used > 0.0 && used <= wall + 1.0, "{used} s in splits, {wall} s of run");
+    assert!(candidates.contains(&pair(&s["split"])), "{s}");
+    // Switching between lock-step and acting ahead loses nothing and runs no actor ahead of the
+    // learner's weights.
+    assert_eq!(s["train_episodes"].as_u64(), Some(300), "{s}");
+    assert_eq!(metric_rows(&dir), 3, "every row written");
+    let updates = s["learner_updates"].as_u64().unwrap();
+    for a in ["0", "1"] {
+        assert!(s["actors"][a]["max_version"].as_u64().unwrap() <= updates, "actor {a} is ahead of the learner: {s}");
+    }
+    assert!(s["policy_lag_mean"].as_f64().unwrap() > 0.0, "some shares were acted ahead: {s}");
     assert!(residue(&id).is_empty(), "shared-memory residue: {:?}", residue(&id));
 }
 

@@ -99,7 +99,7 @@ pub fn run(args: &Args) -> Result<()> {
     let (mut episodes, mut quota) = loop {
         if let Some(w) = checked_latest(&mut weights_sub, &mut refused_weights)? {
             actor.set_weights(w.as_slice(), w.version())?;
-            break (w.episodes(), w.share() as u64);
+            break (w.episodes(), w.share());
         }
         if stop.load(Ordering::Relaxed) {
             return Ok(());
@@ -115,8 +115,8 @@ pub fn run(args: &Args) -> Result<()> {
     // The share of each version is the learner's (the weights header): it grows while another
     // actor evaluates, so that the learner's on-policy batch stays whole. With shares ahead the
     // actor keeps acting on its weights while the learner trains on the share before
-    // (round.rs); it waits once it is that far ahead.
-    let ahead = 1 + cfg.distributed_split().shares_ahead as u64;
+    // (round.rs); it waits once it is that far ahead. The learner's split of the cores sets
+    // the shares ahead per publication (distributed.auto_split).
     let mut sent_at_version = 0;
     let mut shares_announced = 0;
     let mut pickup = Pickups::default();
@@ -131,17 +131,17 @@ pub fn run(args: &Args) -> Result<()> {
                 navrl::stage!("weights_load", actor.set_weights(w.as_slice(), w.version()))?;
                 pickup.record(w.age_ns());
                 episodes = w.episodes();
-                quota = w.share() as u64;
+                quota = w.share();
                 sent_at_version = sink.sent;
                 shares_announced = 0;
-            } else if w.share() as u64 != quota {
+            } else if w.share() != quota {
                 // The same weights with a larger share: another actor began an evaluation.
-                quota = w.share() as u64;
-                shares_announced = (sink.sent - sent_at_version).checked_div(quota).unwrap_or(0);
+                quota = w.share();
+                shares_announced = (sink.sent - sent_at_version).checked_div(quota.trajectories as u64).unwrap_or(0);
             }
         }
         // Everything this version may act is sent (never, when actors do not wait: quota 0).
-        if quota > 0 && sink.sent - sent_at_version >= quota * ahead {
+        if quota.trajectories > 0 && sink.sent - sent_at_version >= quota.allowance() {
             // Ahead of the learner: wait for the next version rather than act on stale weights.
             // Blocked in the kernel on the weights event, not polling: the learner's threads
             // get the core.
@@ -150,8 +150,8 @@ pub fn run(args: &Args) -> Result<()> {
         }
         actor.step(episodes, &mut sink)?;
         // One wake-up per share: the learner trains only once every actor's share is in.
-        let shares = (sink.sent - sent_at_version).checked_div(quota).unwrap_or(0);
-        if quota == 0 || shares > shares_announced {
+        let shares = (sink.sent - sent_at_version).checked_div(quota.trajectories as u64).unwrap_or(0);
+        if quota.trajectories == 0 || shares > shares_announced {
             sink.notify()?;
             shares_announced = shares;
         }

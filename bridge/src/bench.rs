@@ -181,7 +181,7 @@ fn measure(path: &'static str, cfg: &Config, run_id: &str, seconds: f64, start: 
     let flat = weights::to_flat(&model.vs);
     let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, &scope, flat.len()))?;
     const VERSION: u64 = 7;
-    publisher.publish(&flat, VERSION, 0, cfg.distributed.trajectories_per_version)?;
+    publisher.publish(&flat, VERSION, 0, navrl::protocol::Share { trajectories: cfg.distributed.trajectories_per_version, ahead: 0 })?;
     let producers = start()?;
     let (mut n, mut bytes, mut version_seen) = (0u64, 0u64, 0u64);
     let mut t0: Option<Instant> = None;

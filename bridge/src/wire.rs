@@ -2,7 +2,7 @@
 //! [`TrajectoryHeader`] followed by only the *valid* parts of its payload (the view slots in
 //! use, the `steps` step records, the goal view, the `steps + 1` state views); the receiving
 //! host puts each part back at its fixed offset in a full-length loan. A weights sample is its
-//! 48-byte [`WeightsHeader`] followed by the f32 parameters. An evaluation request is its
+//! 56-byte [`WeightsHeader`] followed by the f32 parameters. An evaluation request is its
 //! 64-byte [`EvalRequestHeader`] followed by the f32 weights it evaluates; an evaluation report
 //! its 112-byte [`EvalReportHeader`] followed by one 20-byte [`EvalEpisode`] per episode.
 //!
@@ -258,6 +258,8 @@ mod tests {
             layout_version: LAYOUT_VERSION,
             header_size: size_of::<WeightsHeader>() as u32,
             share: 4,
+            ahead: 1,
+            _pad: 0,
             len: 3,
             version: 9,
             episodes: 11,

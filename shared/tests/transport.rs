@@ -258,13 +258,15 @@ fn weights_written_from_a_var_store_in_place() {
         let actor = create_node("actor-1", &d.config).unwrap();
         let mut publisher = WeightsPublisher::new(&learner, &ch).unwrap();
         let mut sub = WeightsSubscriber::new(&actor, &ch).unwrap();
-        publisher.publish_vars(&model.vs, 7, 70, 3).unwrap();
+        let share = navrl::protocol::Share { trajectories: 3, ahead: 2 };
+        publisher.publish_vars(&model.vs, 7, 70, share).unwrap();
         let w = sub.latest().unwrap().expect("weights");
-        assert_eq!((w.version(), w.episodes(), w.share()), (7, 70, 3), "the header carries the round's share");
+        assert_eq!((w.version(), w.episodes(), w.share()), (7, 70, share), "the header carries the round's share and the shares ahead");
+        assert_eq!(w.share().allowance(), 9, "3 trajectories and 2 shares more");
         assert_eq!(w.as_slice(), &flat[..]);
         drop(w);
         let bigger = navrl::model::Model::new(&navrl::config::ModelConfig { hidden_size: 9, ..cfg.clone() }, 12, 16, tch::Device::Cpu);
-        let e = publisher.publish_vars(&bigger.vs, 8, 80, 2).unwrap_err();
+        let e = publisher.publish_vars(&bigger.vs, 8, 80, share).unwrap_err();
         assert!(matches!(e, SendError::Length { expected, .. } if expected == flat.len()), "{e}");
     }
     d.finish();
@@ -275,6 +277,7 @@ fn weights_latest_and_late_joiner() {
     let d = Domain::new();
     let ch = WeightsChannel { run_id: d.run_id.clone(), max_actors: 4, len: 1000 };
     let weights = |v: u64| -> Vec<f32> { (0..1000).map(|i| (v * 1000 + i) as f32).collect() };
+    const TWO: navrl::protocol::Share = navrl::protocol::Share { trajectories: 2, ahead: 0 };
     {
         let learner = create_node("learner", &d.config).unwrap();
         let actor = create_node("actor-1", &d.config).unwrap();
@@ -282,7 +285,7 @@ fn weights_latest_and_late_joiner() {
         let mut early = WeightsSubscriber::new(&actor, &ch).unwrap();
         assert!(early.latest().unwrap().is_none());
         for v in 1..=3 {
-            publisher.publish(&weights(v), v, 10 * v, 2).unwrap();
+            publisher.publish(&weights(v), v, 10 * v, TWO).unwrap();
         }
         std::thread::sleep(Duration::from_millis(20));
         let w = early.latest().unwrap().expect("weights");
@@ -300,16 +303,16 @@ fn weights_latest_and_late_joiner() {
         assert!(late.latest().unwrap().is_none(), "nothing new");
 
         // An actor may keep the sample it is loading while asking for newer ones.
-        publisher.publish(&weights(4), 4, 40, 2).unwrap();
-        publisher.publish(&weights(5), 5, 50, 2).unwrap();
+        publisher.publish(&weights(4), 4, 40, TWO).unwrap();
+        publisher.publish(&weights(5), 5, 50, TWO).unwrap();
         let w5 = early.latest().unwrap().unwrap();
         assert_eq!(w5.version(), 5);
         drop(w);
-        publisher.publish(&weights(6), 6, 60, 2).unwrap();
+        publisher.publish(&weights(6), 6, 60, TWO).unwrap();
         assert_eq!(early.latest().unwrap().unwrap().version(), 6);
         assert_eq!(w5.as_slice()[0], 5000.0, "a held sample is not overwritten");
 
-        let e = publisher.publish(&[0.0; 3], 7, 70, 2).unwrap_err();
+        let e = publisher.publish(&[0.0; 3], 7, 70, TWO).unwrap_err();
         assert!(matches!(e, SendError::Length { found: 3, expected: 1000, .. }), "{e}");
     }
     d.finish();

@@ -73,7 +73,7 @@ pub fn actor_steps_per_second(cfg: &Config, dir: &Path, actors: u32, warmup: Dur
         let scope = protocol::secret::scope(&run_id, &secret);
         let mut sub = TrajectorySubscriber::new(&node, &channels::trajectory_channel(&cfg, &scope))?;
         let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(&cfg, &scope, weights::flat_len(&model.vs)))?;
-        publisher.publish_vars(&model.vs, 1, 0, cfg.distributed.trajectories_per_version)?;
+        publisher.publish_vars(&model.vs, 1, 0, navrl::protocol::Share { trajectories: cfg.distributed.trajectories_per_version, ahead: 0 })?;
         // The learner's steady state: every view of the map announced as held, so actors send
         // hashes (with `held_views = 0`, pixels, as for views that never repeat).
         let tch_ = channels::trajectory_channel(&cfg, &scope);

@@ -4,6 +4,7 @@
 //! [`Trainer`] as the single-process mode, and broadcasts the weights.
 
 pub mod bridge;
+pub mod chooser;
 pub mod evals;
 pub mod pending;
 pub mod round;
@@ -101,7 +102,19 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     };
     let weights_len = weights::flat_len(&trainer.acer.model.vs);
     let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, &scope, weights_len))?;
-    publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes, quota)?;
+    // The split of the cores: measured and switched at publications (chooser.rs).
+    let mut chooser = chooser::SplitChooser::new(
+        cfg.split_candidates(),
+        Duration::from_secs_f64(f64::from(cfg.distributed.split_window_s)),
+        (cfg.distributed.split_probe_every_s > 0.0).then(|| Duration::from_secs_f64(f64::from(cfg.distributed.split_probe_every_s))),
+        Instant::now(),
+    );
+    // libtorch's own thread count, for a split that asks for it (0).
+    let default_threads = tch::get_num_threads();
+    let first = chooser.current();
+    use_threads(first, default_threads);
+    let first_share = protocol::Share { trajectories: quota, ahead: first.shares_ahead };
+    publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes, first_share)?;
     // Evaluations on the actors: the local ones, and actor hosts' actors heard from lately.
     let mut on_actors = if cfg.distributed.eval_on_actors {
         let ch = channels::eval_channel(cfg, &scope, weights_len);
@@ -140,10 +153,12 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut last_connections = Instant::now();
     let mut updates_since_publish = 0u32;
     let mut last_arrival = Instant::now();
-    let split = cfg.distributed_split();
-    tracing::info!(learner_threads = split.learner_threads, shares_ahead = split.shares_ahead, "split of the cores (distributed.auto_split)");
-    trainer.set_split(split);
-    let mut round = Round::new(0..a.actors, quota, split.shares_ahead, onpolicy_batch);
+    tracing::info!(learner_threads = first.learner_threads, shares_ahead = first.shares_ahead, candidates = cfg.split_candidates().len(), "split of the cores (distributed.auto_split)");
+    let mut round = Round::new(0..a.actors, quota, first.shares_ahead, onpolicy_batch);
+    // Whether something slowed the round since the last publication whatever the split: an
+    // actor evaluating or straggling, an evaluation point or a checkpoint (chooser.rs).
+    let mut disturbed = false;
+    let mut points = (trainer.progress.next_eval, trainer.progress.next_checkpoint);
     round.published(trainer.acer.version);
     let mut watch = Watch::new(cfg.distributed.straggler_timeout_s, cfg.distributed.hung_actor_timeout_s);
     // Actor hosts' actors by when their last trajectory came: those heard within the straggler
@@ -212,9 +227,22 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
             }
             None => trainer.periodic()?,
         }
+        let now_points = (trainer.progress.next_eval, trainer.progress.next_checkpoint);
+        disturbed |= round.waited_for() < a.actors as usize || now_points != points;
+        points = now_points;
         // Without a new version, an evaluation issued mid-version (its point came with a
         // trajectory, not with a training) publishes the same weights again with the larger share.
-        let share = if publish { Some(round.published(trainer.acer.version)) } else { round.reshare() };
+        let share = if publish {
+            let disturbed = std::mem::take(&mut disturbed);
+            if let Some(s) = chooser.at_publication(Instant::now(), trainer.acer.version, trainer.progress.episodes, disturbed) {
+                tracing::debug!(learner_threads = s.learner_threads, shares_ahead = s.shares_ahead, "split of the cores");
+                use_threads(s, default_threads);
+                round.set_ahead(s.shares_ahead);
+            }
+            Some(round.published(trainer.acer.version))
+        } else {
+            round.reshare()
+        };
         if let Some(share) = share {
             navrl::stage!("publish_weights", publisher.publish_vars(&trainer.acer.model.vs, trainer.acer.version, trainer.progress.episodes, share))?;
             updates_since_publish = 0;
@@ -304,6 +332,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
         tracing::info!(checkpoint = %dir.display(), "interrupted; final checkpoint written");
         return Ok(Ended::Interrupted);
     }
+    trainer.set_splits(&chooser, Instant::now());
     let summary = match tests {
         Some(t) => trainer.finish_with(t)?,
         None => trainer.finish()?,
@@ -395,6 +424,14 @@ impl OnActors {
                 self.tests.insert(code, r);
             }
         }
+    }
+}
+
+/// Sets the learner's libtorch threads to the split's (0: libtorch's own count, `default`).
+fn use_threads(split: navrl::config::CoreSplit, default: i32) {
+    let n = if split.learner_threads == 0 { default } else { split.learner_threads as i32 };
+    if tch::get_num_threads() != n {
+        tch::set_num_threads(n);
     }
 }
 

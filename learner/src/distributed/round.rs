@@ -33,6 +33,8 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use navrl::protocol::Share;
+
 /// Trajectories per local actor acted with the newest published version.
 #[derive(Debug)]
 pub struct Round {
@@ -78,8 +80,8 @@ impl Round {
 
     /// The learner publishes `version`: a new round begins. Returns each actor's share of it,
     /// for the weights header: the batch split over the actors waited for now, never less than
-    /// `quota` (0 when actors never wait).
-    pub fn published(&mut self, version: u64) -> u32 {
+    /// `quota` (0 when actors never wait), and the shares it may act ahead.
+    pub fn published(&mut self, version: u64) -> Share {
         let closing = self.share;
         self.version = version;
         self.rejoining.clear();
@@ -90,7 +92,18 @@ impl Round {
             // One share per actor used up; what arrived beyond it starts the next round.
             self.sent.values_mut().for_each(|n| *n = n.saturating_sub(closing));
         }
-        self.share as u32
+        self.header_share()
+    }
+
+    fn header_share(&self) -> Share {
+        Share { trajectories: self.share as u32, ahead: self.ahead as u32 }
+    }
+
+    /// Shares an actor may act ahead from the next publication on (the split of the cores
+    /// changed). Lowered to 0, the trajectories of older versions still arriving stop counting
+    /// at that publication; raised, the newest version's count carries on.
+    pub fn set_ahead(&mut self, ahead: u32) {
+        self.ahead = ahead as u64;
     }
 
     /// The newest version's share per actor.
@@ -101,11 +114,11 @@ impl Round {
     /// A larger share for the newest version when actors the round waited for at the
     /// publication have since begun an evaluation or straggle (the learner republishes the
     /// weights with it), else `None`: without it the others' shares would leave the batch short.
-    pub fn reshare(&mut self) -> Option<u32> {
+    pub fn reshare(&mut self) -> Option<Share> {
         let fair = self.fair_share();
         (fair > self.share).then(|| {
             self.share = fair;
-            fair as u32
+            self.header_share()
         })
     }
 
@@ -246,9 +259,9 @@ mod tests {
     #[test]
     fn the_share_of_an_evaluating_actor_goes_to_the_others() {
         let mut r = Round::new([0, 1], 2, 0, 4);
-        assert_eq!(r.published(1), 2, "everyone waited for: the configured share");
+        assert_eq!(r.published(1).trajectories, 2, "everyone waited for: the configured share");
         r.excuse(1, true);
-        assert_eq!(r.published(2), 4, "one of two evaluating: the other acts the whole batch");
+        assert_eq!(r.published(2).trajectories, 4, "one of two evaluating: the other acts the whole batch");
         r.arrived(0, 2);
         r.arrived(0, 2);
         assert!(!r.complete(), "2 of the batch's 4");
@@ -256,55 +269,55 @@ mod tests {
         r.arrived(0, 2);
         assert!(r.complete());
         r.excuse(1, false);
-        assert_eq!(r.published(3), 2, "both back");
+        assert_eq!(r.published(3).trajectories, 2, "both back");
         // Three actors, a batch of 4: shares never below the configured 2.
         let mut r = Round::new([0, 1, 2], 2, 0, 4);
         r.excuse(2, true);
-        assert_eq!(r.published(1), 2);
+        assert_eq!(r.published(1).trajectories, 2);
         r.excuse(1, true);
-        assert_eq!(r.published(2), 4);
+        assert_eq!(r.published(2).trajectories, 4);
         // A straggler's share goes to the others too; a zero quota stays zero.
         let mut r = Round::new([0, 1], 2, 0, 4);
         r.straggling(0, true);
-        assert_eq!(r.published(1), 4);
+        assert_eq!(r.published(1).trajectories, 4);
         let mut r = Round::new([0, 1], 0, 0, 0);
         r.excuse(0, true);
-        assert_eq!(r.published(1), 0);
+        assert_eq!(r.published(1).trajectories, 0);
     }
 
     #[test]
     fn an_actor_excused_mid_version_leaves_its_share_to_the_others_at_once() {
         let mut r = Round::new([0, 1], 2, 0, 4);
         r.published(1);
-        assert_eq!(r.reshare(), None, "nothing changed");
+        assert_eq!(r.reshare().map(|s| s.trajectories), None, "nothing changed");
         r.arrived(0, 1);
         r.arrived(0, 1);
         r.arrived(1, 1);
         r.excuse(1, true);
         assert!(r.complete(), "actor 0 sent its share of 2");
-        assert_eq!(r.reshare(), Some(4), "but the batch is 4: actor 0 acts 2 more");
+        assert_eq!(r.reshare().map(|s| s.trajectories), Some(4), "but the batch is 4: actor 0 acts 2 more");
         assert!(!r.complete() && r.owes(0));
-        assert_eq!(r.reshare(), None, "once");
+        assert_eq!(r.reshare().map(|s| s.trajectories), None, "once");
         r.arrived(0, 1);
         r.arrived(0, 1);
         assert!(r.complete());
         // Back mid-version, the share does not shrink: it is not waited for until the next.
         r.excuse(1, false);
         assert_eq!((r.reshare(), r.share()), (None, 4));
-        assert_eq!(r.published(2), 2);
+        assert_eq!(r.published(2).trajectories, 2);
     }
 
     #[test]
     fn running_ahead_uses_up_the_share_of_the_version_that_closes() {
         let mut r = Round::new([0, 1], 2, 1, 4);
         r.excuse(1, true);
-        assert_eq!(r.published(1), 4);
+        assert_eq!(r.published(1).trajectories, 4);
         for _ in 0..6 {
             r.arrived(0, 1);
         }
         assert!(r.complete());
         r.excuse(1, false);
-        assert_eq!(r.published(2), 2);
+        assert_eq!(r.published(2).trajectories, 2);
         // Actor 0 acted 2 beyond the closing share of 4; actor 1 owes its 2.
         assert!(!r.owes(0) && r.owes(1) && !r.complete());
         r.arrived(1, 2);
@@ -357,5 +370,36 @@ mod tests {
         assert!(r.complete());
         r.published(3);
         assert!(!r.complete(), "every surplus used up");
+    }
+
+    #[test]
+    fn the_shares_ahead_change_at_a_publication_and_travel_in_its_header() {
+        let mut r = Round::new([0, 1], 2, 0, 4);
+        assert_eq!(r.published(1), Share { trajectories: 2, ahead: 0 });
+        r.set_ahead(1);
+        assert_eq!(r.published(2), Share { trajectories: 2, ahead: 1 });
+        // Running ahead: version 2's trajectories and the surplus acted beyond them count.
+        for _ in 0..3 {
+            r.arrived(0, 2);
+        }
+        r.arrived(1, 1);
+        r.arrived(1, 2);
+        assert!(r.complete());
+        // Back to lock-step: what was acted ahead with version 2 no longer counts for version 3.
+        r.set_ahead(0);
+        assert_eq!(r.published(3), Share { trajectories: 2, ahead: 0 });
+        r.arrived(0, 2);
+        r.arrived(1, 2);
+        assert!(!r.complete() && r.owes(0) && r.owes(1));
+        for a in 0..2 {
+            r.arrived(a, 3);
+            r.arrived(a, 3);
+        }
+        assert!(r.complete());
+        // An actor excused meanwhile: the larger share keeps the shares ahead.
+        r.set_ahead(2);
+        r.published(4);
+        r.excuse(1, true);
+        assert_eq!(r.reshare(), Some(Share { trajectories: 4, ahead: 2 }));
     }
 }

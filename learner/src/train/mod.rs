@@ -158,9 +158,13 @@ pub struct Summary {
     /// The CPU seconds of all the run's processes over the cores, beside the wall time, since
     /// this process started ([`work`]).
     pub work: work::WorkFloor,
-    /// The learner's threads and the actors' shares ahead the run used (the single-process
-    /// mode's: `learner.threads` and 0), as `distributed.auto_split` chose them.
+    /// The learner's threads and the actors' shares ahead the run used longest (the
+    /// single-process mode's: `learner.threads` and 0).
     pub split: navrl::config::CoreSplit,
+    /// Seconds in each split the distributed mode used (`distributed.auto_split` switches).
+    pub split_uses: Vec<crate::distributed::chooser::Use>,
+    /// The distributed mode's probes of the candidate splits, with what each cost per step.
+    pub split_probes: Vec<crate::distributed::chooser::Probe>,
     /// What training and each test drew: condition families, seed range, goals (training's
     /// only in the single-process mode; the actors' profiles hold theirs).
     pub draws: std::collections::BTreeMap<String, serde_json::Value>,
@@ -253,8 +257,11 @@ pub struct Trainer {
     /// Trajectories received since the last on-policy update.
     pending: usize,
     onpolicy_batch: usize,
-    /// The split of the cores the run uses (`summary.json` records it).
+    /// The split of the cores the run used longest, each split's time and the probes
+    /// (`summary.json` records them).
     split: navrl::config::CoreSplit,
+    split_uses: Vec<crate::distributed::chooser::Use>,
+    split_probes: Vec<crate::distributed::chooser::Probe>,
     accum: Accum,
     train_returns: Vec<f32>,
     train_successes: Vec<bool>,
@@ -321,6 +328,8 @@ impl Trainer {
             pending: 0,
             onpolicy_batch: cfg.learner.batch_trajectories as usize,
             split: cfg.core_split(true),
+            split_uses: Vec::new(),
+            split_probes: Vec::new(),
             accum: Accum::default(),
             train_returns: Vec::new(),
             train_successes: Vec::new(),
@@ -479,9 +488,11 @@ impl Trainer {
         self.onpolicy_batch = n.max(1);
     }
 
-    /// The split of the cores a distributed run uses, for `summary.json`.
-    pub fn set_split(&mut self, split: navrl::config::CoreSplit) {
-        self.split = split;
+    /// The splits of the cores a distributed run used, for `summary.json`.
+    pub fn set_splits(&mut self, chooser: &crate::distributed::chooser::SplitChooser, now: std::time::Instant) {
+        self.split = chooser.most_used(now);
+        self.split_uses = chooser.uses(now);
+        self.split_probes = chooser.probes().to_vec();
     }
 
     /// One on-policy update on the newest trajectories, then the replay updates.
@@ -825,6 +836,8 @@ impl Trainer {
             held_out_goals: (0..map.len()).filter(|&n| world.held_out_goals[n]).map(|n| map.nodes[n].id).collect(),
             work: work::WorkFloor::measure(),
             split: self.split,
+            split_uses: self.split_uses.clone(),
+            split_probes: self.split_probes.clone(),
             draws,
         };
         let path = self.run_dir.join("summary.json");

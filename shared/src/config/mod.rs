@@ -226,8 +226,14 @@ pub struct DistributedConfig {
     pub trajectories_per_version: u32,
     /// Shares an actor may act beyond its newest version's before it waits (0: lock-step).
     pub shares_ahead: u32,
-    /// Let the world choose the distributed mode's split of the cores ([`Config::distributed_split`]).
+    /// Choose the distributed mode's split of the cores (learner threads, shares ahead) from
+    /// the run's own measured costs, among [`Config::split_candidates`]; false: as set.
     pub auto_split: bool,
+    /// Seconds each candidate split is timed for, twice per probe (after one round to settle).
+    pub split_window_s: f32,
+    /// Seconds between the end of one probe of the candidate splits and the start of the next
+    /// (costs change as episodes shorten); 0: one probe, at the start.
+    pub split_probe_every_s: f32,
     /// libtorch threads per actor process.
     pub actor_threads: u32,
     /// Actors run under SCHED_IDLE: only on cycles the learner leaves free.
@@ -306,7 +312,7 @@ impl RemoteConfig {
 }
 
 /// How the distributed mode shares the cores between the learner and its actors.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub struct CoreSplit {
     /// libtorch threads of the learner (0: libtorch's default).
     pub learner_threads: u32,
@@ -315,19 +321,32 @@ pub struct CoreSplit {
 }
 
 impl Config {
-    /// The distributed mode's split. With `distributed.auto_split`, a world that renders a
-    /// picture at every step (`env.appearance = "per_visit"`) lets its actors act one share
-    /// ahead, so their rendering overlaps the learner's updates, and keeps `learner.threads`,
-    /// since the learner's updates are the larger part of the work there too (docs/distributed.md);
-    /// every other world, and `auto_split = false`, takes `learner.threads` and
-    /// `distributed.shares_ahead` as set.
-    pub fn distributed_split(&self) -> CoreSplit {
-        let set = CoreSplit { learner_threads: self.learner.threads, shares_ahead: self.distributed.shares_ahead };
-        if self.distributed.auto_split && self.env.appearance == AppearanceMode::PerVisit && self.distributed.trajectories_per_version > 0 {
-            CoreSplit { shares_ahead: set.shares_ahead.max(1), ..set }
-        } else {
-            set
+    /// The splits the distributed mode may use, most preferred first: the one it starts with,
+    /// and the one it keeps when the measured costs do not tell them apart. With
+    /// `distributed.auto_split`: `learner.threads` in lock-step (the lowest policy lag), then
+    /// with actors `max(1, shares_ahead)` shares ahead (acting overlaps the updates), then one
+    /// learner thread with those shares ahead (a core left to acting). One thread in lock-step
+    /// is not a candidate: the other cores would idle while the learner trains. Actors that
+    /// never wait (`trajectories_per_version = 0`) have nothing to run ahead of: the threads
+    /// alone vary. Without `auto_split`, the keys as set.
+    pub fn split_candidates(&self) -> Vec<CoreSplit> {
+        let d = &self.distributed;
+        let threads = self.learner.threads;
+        if !d.auto_split {
+            return vec![CoreSplit { learner_threads: threads, shares_ahead: d.shares_ahead }];
         }
+        let ahead = if d.trajectories_per_version == 0 { 0 } else { d.shares_ahead.max(1) };
+        let mut c = vec![CoreSplit { learner_threads: threads, shares_ahead: 0 }, CoreSplit { learner_threads: threads, shares_ahead: ahead }];
+        if threads != 1 {
+            c.push(CoreSplit { learner_threads: 1, shares_ahead: ahead });
+        }
+        c.dedup();
+        c
+    }
+
+    /// The split a distributed run starts with: the first of [`Config::split_candidates`].
+    pub fn distributed_split(&self) -> CoreSplit {
+        self.split_candidates()[0]
     }
 
     /// The split a run uses: the single-process mode (`local`) takes `learner.threads` and

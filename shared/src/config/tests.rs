@@ -194,22 +194,34 @@ fn publishing_less_often_needs_actors_that_do_not_wait() {
 }
 
 #[test]
-fn the_distributed_split_follows_the_world_unless_told_otherwise() {
-    let split = |sets: &[&str]| {
+fn the_candidate_splits_follow_the_keys() {
+    let candidates = |sets: &[&str]| {
         let mut l = ConfigLoader::new();
         for s in sets {
             l.set(s).unwrap();
         }
         let c = l.finish().unwrap();
-        (c.distributed_split().learner_threads, c.distributed_split().shares_ahead)
+        assert_eq!(c.distributed_split(), c.split_candidates()[0], "the run starts with the first");
+        c.split_candidates().iter().map(|s| (s.learner_threads, s.shares_ahead)).collect::<Vec<_>>()
     };
-    assert_eq!(split(&[]), (2, 0), "Town 02: the keys as set");
-    assert_eq!(split(&["env.appearance=variants"]), (2, 0), "stored pictures: acting is a look-up");
-    assert_eq!(split(&["env.appearance=per_visit"]), (2, 1), "a render per step: acting overlaps the updates");
-    assert_eq!(split(&["env.appearance=per_visit", "learner.threads=1"]), (1, 1), "the learner's threads as set");
-    assert_eq!(split(&["env.appearance=per_visit", "distributed.shares_ahead=2"]), (2, 2));
-    assert_eq!(split(&["env.appearance=per_visit", "distributed.auto_split=false"]), (2, 0));
-    assert_eq!(split(&["env.appearance=per_visit", "distributed.trajectories_per_version=0"]), (2, 0), "actors that never wait");
+    assert_eq!(candidates(&[]), [(2, 0), (2, 1), (1, 1)], "lock-step first, then acting ahead, then a core to acting");
+    assert_eq!(candidates(&["env.appearance=per_visit"]), [(2, 0), (2, 1), (1, 1)], "every world is measured alike");
+    assert_eq!(candidates(&["learner.threads=1"]), [(1, 0), (1, 1)]);
+    assert_eq!(candidates(&["learner.threads=0"]), [(0, 0), (0, 1), (1, 1)], "libtorch's default threads, or one");
+    assert_eq!(candidates(&["distributed.shares_ahead=2"]), [(2, 0), (2, 2), (1, 2)]);
+    assert_eq!(candidates(&["distributed.trajectories_per_version=0"]), [(2, 0), (1, 0)], "actors that never wait: the threads alone");
+    assert_eq!(candidates(&["distributed.auto_split=false", "distributed.shares_ahead=1"]), [(2, 1)], "as set");
+    assert_eq!(candidates(&["distributed.auto_split=false"]), [(2, 0)]);
+}
+
+#[test]
+fn split_probe_times_are_checked() {
+    for (set, field) in [("distributed.split_window_s=0", "distributed.split_window_s"), ("distributed.split_probe_every_s=-1", "distributed.split_probe_every_s")] {
+        let mut l = ConfigLoader::new();
+        l.set(set).unwrap();
+        let e = l.finish().unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains("seconds"), "{e}");
+    }
 }
 
 #[test]
@@ -220,7 +232,7 @@ fn the_single_process_mode_keeps_its_threads_in_every_world() {
     let c = l.finish().unwrap();
     assert_eq!(c.core_split(true), CoreSplit { learner_threads: 3, shares_ahead: 0 }, "local: no auto split");
     assert_eq!(c.core_split(false), c.distributed_split());
-    assert_eq!(c.core_split(false), CoreSplit { learner_threads: 3, shares_ahead: 1 }, "distributed: acting runs ahead");
+    assert_eq!(c.core_split(false), CoreSplit { learner_threads: 3, shares_ahead: 0 }, "distributed: starts in lock-step");
 }
 
 #[test]

@@ -116,6 +116,8 @@ pub(super) fn validate(c: &Config) -> Check {
     )?;
     ensure(d.connect_timeout_s >= 1, "distributed.connect_timeout_s", "must be at least 1")?;
     let seconds = |x: f32| x.is_finite() && x >= 0.0;
+    ensure(d.split_window_s.is_finite() && d.split_window_s > 0.0, "distributed.split_window_s", format!("must be a number of seconds > 0, got {}", d.split_window_s))?;
+    ensure(seconds(d.split_probe_every_s), "distributed.split_probe_every_s", format!("must be a number of seconds >= 0 (0: one probe, at the start), got {}", d.split_probe_every_s))?;
     ensure(seconds(d.straggler_timeout_s), "distributed.straggler_timeout_s", format!("must be a number of seconds >= 0 (0: wait for every share), got {}", d.straggler_timeout_s))?;
     ensure(seconds(d.hung_actor_timeout_s), "distributed.hung_actor_timeout_s", format!("must be a number of seconds >= 0 (0: never replace), got {}", d.hung_actor_timeout_s))?;
     ensure(

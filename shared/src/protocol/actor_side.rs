@@ -398,9 +398,10 @@ impl WeightsSample {
     pub fn episodes(&self) -> u64 {
         self.sample.user_header().episodes
     }
-    /// Trajectories to act with these weights before waiting for the next (0: never wait).
-    pub fn share(&self) -> u32 {
-        self.sample.user_header().share
+    /// What to act with these weights before waiting for the next.
+    pub fn share(&self) -> super::Share {
+        let h = self.sample.user_header();
+        super::Share { trajectories: h.share, ahead: h.ahead }
     }
     /// Nanoseconds since the learner published these weights (same host's CLOCK_MONOTONIC;
     /// across hosts the bridge republishes them, so it is the time since that republication).

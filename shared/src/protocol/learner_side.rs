@@ -14,6 +14,7 @@ use iceoryx2::sample::Sample;
 
 use super::error::{LayoutError, OpenError, ReceiveError, SendError};
 use super::messages::{
+    Share,
     check_eval_report_layout, check_layout, EvalEpisode, EvalReportHeader, EvalRequestHeader, EvalSpec, HeldViewsHeader, TrajectoryHeader, TrajectoryShape, ViewSlot, WeightsHeader, PAYLOAD_ALIGN, VIEW_HASHED, VIEW_PIXELS,
 };
 use super::validate::{check_content, ActorIds, ContentLimits, Refusal, Refused, SequenceCheck};
@@ -288,23 +289,23 @@ impl WeightsPublisher {
         Ok(WeightsPublisher { publisher, notifier, name, len: channel.len })
     }
 
-    /// Copies `flat` once, straight into a loaned sample, and sends it; each actor acts `share`
-    /// trajectories with it before it waits for the next version (0: never waits). Returns how
+    /// Copies `flat` once, straight into a loaned sample, and sends it; each actor acts
+    /// `share.allowance()` trajectories with it before it waits for the next version. Returns how
     /// many actors were connected to receive it.
-    pub fn publish(&mut self, flat: &[f32], version: u64, episodes: u64, share: u32) -> Result<usize, SendError> {
+    pub fn publish(&mut self, flat: &[f32], version: u64, episodes: u64, share: Share) -> Result<usize, SendError> {
         self.publish_with(flat.len(), version, episodes, share, |out| out.copy_from_slice(flat))
     }
 
     /// Writes the variables of `vs` straight into a loaned sample (one pass over the weights,
     /// no staging buffer) and sends it, like [`publish`](Self::publish).
-    pub fn publish_vars(&mut self, vs: &tch::nn::VarStore, version: u64, episodes: u64, share: u32) -> Result<usize, SendError> {
+    pub fn publish_vars(&mut self, vs: &tch::nn::VarStore, version: u64, episodes: u64, share: Share) -> Result<usize, SendError> {
         let len = crate::model::weights::flat_len(vs);
         self.publish_with(len, version, episodes, share, |out| crate::model::weights::write_flat(vs, out).expect("length checked"))
     }
 
     /// Loans a sample, has `fill` write all `len` values (checked against the layout first),
     /// sends it and wakes the actors.
-    fn publish_with(&mut self, len: usize, version: u64, episodes: u64, share: u32, fill: impl FnOnce(&mut [f32])) -> Result<usize, SendError> {
+    fn publish_with(&mut self, len: usize, version: u64, episodes: u64, share: Share, fill: impl FnOnce(&mut [f32])) -> Result<usize, SendError> {
         if len != self.len {
             return Err(SendError::Length { service: self.name.clone(), what: "weights", found: len, expected: self.len });
         }

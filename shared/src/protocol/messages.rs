@@ -38,7 +38,7 @@ use crate::trajectory::{EpisodeEnd, StepRecord, TrajectoryMeta};
 
 /// Bump whenever a header, `StepRecord` or the payload layout changes. It is checked in every
 /// header and, via the header type names below, by iceoryx2 when a service is opened.
-pub const LAYOUT_VERSION: u32 = 4;
+pub const LAYOUT_VERSION: u32 = 5;
 /// "NVTR": first field of every trajectory header.
 pub const TRAJECTORY_MAGIC: u32 = u32::from_le_bytes(*b"NVTR");
 /// "NVWT": first field of every weights header.
@@ -79,7 +79,7 @@ unsafe impl ZeroCopySend for EpisodeEnd {}
 /// refuses to connect binaries of different versions (`OpenError::IncompatibleTypes`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::TrajectoryHeader/v4")]
+#[type_name("navrl::TrajectoryHeader/v5")]
 pub struct TrajectoryHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -100,10 +100,25 @@ pub struct TrajectoryHeader {
     pub _pad2: u32,
 }
 
+/// What each of the learner's own actors may act with one weights version: `trajectories`
+/// (its share of the round; 0: never waits), and `ahead` shares more while the learner trains.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Share {
+    pub trajectories: u32,
+    pub ahead: u32,
+}
+
+impl Share {
+    /// Trajectories an actor may send with one version before it waits (0: never waits).
+    pub fn allowance(&self) -> u64 {
+        self.trajectories as u64 * (1 + self.ahead as u64)
+    }
+}
+
 /// User header of a weights sample; the type name carries the layout version.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::WeightsHeader/v4")]
+#[type_name("navrl::WeightsHeader/v5")]
 pub struct WeightsHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -112,6 +127,10 @@ pub struct WeightsHeader {
     /// for the next (its share of the round, learner/src/distributed/round.rs); 0: actors never
     /// wait.
     pub share: u32,
+    /// Shares beyond this version's an actor may act with it while the learner trains (0:
+    /// lock-step); the learner's split of the cores sets it per publication.
+    pub ahead: u32,
+    pub _pad: u32,
     /// Number of f32 parameters in the payload.
     pub len: u64,
     /// Version of the weights (the learner's update count).
@@ -127,7 +146,7 @@ pub struct WeightsHeader {
 /// view the learner keeps for the rest of the run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::HeldViewsHeader/v4")]
+#[type_name("navrl::HeldViewsHeader/v5")]
 pub struct HeldViewsHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -138,7 +157,7 @@ pub struct HeldViewsHeader {
 /// evaluation of the weights in the payload (`len` f32 values).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::EvalRequestHeader/v4")]
+#[type_name("navrl::EvalRequestHeader/v5")]
 pub struct EvalRequestHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -166,7 +185,7 @@ pub struct EvalRequestHeader {
 /// User header of an evaluation report; the payload holds `episodes` [`EvalEpisode`] records.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::EvalReportHeader/v4")]
+#[type_name("navrl::EvalReportHeader/v5")]
 pub struct EvalReportHeader {
     pub magic: u32,
     pub layout_version: u32,
@@ -191,7 +210,7 @@ pub struct EvalReportHeader {
 /// One evaluated episode of a report.
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("navrl::EvalEpisode/v4")]
+#[type_name("navrl::EvalEpisode/v5")]
 pub struct EvalEpisode {
     pub episode_return: f32,
     /// Actions taken (the nodes visited, plus one for a final step off the road).
@@ -380,7 +399,7 @@ pub fn check_eval_report_layout(h: &EvalReportHeader, payload_len: usize) -> Res
     Ok(())
 }
 
-const _: () = assert!(size_of::<TrajectoryHeader>() == 72 && size_of::<WeightsHeader>() == 48 && size_of::<HeldViewsHeader>() == 16);
+const _: () = assert!(size_of::<TrajectoryHeader>() == 72 && size_of::<WeightsHeader>() == 56 && size_of::<HeldViewsHeader>() == 16);
 
 /// CLOCK_MONOTONIC in nanoseconds: the same clock in every process of the machine.
 pub fn monotonic_ns() -> u64 {
@@ -490,12 +509,14 @@ impl TrajectoryHeader {
 }
 
 impl WeightsHeader {
-    pub(crate) fn new(len: usize, version: u64, episodes: u64, share: u32) -> Self {
+    pub(crate) fn new(len: usize, version: u64, episodes: u64, share: Share) -> Self {
         WeightsHeader {
             magic: WEIGHTS_MAGIC,
             layout_version: LAYOUT_VERSION,
             header_size: size_of::<Self>() as u32,
-            share,
+            share: share.trajectories,
+            ahead: share.ahead,
+            _pad: 0,
             len: len as u64,
             version,
             episodes,

@@ -37,7 +37,7 @@ pub use learner_side::{ContentChecks, EvalReport, EvalReportSubscriber, EvalRequ
 pub use messages::{
     check_eval_report_layout, check_eval_request_layout, check_held_views_layout, check_layout, split_code, split_of, EvalEpisode, EvalReportHeader,
     EvalRequestHeader, EvalSpec, EVAL_REPORT_MAGIC, EVAL_REQUEST_MAGIC, check_weights_layout, monotonic_ns, trajectory_payload_len, HeldViewsHeader, TrajectoryHeader,
-    TrajectoryShape, ViewSlot, WeightsHeader, HELD_VIEWS_MAGIC, LAYOUT_VERSION, TRAJECTORY_MAGIC, VIEW_HASHED, VIEW_PIXELS, WEIGHTS_MAGIC,
+    Share, TrajectoryShape, ViewSlot, WeightsHeader, HELD_VIEWS_MAGIC, LAYOUT_VERSION, TRAJECTORY_MAGIC, VIEW_HASHED, VIEW_PIXELS, WEIGHTS_MAGIC,
 };
 pub use services::{
     eval_report_service, eval_request_service, EvalChannel, EvalReportService, EvalRequestService, broadcast_publisher, cleanup_stale, create_node, held_views_service, trajectory_ready_service, trajectory_service, weights_ready_service, weights_service,
