@@ -14,13 +14,14 @@
 #   fixed-actors-against-old Town 02 fixed, 2 actors: this binary against --old
 #   per-visit-modes          configs/harder.toml per_visit: single-process against 2 actors
 #   per-visit-against-old    configs/harder.toml per_visit, single-process: this binary against --old
+#   per-visit-actors-against-old configs/harder.toml per_visit, 2 actors: this binary against --old
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 out=runs/speed-pairs
 pairs=3
 old=
 bin=
-all=(fixed-modes fixed-against-old fixed-actors-against-old per-visit-modes per-visit-against-old)
+all=(fixed-modes fixed-against-old fixed-actors-against-old per-visit-modes per-visit-against-old per-visit-actors-against-old)
 todo=()
 while (($#)); do
   case $1 in
@@ -28,7 +29,7 @@ while (($#)); do
     --pairs) pairs=${2:?--pairs needs a count}; shift 2 ;;
     --old) old=${2:?--old needs a learner binary}; shift 2 ;;
     --bin) bin=${2:?--bin needs a learner binary}; shift 2 ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     -*) echo "speed-pairs.sh: unknown flag $1 (flags: --old BIN, --out DIR, --pairs N, --bin LEARNER)" >&2; exit 2 ;;
     *) todo+=("$1"); shift ;;
   esac
@@ -44,6 +45,7 @@ comparison_args() {
     fixed-actors-against-old) args=(--against "$old" --actors 2) ;;
     per-visit-modes) args=("${per_visit[@]}") ;;
     per-visit-against-old) args=(--against "$old" "${per_visit[@]}") ;;
+    per-visit-actors-against-old) args=(--against "$old" --actors 2 "${per_visit[@]}") ;;
     *) echo "speed-pairs.sh: unknown comparison '$1' (comparisons: ${all[*]})" >&2; exit 2 ;;
   esac
   if [[ $1 == *old && ! -x $old ]]; then
