@@ -103,8 +103,10 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let weights_len = weights::flat_len(&trainer.acer.model.vs);
     let mut publisher = WeightsPublisher::new(&node, &channels::weights_channel(cfg, &scope, weights_len))?;
     // The split of the cores: measured and switched at publications (chooser.rs).
+    let candidates = cfg.split_candidates();
+    let candidate_count = candidates.len();
     let mut chooser = chooser::SplitChooser::new(
-        cfg.split_candidates(),
+        candidates,
         Duration::from_secs_f64(f64::from(cfg.distributed.split_window_s)),
         (cfg.distributed.split_probe_every_s > 0.0).then(|| Duration::from_secs_f64(f64::from(cfg.distributed.split_probe_every_s))),
         Instant::now(),
@@ -153,7 +155,7 @@ pub fn train_distributed(cfg: &Config, world: Arc<World>, a: DistributedArgs) ->
     let mut last_connections = Instant::now();
     let mut updates_since_publish = 0u32;
     let mut last_arrival = Instant::now();
-    tracing::info!(learner_threads = first.learner_threads, shares_ahead = first.shares_ahead, candidates = cfg.split_candidates().len(), "split of the cores (distributed.auto_split)");
+    tracing::info!(learner_threads = first.learner_threads, shares_ahead = first.shares_ahead, candidates = candidate_count, "split of the cores (distributed.auto_split)");
     let mut round = Round::new(0..a.actors, quota, first.shares_ahead, onpolicy_batch);
     // Whether something slowed the round since the last publication whatever the split: an
     // actor evaluating or straggling, an evaluation point or a checkpoint (chooser.rs).

@@ -163,7 +163,7 @@ pub struct Summary {
     pub split: navrl::config::CoreSplit,
     /// Seconds in each split the distributed mode used (`distributed.auto_split` switches).
     pub split_uses: Vec<crate::distributed::chooser::Use>,
-    /// The distributed mode's probes of the candidate splits, with what each cost per step.
+    /// The distributed mode's probes of the candidate splits, with what each cost per update.
     pub split_probes: Vec<crate::distributed::chooser::Probe>,
     /// What training and each test drew: condition families, seed range, goals (training's
     /// only in the single-process mode; the actors' profiles hold theirs).

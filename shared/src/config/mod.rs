@@ -229,7 +229,8 @@ pub struct DistributedConfig {
     /// Choose the distributed mode's split of the cores (learner threads, shares ahead) from
     /// the run's own measured costs, among [`Config::split_candidates`]; false: as set.
     pub auto_split: bool,
-    /// Seconds each candidate split is timed for, twice per probe (after one round to settle).
+    /// Seconds each candidate split is timed for, twice per probe (the round after a switch to
+    /// it settles and is not timed).
     pub split_window_s: f32,
     /// Seconds between the end of one probe of the candidate splits and the start of the next
     /// (costs change as episodes shorten); 0: one probe, at the start.
