@@ -14,9 +14,9 @@ cargo build --release --bins
 log="$(mktemp "${TMPDIR:-/tmp}/navrl-test.XXXXXX")"
 trap 'rm -f "$log"' EXIT
 set +e
-# The test binaries first. Their links are the build's peak of memory and temporary disk (two
-# at once on two cores), so a build that fails is tried once more with one job; a compile error
-# fails that way too, and then again below, where the summary names it.
+# The test binaries first. Each links libtorch and Zenoh, two at once on two cores; a build that
+# fails is tried once more with one job, which links one at a time. A compile error fails that
+# way too, and then again below, where the summary names it.
 if ! cargo test --release --workspace --no-run "$@"; then
   echo "test.sh: the test build failed; trying it again with one job" >&2
   cargo test --release --workspace --no-run --jobs 1 "$@"
